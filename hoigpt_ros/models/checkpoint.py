@@ -1,0 +1,110 @@
+"""Tokenizer model directories: safetensors weights + YAML config + JSON statistics.
+
+A model directory holds ``model.safetensors`` (every parameter and buffer, the EMA
+codebooks included), ``config.yaml`` (the ``model``/``loss``/``train`` sections it
+was trained with) and ``normalization.json``; ``encoder.onnx``/``decoder.onnx``
+are added by :mod:`.export`. Nothing in it is loaded through pickle. A truncated or
+corrupt file, a missing or extra tensor or a tensor of the wrong shape raises
+:class:`HOIError` naming the file and the tensor.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Dict, Mapping, Tuple
+
+import torch
+import yaml
+from safetensors import SafetensorError
+from safetensors.torch import load_file, save_file
+
+from ..core.errors import MODEL_ERROR, HOIError
+from .features import Normalizer
+from .tokenizer import HOITokenizer, TokenizerConfig
+
+WEIGHTS_FILE = "model.safetensors"
+CONFIG_FILE = "config.yaml"
+FORMAT = "hoigpt-tokenizer"
+FORMAT_VERSION = 1
+
+
+def _atomic_write(path: str, writer) -> None:
+    tmp = path + ".tmp"
+    writer(tmp)
+    os.replace(tmp, path)
+
+
+def save_model_dir(directory: str, model: HOITokenizer, normalizer: Normalizer,
+                   config: Mapping[str, Any], meta: Mapping[str, Any] = ()) -> str:
+    """Write weights, config and statistics into ``directory``; returns it."""
+    os.makedirs(directory, exist_ok=True)
+    state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
+    _atomic_write(os.path.join(directory, WEIGHTS_FILE),
+                  lambda p: save_file(state, p, metadata={"format": FORMAT}))
+    doc = dict(format=FORMAT, version=FORMAT_VERSION, **dict(config))
+    doc["model"] = model.config.to_dict()
+    doc["meta"] = dict(meta)
+
+    def write_yaml(path: str) -> None:
+        with open(path, "w", encoding="utf-8") as fh:
+            yaml.safe_dump(doc, fh, sort_keys=False)
+    _atomic_write(os.path.join(directory, CONFIG_FILE), write_yaml)
+    normalizer.save(directory)
+    return directory
+
+
+def read_config(directory: str) -> Dict[str, Any]:
+    """The parsed ``config.yaml`` of a model directory."""
+    path = os.path.join(directory, CONFIG_FILE)
+    if not os.path.isfile(path):
+        raise HOIError(f"not a tokenizer model directory: {path} is missing", CONFIG_FILE,
+                       MODEL_ERROR)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            doc = yaml.safe_load(fh)
+    except (OSError, yaml.YAMLError) as exc:
+        raise HOIError(f"cannot read {path}: {exc}", CONFIG_FILE, MODEL_ERROR) from exc
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise HOIError(f"{path} is not a {FORMAT} config", CONFIG_FILE, MODEL_ERROR)
+    return doc
+
+
+def load_weights(path: str) -> Dict[str, torch.Tensor]:
+    """Read a safetensors file; a missing or corrupt file raises HOIError naming it."""
+    if not os.path.isfile(path):
+        raise HOIError(f"missing weights file {path}", os.path.basename(path), MODEL_ERROR)
+    try:
+        return load_file(path)
+    except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
+        raise HOIError(f"cannot read {path} (truncated or corrupt?): {exc}",
+                       os.path.basename(path), MODEL_ERROR) from exc
+
+
+def check_state(path: str, expected: Mapping[str, torch.Tensor],
+                found: Mapping[str, torch.Tensor]) -> None:
+    """Raise HOIError naming the file and the first missing, extra or mis-shaped tensor."""
+    name = os.path.basename(path)
+    for key, ref in expected.items():
+        if key not in found:
+            raise HOIError(f"{path} lacks tensor '{key}'", f"{name}:{key}", MODEL_ERROR)
+        if tuple(found[key].shape) != tuple(ref.shape):
+            raise HOIError(f"{path}: tensor '{key}' has shape {tuple(found[key].shape)}, "
+                           f"the config expects {tuple(ref.shape)}", f"{name}:{key}",
+                           MODEL_ERROR)
+    extra = sorted(set(found) - set(expected))
+    if extra:
+        raise HOIError(f"{path} has unexpected tensor '{extra[0]}'", f"{name}:{extra[0]}",
+                       MODEL_ERROR)
+
+
+def load_model_dir(directory: str) -> Tuple[HOITokenizer, Normalizer, Dict[str, Any]]:
+    """Load (model in eval mode, normalizer, config document) from a model directory."""
+    doc = read_config(directory)
+    model = HOITokenizer(TokenizerConfig.from_dict(doc.get("model")))
+    path = os.path.join(directory, WEIGHTS_FILE)
+    state = load_weights(path)
+    expected = model.state_dict()
+    check_state(path, expected, state)
+    model.load_state_dict({k: state[k].to(expected[k].dtype) for k in expected})
+    model.eval()
+    return model, Normalizer.load(directory), doc

@@ -1,0 +1,193 @@
+"""Training objective of the tokenizer: L = L_tok + L_geo (HOIGPT equations 3-8).
+
+``L_tok`` = smooth-L1 reconstruction of the normalised hand and object features
+(each averaged over its own dimensions, so the 10-d object is not drowned by the
+198 hand dimensions) + ``velocity`` x the same on frame differences + ``commit`` x
+the commitment losses of the hand and object codebooks.
+
+``L_geo`` = lambda L_pen + beta L_C + gamma L_R, computed on hand surface points and
+joints from the differentiable hand FK (:mod:`hoigpt_ros.core.hand`) of the
+*decoded* hands against the object's canonical points moved by the *decoded*
+object pose (:mod:`hoigpt_ros.core.geometry`). To keep a step affordable on a CPU
+it is evaluated on ``geo_frames`` random frames per window and ``geo_object_points``
+object points, in centimetres (so the squared-distance penetration term is not
+vanishingly small next to the feature losses).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from typing import Any, Dict, Mapping, Optional, Tuple
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from ..core.errors import InvalidInput
+from ..core.sequence import HAND_DIM, HAND_SIDES
+from .features import Normalizer
+from .tokenizer import HOITokenizer
+
+CM = 100.0  # metres -> centimetres for the geometric terms
+
+
+@dataclass
+class LossConfig:
+    """Loss weights and settings (the ``loss:`` section of a tokenizer YAML config)."""
+
+    recon_hand: float = 1.0
+    recon_object: float = 1.0
+    velocity: float = 0.5
+    commit: float = 0.02
+    penetration: float = 1.0      # lambda (eq. 7)
+    contact_approach: float = 0.1  # beta
+    contact_region: float = 0.1   # gamma
+    approach_threshold_m: float = 0.02  # phi (eq. 5)
+    contact_threshold_m: float = 0.005  # tau (eq. 6)
+    geo_frames: int = 8
+    geo_object_points: int = 256
+    geo_start_step: int = 0
+    mask_prob: float = 0.1
+
+    @classmethod
+    def from_dict(cls, data: Optional[Mapping[str, Any]]) -> "LossConfig":
+        """Build from a mapping; unknown keys and negative weights raise InvalidInput."""
+        data = dict(data or {})
+        unknown = sorted(set(data) - {f.name for f in fields(cls)})
+        if unknown:
+            raise InvalidInput(f"unknown key(s) {unknown}", f"loss.{unknown[0]}")
+        cfg = cls(**data)
+        for f in fields(cls):
+            value = getattr(cfg, f.name)
+            if not isinstance(value, (int, float)) or value < 0:
+                raise InvalidInput(f"must be a number >= 0, got {value!r}", f"loss.{f.name}")
+        if cfg.mask_prob >= 1.0:
+            raise InvalidInput(f"must be < 1, got {cfg.mask_prob}", "loss.mask_prob")
+        return cfg
+
+    @property
+    def uses_geometry(self) -> bool:
+        """Whether any geometric term has a non-zero weight."""
+        return (self.penetration + self.contact_approach + self.contact_region) > 0
+
+    def to_dict(self) -> Dict[str, Any]:
+        """Plain dictionary."""
+        return asdict(self)
+
+
+def geometry_available() -> bool:
+    """Whether the hand FK and geometric losses of ``hoigpt_ros.core`` are importable."""
+    try:
+        from ..core import geometry, hand  # noqa: F401
+    except ImportError:
+        return False
+    return hasattr(hand, "hand_fk_from_feature") and hasattr(geometry, "geometric_loss")
+
+
+def _smooth_l1_pair(pred: torch.Tensor, target: torch.Tensor, weight: torch.Tensor
+                    ) -> Tuple[torch.Tensor, torch.Tensor]:
+    """Masked smooth-L1 of values and of frame-to-frame velocities."""
+    w = weight[..., None]
+    rec = (F.smooth_l1_loss(pred, target, reduction="none") * w).sum()
+    rec = rec / (w.sum() * pred.shape[-1]).clamp_min(1.0)
+    wv = w[:, 1:] * w[:, :-1]
+    vel = F.smooth_l1_loss(pred[:, 1:] - pred[:, :-1], target[:, 1:] - target[:, :-1],
+                           reduction="none")
+    vel = (vel * wv).sum() / (wv.sum() * pred.shape[-1]).clamp_min(1.0)
+    return rec, vel
+
+
+class TokenizerObjective(nn.Module):
+    """The tokenizer plus its loss, as one module (what DDP wraps)."""
+
+    def __init__(self, model: HOITokenizer, normalizer: Normalizer, loss: LossConfig) -> None:
+        super().__init__()
+        self.model, self.normalizer, self.loss_cfg = model, normalizer, loss
+        self.geometry = loss.uses_geometry and geometry_available()
+
+    def forward(self, frames: torch.Tensor, points: torch.Tensor, mask: torch.Tensor,
+                hand_scale: torch.Tensor, gen: Optional[torch.Generator] = None,
+                use_geometry: bool = True) -> Tuple[torch.Tensor, Dict[str, torch.Tensor]]:
+        """Total loss and its parts for raw (B, T, 208) frames and (B, N, 6) points."""
+        cfg = self.loss_cfg
+        left, right, obj = self.normalizer.normalize(frames)
+        out = self.model(left, right, obj, points, cfg.mask_prob, gen)
+        weight = mask.to(frames.dtype)
+        hands_pred = torch.cat([out["left"], out["right"]], dim=0)
+        rec_h, vel_h = _smooth_l1_pair(hands_pred, torch.cat([left, right], 0),
+                                       weight.repeat(2, 1))
+        rec_o, vel_o = _smooth_l1_pair(out["object"], obj, weight)
+        commit = sum(out["commit"].values())
+        parts = dict(recon_hand=rec_h, recon_object=rec_o, velocity=vel_h + vel_o,
+                     commit=commit)
+        total = (cfg.recon_hand * rec_h + cfg.recon_object * rec_o
+                 + cfg.velocity * (vel_h + vel_o) + cfg.commit * commit)
+        if self.geometry and use_geometry:
+            pred = self.normalizer.denormalize(out["left"], out["right"], out["object"])
+            geo = self._geometric(pred, frames, points, weight, hand_scale, gen)
+            parts.update(geo)
+            total = (total + cfg.penetration * geo["penetration"]
+                     + cfg.contact_approach * geo["contact_approach"]
+                     + cfg.contact_region * geo["contact_region"])
+        parts["total"] = total
+        return total, parts
+
+    # ------------------------------------------------------------ geometry
+    def _pick(self, pred: torch.Tensor, frames: torch.Tensor, points: torch.Tensor,
+              weight: torch.Tensor, gen: Optional[torch.Generator]):
+        """Random real frames (B*F) and object-point subsets for the geometric terms."""
+        b, t, _ = frames.shape
+        count = max(1, min(self.loss_cfg.geo_frames, t))
+        score = torch.rand(b, t, generator=gen) + 2.0 * weight  # real frames first
+        idx = score.topk(count, dim=1).indices
+        gather = idx[..., None].expand(-1, -1, frames.shape[-1])
+        n_obj = min(self.loss_cfg.geo_object_points, points.shape[1])
+        pidx = torch.randperm(points.shape[1], generator=gen)[:n_obj]
+        return (torch.gather(pred, 1, gather).reshape(b * count, -1),
+                torch.gather(frames, 1, gather).reshape(b * count, -1),
+                points[:, pidx].repeat_interleave(count, dim=0), count)
+
+    def _geometric(self, pred: torch.Tensor, frames: torch.Tensor, points: torch.Tensor,
+                   weight: torch.Tensor, hand_scale: torch.Tensor,
+                   gen: Optional[torch.Generator]) -> Dict[str, torch.Tensor]:
+        from ..core import geometry, hand
+        cfg = self.loss_cfg
+        pred_f, gt_f, pts, count = self._pick(pred, frames, points, weight, gen)
+        obj_pts, obj_nrm = transform_object_points(pts[..., :3], pts[..., 3:], pred_f[:, 198:])
+        totals = {"penetration": 0.0, "contact_approach": 0.0, "contact_region": 0.0}
+        for s, side in enumerate(HAND_SIDES):
+            cols = slice(s * HAND_DIM, (s + 1) * HAND_DIM)
+            scale = hand_scale[:, s].repeat_interleave(count)
+            fk = hand.hand_fk_from_feature(pred_f[:, cols], side, scale)
+            verts = hand.hand_surface(fk, side)[0]
+            with torch.no_grad():
+                gt_verts = hand.hand_surface(
+                    hand.hand_fk_from_feature(gt_f[:, cols], side, scale), side)[0]
+            terms = geometry.geometric_loss(
+                CM * verts, CM * fk.joints, CM * gt_verts, CM * obj_pts, obj_nrm,
+                lam=1.0, beta=1.0, gamma=1.0, phi=CM * cfg.approach_threshold_m,
+                tau=CM * cfg.contact_threshold_m)
+            for key, value in _loss_terms(terms).items():
+                totals[key] = totals[key] + value / len(HAND_SIDES)
+        return {k: torch.as_tensor(v, dtype=frames.dtype) for k, v in totals.items()}
+
+
+def _loss_terms(terms: Any) -> Dict[str, torch.Tensor]:
+    """Normalise what ``geometry.geometric_loss`` returns to the three named terms."""
+    if isinstance(terms, Mapping):
+        get = terms.get
+        return {"penetration": get("penetration", get("pen")),
+                "contact_approach": get("contact_approach", get("approach")),
+                "contact_region": get("contact_region", get("region"))}
+    if isinstance(terms, (tuple, list)) and len(terms) >= 2 and isinstance(terms[1], Mapping):
+        return _loss_terms(terms[1])
+    raise TypeError(f"unexpected geometric_loss result {type(terms).__name__}")
+
+
+def transform_object_points(points: torch.Tensor, normals: torch.Tensor,
+                            obj_feat: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
+    """Canonical (B, N, 3) points/normals moved by (B, 10) object features (rigid part)."""
+    from ..core.rotations import rotation_6d_to_matrix
+    rmat = rotation_6d_to_matrix(obj_feat[:, 3:9])
+    moved = points @ rmat.transpose(1, 2) + obj_feat[:, None, :3]
+    return moved, normals @ rmat.transpose(1, 2)

@@ -1,0 +1,438 @@
+"""Training of the tokenizer from a YAML config, resumable, single-process or DDP.
+
+Run as ``hoigpt train tokenizer --config config/tokenizer/default.yaml --data CORPUS
+--out RUN_DIR`` or, for several processes, ``torchrun --nproc_per_node=N -m
+hoigpt_ros train tokenizer ...`` (the ``WORLD_SIZE``/``RANK`` variables torchrun
+sets select DDP; gloo on CPU, NCCL on GPUs).
+
+Determinism: every random draw of a step (batch order, MAE masks, codebook resets,
+geometric-loss frame picks) comes from generators seeded by ``(seed, step, rank)``,
+so a run resumed from a checkpoint continues exactly as an uninterrupted one would.
+The run directory is a model directory (see :mod:`.checkpoint`) plus
+``train_state.pt`` (optimizer state, step; read with ``weights_only=True``),
+``train.log`` and ``metrics.jsonl``.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import logging
+import math
+import os
+import time
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any, Dict, List, Mapping, Optional, Tuple
+
+import numpy as np
+import torch
+import torch.distributed as dist
+import yaml
+
+from ..core.errors import HOIError, InvalidInput
+from .checkpoint import load_model_dir, save_model_dir
+from .features import Normalizer
+from .losses import LossConfig, TokenizerObjective
+from .tokenizer import HOITokenizer, TokenizerConfig
+
+STATE_FILE = "train_state.pt"
+LOG_FILE = "train.log"
+METRICS_FILE = "metrics.jsonl"
+LOGGER = logging.getLogger("hoigpt.tokenizer")
+
+
+@dataclass
+class TrainConfig:
+    """Optimisation schedule (the ``train:`` section of a tokenizer YAML config)."""
+
+    steps: int = 20000
+    batch_size: int = 64
+    lr: float = 2e-4
+    weight_decay: float = 0.0
+    warmup_steps: int = 500
+    decay_at: List[float] = field(default_factory=lambda: [0.6, 0.85])
+    decay_gamma: float = 0.1
+    grad_clip: float = 1.0
+    val_every: int = 500
+    val_batches: int = 8
+    ckpt_every: int = 1000
+    log_every: int = 50
+    seed: int = 0
+    window: int = 64
+    stride: int = 16
+    threads: int = 0
+
+    @classmethod
+    def from_dict(cls, data: Optional[Mapping[str, Any]]) -> "TrainConfig":
+        """Build from a mapping; unknown keys and bad values raise InvalidInput."""
+        data = dict(data or {})
+        unknown = sorted(set(data) - {f.name for f in fields(cls)})
+        if unknown:
+            raise InvalidInput(f"unknown key(s) {unknown}", f"train.{unknown[0]}")
+        cfg = cls(**data)
+        for name in ("steps", "batch_size", "window", "stride"):
+            if not isinstance(getattr(cfg, name), int) or getattr(cfg, name) < 1:
+                raise InvalidInput(f"must be a positive integer, got {getattr(cfg, name)!r}",
+                                   f"train.{name}")
+        if not cfg.lr > 0:
+            raise InvalidInput(f"must be > 0, got {cfg.lr}", "train.lr")
+        return cfg
+
+    def lr_at(self, step: int) -> float:
+        """Learning rate of ``step``: linear warm-up, then step decays."""
+        warm = min(1.0, (step + 1) / max(1, self.warmup_steps))
+        decays = sum(step >= frac * self.steps for frac in self.decay_at)
+        return self.lr * warm * self.decay_gamma ** decays
+
+
+# ------------------------------------------------------------------ configs
+def _merge(base: Dict[str, Any], over: Mapping[str, Any]) -> Dict[str, Any]:
+    out = copy.deepcopy(base)
+    for key, value in over.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def load_config(path: str) -> Dict[str, Any]:
+    """Read a tokenizer YAML config; ``base: other.yaml`` (relative) is merged underneath."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            doc = yaml.safe_load(fh) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise InvalidInput(f"cannot read {path}: {exc}", "config") from exc
+    if not isinstance(doc, dict):
+        raise InvalidInput(f"{path} must hold a mapping", "config")
+    base = doc.pop("base", None)
+    if base:
+        doc = _merge(load_config(os.path.join(os.path.dirname(path), base)), doc)
+    return doc
+
+
+def parse_config(doc: Mapping[str, Any]) -> Tuple[TokenizerConfig, LossConfig, TrainConfig]:
+    """Validate the ``model``, ``loss`` and ``train`` sections."""
+    allowed = {"model", "loss", "train", "data", "name", "description", "format", "version",
+               "meta"}
+    unknown = sorted(set(doc) - allowed)
+    if unknown:
+        raise InvalidInput(f"unknown section(s) {unknown}", unknown[0])
+    return (TokenizerConfig.from_dict(doc.get("model")), LossConfig.from_dict(doc.get("loss")),
+            TrainConfig.from_dict(doc.get("train")))
+
+
+# -------------------------------------------------------------------- data
+class WindowBatches:
+    """Windows of one split as batches of tensors (frames, points, mask, hand scale)."""
+
+    def __init__(self, sequences: List[Any], window: int, stride: int, num_points: int
+                 ) -> None:
+        from ..data.windows import WindowDataset
+        if not sequences:
+            raise InvalidInput("no sequences in this split", "data")
+        for seq in sequences:
+            if seq.object_points is None:
+                raise InvalidInput(f"sequence {seq.meta.get('id', seq.object_id)!r} has no "
+                                   "object point cloud", "object_points")
+        self.scales = np.stack([np.asarray(s.hand_scale, np.float32) for s in sequences])
+        self.dataset = WindowDataset(sequences, split=None, window=window, stride=stride,
+                                     num_points=num_points)
+
+    def __len__(self) -> int:
+        return len(self.dataset)
+
+    def batch(self, indices: List[int]) -> Dict[str, torch.Tensor]:
+        """Stack the windows ``indices``."""
+        items = [self.dataset[int(i)] for i in indices]
+        points = torch.stack([torch.cat([it["object_points"], it["object_normals"]], -1)
+                              for it in items])
+        scale = torch.from_numpy(self.scales[[int(it["seq_index"]) for it in items]])
+        return dict(frames=torch.stack([it["features"] for it in items]), points=points,
+                    mask=torch.stack([it["mask"] for it in items]), hand_scale=scale)
+
+    def full_sequences(self) -> List[np.ndarray]:
+        """The raw (T, 208) features of every sequence (for normalisation statistics)."""
+        return [self.dataset.sequence_features(i) for i in range(self.dataset.num_sequences)]
+
+
+def load_sequences(doc: Mapping[str, Any], data_dir: Optional[str], split: str) -> List[Any]:
+    """Sequences of ``split`` from a corpus directory, or synthetic ones without a corpus."""
+    data_cfg = dict(doc.get("data") or {})
+    data_dir = data_dir or data_cfg.get("corpus")
+    if data_dir:
+        from ..data.corpus_io import CorpusReader
+        if not os.path.isdir(data_dir):
+            raise InvalidInput(f"no such corpus directory: {data_dir}", "data")
+        return list(CorpusReader(data_dir).iter(split))
+    from .synthetic import synthetic_sequences
+    syn = dict(data_cfg.get("synthetic") or {})
+    count = int(syn.get("sequences", 32))
+    count = count if split == "train" else max(2, count // 8)
+    offset = {"train": 0, "val": 100000, "test": 200000}.get(split, 300000)
+    return synthetic_sequences(count, int(syn.get("frames", 96)), offset, split)
+
+
+class BatchOrder:
+    """Global batch ``step`` of a seeded per-epoch permutation; each rank takes a slice."""
+
+    def __init__(self, size: int, batch: int, seed: int, rank: int, world: int) -> None:
+        self.size, self.batch, self.seed, self.rank, self.world = size, batch, seed, rank, world
+        self._perms: Dict[int, torch.Tensor] = {}
+
+    def _perm(self, epoch: int) -> torch.Tensor:
+        if epoch not in self._perms:
+            gen = torch.Generator().manual_seed(self.seed * 1000003 + epoch)
+            self._perms = {epoch: torch.randperm(self.size, generator=gen)}
+        return self._perms[epoch]
+
+    def indices(self, step: int) -> List[int]:
+        """Window indices this rank trains on at ``step``."""
+        pos = np.arange(step * self.batch, (step + 1) * self.batch)
+        picked = [int(self._perm(int(p // self.size))[int(p % self.size)]) for p in pos]
+        return picked[self.rank::self.world]
+
+
+# ------------------------------------------------------------ distributed
+def setup_distributed() -> Tuple[int, int]:
+    """(rank, world size); initialises the process group when torchrun started us."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world > 1 and not dist.is_initialized():
+        backend = "nccl" if torch.cuda.is_available() else "gloo"
+        dist.init_process_group(backend=backend, init_method="env://")
+    if world > 1:
+        return dist.get_rank(), dist.get_world_size()
+    return 0, 1
+
+
+def _step_generator(seed: int, step: int, rank: int) -> torch.Generator:
+    return torch.Generator().manual_seed((seed * 7919 + step) * 64 + rank)
+
+
+# ----------------------------------------------------------------- trainer
+class TokenizerTrainer:
+    """One training run (see the module docstring)."""
+
+    def __init__(self, doc: Mapping[str, Any], out_dir: str, data_dir: Optional[str] = None,
+                 resume: bool = False, progress: bool = True) -> None:
+        self.out_dir, self.progress = out_dir, progress
+        self.rank, self.world = setup_distributed()
+        state_path = os.path.join(out_dir, STATE_FILE)
+        self.resuming = resume and os.path.isfile(state_path)
+        if resume and not self.resuming:
+            LOGGER.warning("no %s in %s: starting a new run", STATE_FILE, out_dir)
+        if self.resuming:  # model/loss/data come from the run; the schedule may be extended
+            saved = load_model_dir(out_dir)[2]
+            doc = dict(saved, train=_merge(saved.get("train") or {}, doc.get("train") or {}))
+        self.doc = {k: v for k, v in dict(doc).items() if k not in ("format", "version")}
+        self.model_cfg, self.loss_cfg, self.train_cfg = parse_config(self.doc)
+        self.data_dir = data_dir
+        os.makedirs(out_dir, exist_ok=True)
+        self._setup_logging()
+        cfg = self.train_cfg
+        if cfg.threads > 0:
+            torch.set_num_threads(cfg.threads)
+        torch.manual_seed(cfg.seed)  # identical initial weights on every rank
+        self.train = WindowBatches(load_sequences(self.doc, data_dir, "train"), cfg.window,
+                                   cfg.stride, self.model_cfg.num_points)
+        self.val = self._maybe_val()
+        self._build(state_path)
+
+    def _setup_logging(self) -> None:
+        if self.rank != 0:
+            return
+        handler = logging.FileHandler(os.path.join(self.out_dir, LOG_FILE))
+        handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
+        LOGGER.addHandler(handler)
+        LOGGER.setLevel(logging.INFO)
+        self._handler = handler
+
+    def _maybe_val(self) -> Optional[WindowBatches]:
+        try:
+            seqs = load_sequences(self.doc, self.data_dir, "val")
+        except InvalidInput:
+            return None
+        if not seqs:
+            return None
+        return WindowBatches(seqs, self.train_cfg.window, self.train_cfg.window,
+                             self.model_cfg.num_points)
+
+    def _build(self, state_path: str) -> None:
+        if self.resuming:
+            self.model, self.normalizer, _ = load_model_dir(self.out_dir)
+            state = torch.load(state_path, map_location="cpu", weights_only=True)
+            self.step = int(state["step"])
+        else:
+            self.model = HOITokenizer(self.model_cfg)
+            self.normalizer = Normalizer.fit(self.train.full_sequences())
+            state, self.step = None, 0
+        self.model.train()
+        self.objective = TokenizerObjective(self.model, self.normalizer, self.loss_cfg)
+        self.wrapped = self.objective
+        if self.world > 1:
+            self.wrapped = torch.nn.parallel.DistributedDataParallel(self.objective)
+        params = [p for p in self.model.parameters() if p.requires_grad]
+        self.optimizer = torch.optim.AdamW(params, lr=self.train_cfg.lr, betas=(0.9, 0.99),
+                                           weight_decay=self.train_cfg.weight_decay)
+        if state is not None:
+            self.optimizer.load_state_dict(state["optimizer"])
+            torch.random.set_rng_state(state["torch_rng"])
+        world_batch = max(self.train_cfg.batch_size, self.world)
+        self.order = BatchOrder(len(self.train), world_batch, self.train_cfg.seed,
+                                self.rank, self.world)
+
+    # ------------------------------------------------------------- steps
+    def train_step(self) -> Dict[str, float]:
+        """One optimisation step; returns the loss parts."""
+        cfg = self.train_cfg
+        batch = self.train.batch(self.order.indices(self.step))
+        gen = _step_generator(cfg.seed, self.step, self.rank)
+        for group in self.optimizer.param_groups:
+            group["lr"] = cfg.lr_at(self.step)
+        use_geo = self.step >= self.loss_cfg.geo_start_step
+        loss, parts = self.wrapped(batch["frames"], batch["points"], batch["mask"],
+                                   batch["hand_scale"], gen, use_geo)
+        if not torch.isfinite(loss):
+            raise HOIError(f"loss became {float(loss)} at step {self.step}", "loss")
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        if cfg.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(self.model.parameters(), cfg.grad_clip)
+        self.optimizer.step()
+        self.step += 1
+        return {k: float(v) for k, v in parts.items()}
+
+    @torch.no_grad()
+    def validate(self) -> Dict[str, float]:
+        """Mean losses and codebook usage over fixed validation windows (no updates)."""
+        if self.val is None:
+            return {}
+        self.model.eval()
+        count = min(len(self.val), self.train_cfg.val_batches * self.train_cfg.batch_size)
+        picks = np.linspace(0, len(self.val) - 1, count).astype(int).tolist()
+        sums: Dict[str, float] = {}
+        used: Dict[str, set] = {}
+        size = self.train_cfg.batch_size
+        for start in range(0, len(picks), size):
+            b = self.val.batch(picks[start:start + size])
+            _, parts = self.objective(b["frames"], b["points"], b["mask"], b["hand_scale"],
+                                      torch.Generator().manual_seed(start))
+            for key, value in parts.items():
+                sums[key] = sums.get(key, 0.0) + float(value) * len(b["frames"])
+            left, right, obj = self.normalizer.normalize(b["frames"])
+            for key, idx in self.model.encode_indices(left, right, obj, b["points"]).items():
+                used.setdefault(key, set()).update(idx.reshape(-1).tolist())
+        self.model.train()
+        out = {f"val_{k}": v / len(picks) for k, v in sums.items()}
+        for key, codes in used.items():
+            out[f"val_usage_{key}"] = len(codes) / self.model.codebook(key).num_codes
+        return out
+
+    def save(self, status: str) -> None:
+        """Write the model directory and the resume state (rank 0 only)."""
+        if self.rank == 0:
+            meta = dict(step=self.step, status=status, world_size=self.world,
+                        data=self.data_dir or "synthetic")
+            save_model_dir(self.out_dir, self.model, self.normalizer, self.doc, meta)
+            state = dict(step=self.step, optimizer=self.optimizer.state_dict(),
+                         torch_rng=torch.random.get_rng_state())
+            tmp = os.path.join(self.out_dir, STATE_FILE + ".tmp")
+            torch.save(state, tmp)
+            os.replace(tmp, os.path.join(self.out_dir, STATE_FILE))
+        if self.world > 1:
+            dist.barrier()
+
+    def _log_metrics(self, record: Dict[str, Any]) -> None:
+        if self.rank != 0:
+            return
+        with open(os.path.join(self.out_dir, METRICS_FILE), "a", encoding="utf-8") as fh:
+            fh.write(json.dumps(record) + "\n")
+        LOGGER.info(" ".join(f"{k}={v:.5g}" if isinstance(v, float) else f"{k}={v}"
+                             for k, v in record.items()))
+
+    def _out_of_time(self, deadline: Optional[float]) -> bool:
+        flag = torch.tensor([1.0 if deadline is not None and time.time() > deadline else 0.0])
+        if self.world > 1:  # every rank must stop at the same step
+            dist.all_reduce(flag, op=dist.ReduceOp.MAX)
+        return bool(flag.item() > 0)
+
+    def run(self, max_minutes: Optional[float] = None, max_steps: Optional[int] = None
+            ) -> Dict[str, Any]:
+        """Train until ``train.steps`` (or ``max_steps`` more steps, or the time budget)."""
+        cfg = self.train_cfg
+        deadline = time.time() + 60.0 * max_minutes if max_minutes else None
+        stop_at = cfg.steps if max_steps is None else min(cfg.steps, self.step + max_steps)
+        LOGGER.info("%s at step %d of %d (world %d, %d train windows)",
+                    "resuming" if self.resuming else "starting", self.step, cfg.steps,
+                    self.world, len(self.train))
+        bar = _progress(self.step, cfg.steps, self.progress and self.rank == 0)
+        parts: Dict[str, float] = {}
+        t0, status = time.time(), "complete"
+        while self.step < stop_at:
+            parts = self.train_step()
+            bar.update(1)
+            bar.set_postfix(loss=f"{parts['total']:.4f}")
+            if self.step % cfg.log_every == 0 or self.step == stop_at:
+                self._log_metrics(dict(step=self.step, lr=cfg.lr_at(self.step - 1), **parts))
+            if cfg.val_every and self.step % cfg.val_every == 0 and self.rank == 0:
+                self._log_metrics(dict(step=self.step, **self.validate()))
+            if cfg.ckpt_every and self.step % cfg.ckpt_every == 0:
+                self.save("running")
+            if self._out_of_time(deadline):
+                status = "paused"
+                break
+        bar.close()
+        if self.step < cfg.steps and status == "complete":
+            status = "paused"
+        self.save(status)
+        seconds = time.time() - t0
+        LOGGER.info("%s at step %d after %.1f s", status, self.step, seconds)
+        return dict(step=self.step, status=status, seconds=seconds, last=parts,
+                    out_dir=self.out_dir)
+
+    def close(self) -> None:
+        """Detach the log file handler."""
+        handler = getattr(self, "_handler", None)
+        if handler is not None:
+            LOGGER.removeHandler(handler)
+            handler.close()
+
+
+class _NoBar:
+    def update(self, n: int) -> None:
+        pass
+
+    def set_postfix(self, **kwargs: Any) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _progress(start: int, total: int, enabled: bool):
+    if not enabled:
+        return _NoBar()
+    from tqdm import tqdm
+    return tqdm(total=total, initial=start, desc="tokenizer", unit="step", dynamic_ncols=True)
+
+
+def train_tokenizer(doc: Mapping[str, Any], out_dir: str, data_dir: Optional[str] = None,
+                    resume: bool = False, max_minutes: Optional[float] = None,
+                    max_steps: Optional[int] = None, progress: bool = True) -> Dict[str, Any]:
+    """Train (or resume) a tokenizer run; returns a summary dict."""
+    trainer = TokenizerTrainer(doc, out_dir, data_dir, resume, progress)
+    try:
+        return trainer.run(max_minutes, max_steps)
+    finally:
+        trainer.close()
+
+
+def describe(doc: Mapping[str, Any]) -> Dict[str, Any]:
+    """Parameter counts of the model a config builds (for docs and the bench)."""
+    model_cfg, loss_cfg, train_cfg = parse_config(doc)
+    model = HOITokenizer(model_cfg)
+    trainable = sum(p.numel() for p in model.parameters() if p.requires_grad)
+    frozen = sum(p.numel() for p in model.parameters() if not p.requires_grad)
+    return dict(trainable=trainable, frozen=frozen, model=asdict(model_cfg),
+                downsample=model_cfg.downsample, steps=train_cfg.steps,
+                log10_params=math.log10(max(trainable, 1)))

@@ -1,0 +1,247 @@
+"""Robot hand descriptions: a YAML config next to a URDF (one per side).
+
+YAML schema (``config/hands/<hand>.yaml``; a user's file in the same schema works as is)::
+
+    name: allegro                 # required, the hand's name
+    urdf:                         # required: one URDF per side (paths relative to the YAML)
+      right: ../../sim/hands/allegro_right.urdf
+      left: ../../sim/hands/allegro_left.urdf
+    base_link: palm               # required: the link whose frame is the human wrist frame
+                                  # (x wrist->fingertips, y pinky->thumb on the right hand,
+                                  # palm facing -z; the left hand mirrored)
+    fingertips: [link_3.0_tip, ...]   # required: fingertip links (error is measured here)
+    keypoint_links:               # required: human keypoint (core.hand.KEYPOINT_NAMES) ->
+      index_tip: link_3.0_tip     # robot link; the targets of retargeting
+      index_pip: link_2.0
+    keypoint_weights: {}          # optional weight per keypoint (default: tips 1, others 0.1)
+    scaling: 1.34                 # optional robot/human size ratio applied to the keypoints
+    low_pass_alpha: 0.5           # optional, 0 < alpha <= 1 (1 = no filtering)
+    max_velocity: 4.0             # optional rad/s bound, min'd with each URDF velocity limit
+    hold_joints: {WRJ1: 0.0}      # optional: joints kept at a value (not retargeted)
+    dex_retargeting: {}           # optional extra keys passed to dex-retargeting's config
+
+Every link and joint the YAML names is checked against the URDF; a URDF that does not
+parse, a missing link or joint, or an unknown hand name raise InvalidInput naming it.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any, Dict, List, Optional
+
+import numpy as np
+import yaml
+
+from ..core.errors import UNKNOWN_HAND, HOIError, InvalidInput
+from ..core.hand import KEYPOINT_NAMES
+from .retarget_kinematics import Kinematics, UrdfModel, parse_urdf
+
+SIDES = ("right", "left")
+DEFAULT_TIP_WEIGHT, DEFAULT_OTHER_WEIGHT = 1.0, 0.1
+HANDS_DIR_ENV = "HOIGPT_HANDS_DIR"
+
+
+def hands_config_dirs() -> List[str]:
+    """Folders searched for ``<hand>.yaml``: $HOIGPT_HANDS_DIR, the source tree, ament share."""
+    dirs = []
+    if os.environ.get(HANDS_DIR_ENV):
+        dirs.append(os.environ[HANDS_DIR_ENV])
+    dirs.append(os.path.normpath(os.path.join(os.path.dirname(__file__), "..", "..",
+                                              "config", "hands")))
+    try:  # installed with colcon: share/hoigpt_ros/config/hands
+        from ament_index_python.packages import get_package_share_directory
+        dirs.append(os.path.join(get_package_share_directory("hoigpt_ros"), "config", "hands"))
+    except Exception:  # noqa: BLE001 - no ament index or package not installed
+        pass
+    return [d for d in dirs if os.path.isdir(d)]
+
+
+def list_hands() -> List[str]:
+    """Names of the shipped (and $HOIGPT_HANDS_DIR) hands, sorted."""
+    names = set()
+    for folder in hands_config_dirs():
+        names.update(os.path.splitext(os.path.basename(p))[0]
+                     for p in glob.glob(os.path.join(folder, "*.yaml")))
+    return sorted(names)
+
+
+@dataclass
+class RobotHand:
+    """One side of a robot hand, ready for retargeting.
+
+    ``joint_names`` are the actuated joints (the trajectory's columns, URDF tree order);
+    ``all_joint_names`` include mimic joints. Limits and velocities are per actuated joint.
+    """
+
+    name: str
+    side: str
+    urdf_path: str
+    yaml_path: str
+    base_link: str
+    joint_names: List[str]
+    all_joint_names: List[str]
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity_limit: np.ndarray
+    fingertip_links: List[str]
+    keypoint_links: Dict[str, str]
+    keypoint_weights: Dict[str, float]
+    scaling: float = 1.0
+    low_pass_alpha: float = 1.0
+    hold_joints: Dict[str, float] = field(default_factory=dict)
+    mimic: Dict[str, tuple] = field(default_factory=dict)
+    dex_retargeting: Dict[str, Any] = field(default_factory=dict)
+    model: Optional[UrdfModel] = field(default=None, repr=False)
+
+    @cached_property
+    def kinematics(self) -> Kinematics:
+        """Batched numpy FK of the URDF (free variables = ``joint_names``)."""
+        return Kinematics(self.model if self.model is not None else parse_urdf(self.urdf_path))
+
+    @property
+    def num_joints(self) -> int:
+        """Number of actuated joints J."""
+        return len(self.joint_names)
+
+    @property
+    def keypoint_indices(self) -> np.ndarray:
+        """MANO-order indices of the human keypoints in ``keypoint_links`` (dict order)."""
+        return np.array([KEYPOINT_NAMES.index(k) for k in self.keypoint_links], dtype=int)
+
+    @property
+    def fingertip_keypoints(self) -> List[str]:
+        """The human keypoint mapped to each fingertip link (same order)."""
+        by_link = {link: kp for kp, link in self.keypoint_links.items()}
+        return [by_link[link] for link in self.fingertip_links]
+
+    def clip(self, q: np.ndarray) -> np.ndarray:
+        """Clamp (..., J) joint values into the limits."""
+        return np.clip(q, self.lower, self.upper)
+
+    def neutral(self) -> np.ndarray:
+        """A mid-range pose (held joints at their values), shape (J,)."""
+        q = 0.5 * (self.lower + self.upper)
+        for joint, value in self.hold_joints.items():
+            q[self.joint_names.index(joint)] = value
+        return q
+
+    def fingertip_positions(self, q: np.ndarray) -> np.ndarray:
+        """(T, F, 3) fingertip positions in the base frame for (T, J) joint values."""
+        return self.kinematics.link_positions(q, self.fingertip_links)
+
+
+# ---------------------------------------------------------------------------- loading
+def _resolve_yaml(name_or_path: str) -> str:
+    if name_or_path.endswith((".yaml", ".yml")) or os.sep in name_or_path:
+        if not os.path.isfile(name_or_path):
+            raise InvalidInput(f"no such hand config file: {name_or_path}", "hand")
+        return os.path.abspath(name_or_path)
+    for folder in hands_config_dirs():
+        path = os.path.join(folder, f"{name_or_path}.yaml")
+        if os.path.isfile(path):
+            return path
+    raise HOIError(f"unknown robot hand {name_or_path!r}; known: {', '.join(list_hands())} "
+                   "(or pass a path to a hand YAML)", "hand", UNKNOWN_HAND)
+
+
+def _read_yaml(path: str) -> Dict[str, Any]:
+    try:
+        with open(path, "r", encoding="utf-8") as fh:
+            data = yaml.safe_load(fh)
+    except (OSError, yaml.YAMLError) as exc:
+        raise InvalidInput(f"cannot read hand config {path}: {exc}", "hand") from None
+    if not isinstance(data, dict):
+        raise InvalidInput(f"{path}: expected a mapping at the top level", "hand")
+    for key in ("name", "urdf", "base_link", "fingertips", "keypoint_links"):
+        if key not in data:
+            raise InvalidInput(f"{path}: missing required key {key!r}", key)
+    return data
+
+
+def _urdf_for_side(data: Dict[str, Any], yaml_path: str, side: str) -> str:
+    urdf = data["urdf"]
+    rel = urdf.get(side) if isinstance(urdf, dict) else urdf
+    if not rel:
+        raise InvalidInput(f"{yaml_path}: no URDF for side {side!r}", "urdf")
+    path = rel if os.path.isabs(rel) else os.path.join(os.path.dirname(yaml_path), rel)
+    path = os.path.normpath(path)
+    if not os.path.isfile(path):
+        raise InvalidInput(f"{yaml_path}: URDF file not found: {path}", "urdf")
+    return path
+
+
+def _check_names(yaml_path: str, model: UrdfModel, data: Dict[str, Any]) -> None:
+    links = set(model.links)
+    named_links = [("base_link", data["base_link"])]
+    named_links += [("fingertips", link) for link in data["fingertips"]]
+    named_links += [(f"keypoint_links.{k}", v) for k, v in data["keypoint_links"].items()]
+    for key, link in named_links:
+        if link not in links:
+            raise InvalidInput(f"{yaml_path}: link {link!r} not in {model.path}", key)
+    if data["base_link"] != model.root:
+        raise InvalidInput(f"{yaml_path}: base_link {data['base_link']!r} must be the URDF "
+                           f"root link {model.root!r}", "base_link")
+    for kp in data["keypoint_links"]:
+        if kp not in KEYPOINT_NAMES:
+            raise InvalidInput(f"{yaml_path}: unknown human keypoint {kp!r}; one of "
+                               f"{', '.join(KEYPOINT_NAMES)}", "keypoint_links")
+    for tip in data["fingertips"]:
+        if tip not in data["keypoint_links"].values():
+            raise InvalidInput(f"{yaml_path}: fingertip {tip!r} is mapped to no keypoint",
+                               "fingertips")
+    actuated = {j.name for j in model.moving_joints if j.mimic is None}
+    for joint in (data.get("hold_joints") or {}):
+        if joint not in actuated:
+            raise InvalidInput(f"{yaml_path}: joint {joint!r} is not an actuated joint of "
+                               f"{model.path}", "hold_joints")
+
+
+def _number(data: Dict[str, Any], key: str, default: float, low: float, high: float,
+            yaml_path: str) -> float:
+    value = data.get(key, default)
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise InvalidInput(f"{yaml_path}: not a number: {value!r}", key) from None
+    if not low < value <= high:
+        raise InvalidInput(f"{yaml_path}: {value} outside ({low}, {high}]", key)
+    return value
+
+
+def load_hand(name_or_path: str, side: str = "right") -> RobotHand:
+    """Load a shipped hand by name (see :func:`list_hands`) or a hand YAML by path."""
+    if side not in SIDES:
+        raise InvalidInput(f"must be 'right' or 'left', got {side!r}", "side")
+    yaml_path = _resolve_yaml(str(name_or_path))
+    data = _read_yaml(yaml_path)
+    urdf_path = _urdf_for_side(data, yaml_path, side)
+    model = parse_urdf(urdf_path)
+    _check_names(yaml_path, model, data)
+    kin = Kinematics(model)
+    by_name = {j.name: j for j in model.moving_joints}
+    lower = np.array([by_name[n].lower for n in kin.actuated_joint_names])
+    upper = np.array([by_name[n].upper for n in kin.actuated_joint_names])
+    if not (np.isfinite(lower).all() and np.isfinite(upper).all() and (lower <= upper).all()):
+        raise InvalidInput(f"{urdf_path}: every actuated joint needs finite limits with "
+                           "lower <= upper", "urdf")
+    max_velocity = _number(data, "max_velocity", 4.0, 0.0, 1e3, yaml_path)
+    velocity = np.minimum([by_name[n].velocity for n in kin.actuated_joint_names], max_velocity)
+    weights = {kp: float((data.get("keypoint_weights") or {}).get(
+        kp, DEFAULT_TIP_WEIGHT if kp.endswith("_tip") else DEFAULT_OTHER_WEIGHT))
+        for kp in data["keypoint_links"]}
+    hand = RobotHand(
+        name=str(data["name"]), side=side, urdf_path=urdf_path, yaml_path=yaml_path,
+        base_link=data["base_link"], joint_names=list(kin.actuated_joint_names),
+        all_joint_names=list(kin.all_joint_names), lower=lower, upper=upper,
+        velocity_limit=velocity, fingertip_links=list(data["fingertips"]),
+        keypoint_links=dict(data["keypoint_links"]), keypoint_weights=weights,
+        scaling=_number(data, "scaling", 1.0, 0.0, 100.0, yaml_path),
+        low_pass_alpha=_number(data, "low_pass_alpha", 1.0, 0.0, 1.0, yaml_path),
+        hold_joints={k: float(v) for k, v in (data.get("hold_joints") or {}).items()},
+        mimic={j.name: j.mimic for j in model.moving_joints if j.mimic is not None},
+        dex_retargeting=dict(data.get("dex_retargeting") or {}), model=model)
+    hand.__dict__["kinematics"] = kin  # reuse the one built for validation
+    return hand

@@ -1,0 +1,244 @@
+"""URDF kinematic trees and batched numpy forward kinematics / position Jacobians.
+
+Only what retargeting needs: revolute, continuous, prismatic and fixed joints, ``<mimic>``
+couplings (``q = multiplier * q_source + offset``) and link frames. Every function works on
+a whole trajectory at once: joint arrays are (B, n) and results carry the leading B.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ..core.errors import InvalidInput
+
+MOVING_TYPES = ("revolute", "continuous", "prismatic")
+
+
+@dataclass
+class UrdfJoint:
+    name: str
+    kind: str
+    parent: str
+    child: str
+    origin: np.ndarray  # 4x4 in the parent link frame
+    axis: np.ndarray  # (3,) unit, joint frame
+    lower: float = -np.inf
+    upper: float = np.inf
+    velocity: float = np.inf
+    mimic: Optional[Tuple[str, float, float]] = None
+
+
+@dataclass
+class UrdfModel:
+    """A parsed URDF: joints in topological order from the single root link."""
+
+    name: str
+    root: str
+    links: List[str]
+    joints: List[UrdfJoint]
+    path: str = ""
+    _index: Dict[str, int] = field(default_factory=dict, repr=False)
+
+    @property
+    def moving_joints(self) -> List[UrdfJoint]:
+        """Joints with a degree of freedom (mimic joints included), in tree order."""
+        return [j for j in self.joints if j.kind in MOVING_TYPES]
+
+    def joint(self, name: str) -> UrdfJoint:
+        """The joint called ``name`` (KeyError if absent)."""
+        for j in self.joints:
+            if j.name == name:
+                return j
+        raise KeyError(name)
+
+
+def _floats(text: Optional[str], count: int, default: Sequence[float], what: str) -> np.ndarray:
+    if text is None:
+        return np.asarray(default, dtype=float)
+    try:
+        values = np.array([float(v) for v in text.split()])
+    except ValueError:
+        raise InvalidInput(f"{what}: not numbers: {text!r}", "urdf") from None
+    if values.shape != (count,):
+        raise InvalidInput(f"{what}: expected {count} numbers, got {text!r}", "urdf")
+    return values
+
+
+def _origin(node: ET.Element, what: str) -> np.ndarray:
+    out = np.eye(4)
+    origin = node.find("origin")
+    if origin is not None:
+        out[:3, :3] = Rotation.from_euler(
+            "xyz", _floats(origin.get("rpy"), 3, (0, 0, 0), what)).as_matrix()
+        out[:3, 3] = _floats(origin.get("xyz"), 3, (0, 0, 0), what)
+    return out
+
+
+def _parse_joint(node: ET.Element) -> UrdfJoint:
+    name = node.get("name") or ""
+    kind = node.get("type") or ""
+    parent, child = node.find("parent"), node.find("child")
+    if not name or parent is None or child is None:
+        raise InvalidInput(f"joint {name!r} needs a name, <parent> and <child>", "urdf")
+    what = f"joint {name}"
+    axis = _floats(node.find("axis").get("xyz") if node.find("axis") is not None else None,
+                   3, (1, 0, 0), what)
+    norm = np.linalg.norm(axis)
+    if kind in MOVING_TYPES and norm < 1e-9:
+        raise InvalidInput(f"{what}: zero axis", "urdf")
+    joint = UrdfJoint(name, kind, parent.get("link", ""), child.get("link", ""),
+                      _origin(node, what), axis / max(norm, 1e-12))
+    limit = node.find("limit")
+    if limit is not None and kind != "continuous":
+        joint.lower = float(limit.get("lower", "0"))
+        joint.upper = float(limit.get("upper", "0"))
+    if limit is not None and limit.get("velocity") is not None:
+        joint.velocity = float(limit.get("velocity"))
+    mimic = node.find("mimic")
+    if mimic is not None:
+        joint.mimic = (mimic.get("joint", ""), float(mimic.get("multiplier", "1")),
+                       float(mimic.get("offset", "0")))
+    return joint
+
+
+def parse_urdf(path: str) -> UrdfModel:
+    """Parse the URDF at ``path``; raise InvalidInput naming the file when it is not one."""
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise InvalidInput(f"cannot parse URDF {path}: {exc}", "urdf") from None
+    if root.tag != "robot":
+        raise InvalidInput(f"{path}: root element is <{root.tag}>, not <robot>", "urdf")
+    try:
+        links = [node.get("name", "") for node in root.findall("link")]
+        joints = [_parse_joint(node) for node in root.findall("joint")]
+    except (InvalidInput, ValueError) as exc:
+        raise InvalidInput(f"{path}: {exc}", "urdf") from None
+    return _ordered_model(root.get("name", ""), links, joints, path)
+
+
+def _ordered_model(name: str, links: List[str], joints: List[UrdfJoint],
+                   path: str) -> UrdfModel:
+    children = {j.child for j in joints}
+    roots = [link for link in links if link not in children]
+    if len(roots) != 1:
+        raise InvalidInput(f"{path}: expected one root link, found {roots}", "urdf")
+    missing = {j.parent for j in joints} | children
+    missing -= set(links)
+    if missing:
+        raise InvalidInput(f"{path}: joints name undefined links {sorted(missing)}", "urdf")
+    by_parent: Dict[str, List[UrdfJoint]] = {}
+    for j in joints:
+        by_parent.setdefault(j.parent, []).append(j)
+    ordered, stack = [], [roots[0]]
+    while stack:
+        link = stack.pop()
+        for j in reversed(by_parent.get(link, [])):
+            ordered.append(j)
+            stack.append(j.child)
+    if len(ordered) != len(joints):
+        raise InvalidInput(f"{path}: the joints do not form a tree", "urdf")
+    names = {j.name for j in ordered}
+    for j in ordered:
+        if j.mimic is not None and j.mimic[0] not in names:
+            raise InvalidInput(f"{path}: joint {j.name} mimics unknown {j.mimic[0]}", "urdf")
+    return UrdfModel(name, roots[0], links, ordered, path)
+
+
+def _axis_rotations(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """(B, 3, 3) rotations by ``angles`` (B,) about the fixed unit ``axis``."""
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    s, c = np.sin(angles)[:, None, None], np.cos(angles)[:, None, None]
+    return np.eye(3) + s * k + (1.0 - c) * (k @ k)
+
+
+class Kinematics:
+    """Batched FK and position Jacobians of a :class:`UrdfModel`.
+
+    The free variables ``q`` (B, n) are the *actuated* joints (moving joints that are not
+    mimics); mimic joints follow ``q_mimic = multiplier * q_source + offset``.
+    """
+
+    def __init__(self, model: UrdfModel) -> None:
+        self.model = model
+        moving = model.moving_joints
+        self.all_joint_names = [j.name for j in moving]
+        self.actuated_joint_names = [j.name for j in moving if j.mimic is None]
+        act_index = {n: i for i, n in enumerate(self.actuated_joint_names)}
+        # q_all = q_act @ coupling.T + offset (mimic chains resolved to their source)
+        self.coupling = np.zeros((len(moving), len(self.actuated_joint_names)))
+        self.offset = np.zeros(len(moving))
+        for i, j in enumerate(moving):
+            gain, off, source = 1.0, 0.0, j
+            while source.mimic is not None:
+                name, mult, add = source.mimic
+                gain, off = gain * mult, off * mult + add
+                source = model.joint(name)
+            if source.kind not in MOVING_TYPES:
+                raise InvalidInput(f"joint {j.name} mimics fixed {source.name}", "urdf")
+            self.coupling[i, act_index[source.name]] = gain
+            self.offset[i] = off
+        self._moving_index = {j.name: i for i, j in enumerate(moving)}
+        self.link_names = [model.root] + [j.child for j in model.joints]
+
+    def all_positions(self, q: np.ndarray) -> np.ndarray:
+        """Every moving joint's value (B, n_all) for actuated values ``q`` (B, n)."""
+        return q @ self.coupling.T + self.offset
+
+    def forward(self, q: np.ndarray) -> Dict[str, np.ndarray]:
+        """Link frames {link: (B, 4, 4)} in the root frame; also joint frames ('@joint')."""
+        q = np.atleast_2d(np.asarray(q, dtype=np.float64))
+        q_all = self.all_positions(q)
+        batch = q.shape[0]
+        frames = {self.model.root: np.broadcast_to(np.eye(4), (batch, 4, 4))}
+        for j in self.model.joints:
+            joint_frame = frames[j.parent] @ j.origin
+            motion = np.broadcast_to(np.eye(4), (batch, 4, 4)).copy()
+            if j.kind in ("revolute", "continuous"):
+                motion[:, :3, :3] = _axis_rotations(j.axis, q_all[:, self._moving_index[j.name]])
+            elif j.kind == "prismatic":
+                motion[:, :3, 3] = q_all[:, self._moving_index[j.name], None] * j.axis
+            if j.kind in MOVING_TYPES:
+                frames["@" + j.name] = joint_frame
+            frames[j.child] = joint_frame @ motion
+        return frames
+
+    def link_positions(self, q: np.ndarray, links: Sequence[str]) -> np.ndarray:
+        """(B, K, 3) origins of ``links`` in the root frame."""
+        frames = self.forward(q)
+        return np.stack([frames[name][:, :3, 3] for name in links], axis=1)
+
+    def ancestors(self, link: str) -> List[str]:
+        """Names of the moving joints between the root and ``link``."""
+        parent_joint = {j.child: j for j in self.model.joints}
+        out = []
+        while link in parent_joint:
+            j = parent_joint[link]
+            if j.kind in MOVING_TYPES:
+                out.append(j.name)
+            link = j.parent
+        return out
+
+    def positions_and_jacobian(self, q: np.ndarray, links: Sequence[str]
+                               ) -> Tuple[np.ndarray, np.ndarray]:
+        """Positions (B, K, 3) of ``links`` and their Jacobian (B, K, 3, n) w.r.t. ``q``."""
+        frames = self.forward(q)
+        batch = frames[self.model.root].shape[0]
+        pos = np.stack([frames[name][:, :3, 3] for name in links], axis=1)
+        jac_all = np.zeros((batch, len(links), 3, len(self.all_joint_names)))
+        for k, name in enumerate(links):
+            for joint_name in self.ancestors(name):
+                j = self.model.joint(joint_name)
+                frame = frames["@" + joint_name]
+                axis = frame[:, :3, :3] @ j.axis
+                col = self._moving_index[joint_name]
+                if j.kind == "prismatic":
+                    jac_all[:, k, :, col] = axis
+                else:
+                    jac_all[:, k, :, col] = np.cross(axis, pos[:, k] - frame[:, :3, 3])
+        return pos, jac_all @ self.coupling

@@ -1,0 +1,1 @@
+"""hoigpt_ros.runtime."""
