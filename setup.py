@@ -19,7 +19,7 @@ def tree(folder: str) -> list:
 
 
 NODES = [
-    "hoigpt_demo_node = hoigpt_ros.nodes.demo_node:main",
+    "plan_node = hoigpt_ros.nodes.plan_node:main",
     "sim_hand_node = hoigpt_ros.nodes.sim_hand_node:main",
 ]
 

@@ -256,7 +256,7 @@ def _check_side(side: str) -> str:
 
 
 def _scale_factor(scale: Any, like: Array) -> Array:
-    """Validated hand scale as a broadcastable array (scalar or (...))."""
+    """Validate the hand scale; return it as a broadcastable array (scalar or (...))."""
     if _is_torch(scale) and _is_torch(like):
         s = scale.to(dtype=like.dtype, device=like.device)
         bad = bool((~torch.isfinite(s) | (s <= 0)).any())
@@ -280,7 +280,7 @@ def _expand_scale(s: Array, extra: int) -> Array:
 
 
 def rest_template(side: str = "right", scale: float = 1.0) -> np.ndarray:
-    """The (21, 3) rest keypoints (MANO order) of ``side`` at ``scale``, metres."""
+    """Return the (21, 3) rest keypoints (MANO order) of ``side`` at ``scale``, metres."""
     _check_side(side)
     kp = REST_KEYPOINTS * float(scale)
     return kp * _MIRROR_VEC if side == "left" else kp
@@ -419,7 +419,7 @@ def _euler_angles(m: Array) -> Array:
 
 
 def _finger_rotmats(rotmats: Array) -> Array:
-    """The 15 finger rotations of (..., 16|15, 3, 3)."""
+    """Return the 15 finger rotations of (..., 16|15, 3, 3)."""
     if tuple(rotmats.shape[-2:]) != (3, 3) or rotmats.shape[-3] not in (15, 16):
         raise InvalidInput(f"must be (..., 15 or 16, 3, 3), got {tuple(rotmats.shape)}",
                            "rotmats")
@@ -593,9 +593,11 @@ def capsule_endpoints(fk: HandFK, side: Optional[str] = None) -> Tuple[Array, Ar
     return p0, p1, _const(_CAP_RADII, p0) * s
 
 
-def hand_capsules(fk: HandFK, side: Optional[str] = None) -> List[Tuple[str, Array, Array,
-                                                                         Any]]:
-    """The hand as capsules: a list of ``(name, p0 (..., 3), p1 (..., 3), radius)``.
+CapsuleList = List[Tuple[str, Array, Array, Any]]
+
+
+def hand_capsules(fk: HandFK, side: Optional[str] = None) -> CapsuleList:
+    """Return the hand as capsules: a list of ``(name, p0 (..., 3), p1 (..., 3), radius)``.
 
     ``radius`` is a float for a scalar hand scale, else a (...) array.
     """
@@ -683,7 +685,7 @@ def _rest_palm_sdf(points: np.ndarray) -> np.ndarray:
 
 @functools.lru_cache(maxsize=1)
 def surface_layout() -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The fixed right-hand sample layout at rest, scale 1.
+    """Return the fixed right-hand sample layout at rest, scale 1.
 
     Returns ``(points (P, 3), normals (P, 3), joint (P,), capsule (P,))``. Palm samples
     buried inside another palm capsule are dropped (the palm is one rigid part, so that

@@ -113,7 +113,6 @@ def matrix_to_quaternion(m: Array) -> Array:
     Uses the branch with the largest diagonal term for numerical stability.
     """
     m = _as_float(m)
-    xp = _xp(m)
     m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
     trace = m00 + m11 + m22
     candidates = [

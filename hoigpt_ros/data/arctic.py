@@ -154,21 +154,22 @@ def load_arctic_sequence(mano_npy: str, object_npy: str, description_txt: Option
     """Load one ARCTIC sequence as an :class:`HOISequence` at 30 fps.
 
     ``object_id`` defaults to the file-name prefix (``box_grab_01.mano.npy`` -> ``box``).
-    ``mano_model`` (optional, from :mod:`hoigpt_ros.core.mano`) gives the exact wrist
-    joint; otherwise the template J0 is used (see :mod:`hoigpt_ros.data.mano_params`).
+    ``mano_model`` (optional: ``{'left': ManoModel, 'right': ManoModel}`` from
+    :func:`hoigpt_ros.core.mano.load_mano_model`) gives the exact wrist joint and hand
+    scale by fitting; otherwise the template J0 is used (:mod:`.mano_params`).
     Without contact labels in ARCTIC, ``contact`` is taken from the description's
     segments (``meta['contact_source']`` says so); with no description it is all False.
     """
     mano = _load_mano_dict(mano_npy)
     obj7 = _load_object(object_npy)
-    hands = {}
-    shapes = []
+    hands, shapes, scales, info = {}, [], [], {}
     for side in ("left", "right"):
         p = _hand_params(mano, side, mano_npy)
-        hands[side] = mano_hand_feature(p["rot"], p["pose"], p["trans"], side,
-                                        shape=p["shape"], mano_model=mano_model,
-                                        source=f"{mano_npy} [{side}]")
+        hands[side], scale, info[side] = mano_hand_feature(
+            p["rot"], p["pose"], p["trans"], side, shape=p["shape"], mano_model=mano_model,
+            source=f"{mano_npy} [{side}]")
         shapes.append(p["shape"].reshape(-1, 10).mean(axis=0))
+        scales.append(scale)
     n = obj7.shape[0]
     for side, feat in hands.items():
         if feat.shape[0] != n:
@@ -177,7 +178,7 @@ def load_arctic_sequence(mano_npy: str, object_npy: str, description_txt: Option
     oid = object_id or _object_id_from_path(mano_npy)
     name = object_display_name(oid)
     meta: Dict[str, Any] = dict(source="arctic", mano_file=os.path.basename(mano_npy),
-                                wrist_joint="mano_model" if mano_model else "template_J0")
+                                mano_conversion=info)
     captions: List[str] = []
     contact = np.zeros((n, 2), dtype=bool)
     if description_txt is not None:
@@ -189,5 +190,6 @@ def load_arctic_sequence(mano_npy: str, object_npy: str, description_txt: Option
     seq = HOISequence(left=hands["left"], right=hands["right"],
                       object=arctic_object_feature(obj7), fps=ARCTIC_FPS, object_id=oid,
                       captions=captions, contact=contact, hand_shape=np.stack(shapes),
+                      hand_scale=np.asarray(scales),
                       meta=meta)
     return seq.validate()

@@ -95,6 +95,9 @@ def load_grab_sequence(npz_path: str, object_id: Optional[str] = None,
                        mano_model: Optional[Any] = None) -> HOISequence:
     """Load one GRAB sequence, downsampled to 30 fps and cropped to the contact span.
 
+    ``mano_model`` is optional, as in :func:`hoigpt_ros.data.arctic.load_arctic_sequence`
+    (GRAB's hand ``fullpose`` is used, so the PCA ``hand_pose`` is not needed).
+
     The caption is built from the file name (``mug_lift_1.npz`` -> ``"Lift the mug with
     right hand."``) with the hand wording taken from the contact labels.
     """
@@ -104,13 +107,15 @@ def load_grab_sequence(npz_path: str, object_id: Optional[str] = None,
     if step < 1 or abs(framerate / step - TARGET_FPS) > 0.5:
         raise InvalidInput(f"{npz_path}: framerate {framerate} is not a multiple of 30",
                            "framerate")
-    hands = {}
+    hands, scales, info = {}, [], {}
     for side, key in (("left", "lhand"), ("right", "rhand")):
-        hands[side] = mano_hand_feature(
-            _array(tree, f"{key}.params.global_orient", npz_path),
-            _array(tree, f"{key}.params.fullpose", npz_path),
-            _array(tree, f"{key}.params.transl", npz_path), side, mano_model=mano_model,
-            source=f"{npz_path} [{key}]")[::step]
+        feat, scale, info[side] = mano_hand_feature(
+            _array(tree, f"{key}.params.global_orient", npz_path)[::step],
+            _array(tree, f"{key}.params.fullpose", npz_path)[::step],
+            _array(tree, f"{key}.params.transl", npz_path)[::step], side,
+            mano_model=mano_model, source=f"{npz_path} [{key}]")
+        hands[side] = feat
+        scales.append(scale)
     orient = _array(tree, "object.params.global_orient", npz_path)
     transl = _array(tree, "object.params.transl", npz_path)
     if orient.ndim != 2 or orient.shape[1] != 3 or transl.shape != orient.shape:
@@ -132,8 +137,9 @@ def load_grab_sequence(npz_path: str, object_id: Optional[str] = None,
     caption = canonical_caption(action, object_display_name(oid), wording)
     meta = dict(source="grab", file=os.path.basename(npz_path), action=action,
                 segments=[dict(verb=action, start=0, end=len(contact), hands=wording)],
-                crop=[window.start * step, window.stop * step], source_fps=framerate)
+                crop=[window.start * step, window.stop * step], source_fps=framerate,
+                mano_conversion=info)
     seq = HOISequence(left=hands["left"][window], right=hands["right"][window],
                       object=obj[window], fps=TARGET_FPS, object_id=oid, captions=[caption],
-                      contact=contact, meta=meta)
+                      contact=contact, hand_scale=np.asarray(scales), meta=meta)
     return seq.validate()

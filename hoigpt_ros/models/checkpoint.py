@@ -41,7 +41,8 @@ def save_model_dir(directory: str, model: HOITokenizer, normalizer: Normalizer,
     state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
     _atomic_write(os.path.join(directory, WEIGHTS_FILE),
                   lambda p: save_file(state, p, metadata={"format": FORMAT}))
-    doc = dict(format=FORMAT, version=FORMAT_VERSION, **dict(config))
+    doc: Dict[str, Any] = dict(format=FORMAT, version=FORMAT_VERSION)
+    doc.update({k: v for k, v in dict(config).items() if k not in ("format", "version")})
     doc["model"] = model.config.to_dict()
     doc["meta"] = dict(meta)
 

@@ -39,13 +39,14 @@ class LossConfig:
     recon_object: float = 1.0
     velocity: float = 0.5
     commit: float = 0.02
-    penetration: float = 1.0      # lambda (eq. 7)
+    penetration: float = 0.1      # lambda (eq. 7), on squared centimetres
     contact_approach: float = 0.1  # beta
     contact_region: float = 0.1   # gamma
     approach_threshold_m: float = 0.02  # phi (eq. 5)
     contact_threshold_m: float = 0.005  # tau (eq. 6)
-    geo_frames: int = 8
+    geo_frames: int = 4
     geo_object_points: int = 256
+    geo_hand_points: int = 256
     geo_start_step: int = 0
     mask_prob: float = 0.1
 
@@ -78,10 +79,10 @@ class LossConfig:
 def geometry_available() -> bool:
     """Whether the hand FK and geometric losses of ``hoigpt_ros.core`` are importable."""
     try:
-        from ..core import geometry, hand  # noqa: F401
+        from ..core import geometry, hand
     except ImportError:
         return False
-    return hasattr(hand, "hand_fk_from_feature") and hasattr(geometry, "geometric_loss")
+    return hasattr(hand, "hand_surface") and hasattr(geometry, "geometric_loss")
 
 
 def _smooth_l1_pair(pred: torch.Tensor, target: torch.Tensor, weight: torch.Tensor
@@ -133,61 +134,44 @@ class TokenizerObjective(nn.Module):
         return total, parts
 
     # ------------------------------------------------------------ geometry
-    def _pick(self, pred: torch.Tensor, frames: torch.Tensor, points: torch.Tensor,
-              weight: torch.Tensor, gen: Optional[torch.Generator]):
-        """Random real frames (B*F) and object-point subsets for the geometric terms."""
-        b, t, _ = frames.shape
+    def _pick(self, pred: torch.Tensor, frames: torch.Tensor, weight: torch.Tensor,
+              gen: Optional[torch.Generator]):
+        """``geo_frames`` random frames per window (real frames first): (B, F, 208) x 2."""
+        b, t, dim = frames.shape
         count = max(1, min(self.loss_cfg.geo_frames, t))
-        score = torch.rand(b, t, generator=gen) + 2.0 * weight  # real frames first
+        score = torch.rand(b, t, generator=gen) + 2.0 * weight
         idx = score.topk(count, dim=1).indices
-        gather = idx[..., None].expand(-1, -1, frames.shape[-1])
-        n_obj = min(self.loss_cfg.geo_object_points, points.shape[1])
-        pidx = torch.randperm(points.shape[1], generator=gen)[:n_obj]
-        return (torch.gather(pred, 1, gather).reshape(b * count, -1),
-                torch.gather(frames, 1, gather).reshape(b * count, -1),
-                points[:, pidx].repeat_interleave(count, dim=0), count)
+        gather = idx[..., None].expand(-1, -1, dim)
+        return (torch.gather(pred, 1, gather), torch.gather(frames, 1, gather),
+                torch.gather(weight, 1, idx) > 0)
 
     def _geometric(self, pred: torch.Tensor, frames: torch.Tensor, points: torch.Tensor,
                    weight: torch.Tensor, hand_scale: torch.Tensor,
                    gen: Optional[torch.Generator]) -> Dict[str, torch.Tensor]:
         from ..core import geometry, hand
         cfg = self.loss_cfg
-        pred_f, gt_f, pts, count = self._pick(pred, frames, points, weight, gen)
-        obj_pts, obj_nrm = transform_object_points(pts[..., :3], pts[..., 3:], pred_f[:, 198:])
-        totals = {"penetration": 0.0, "contact_approach": 0.0, "contact_region": 0.0}
+        pred_f, gt_f, valid = self._pick(pred, frames, weight, gen)
+        pidx = torch.randperm(points.shape[1], generator=gen)[:cfg.geo_object_points]
+        obj_pts, obj_nrm = geometry.transform_object_points(
+            points[:, pidx, :3], pred_f[..., 2 * HAND_DIM:], normals=points[:, pidx, 3:])
+        hidx = None
+        totals: Dict[str, torch.Tensor] = {}
         for s, side in enumerate(HAND_SIDES):
             cols = slice(s * HAND_DIM, (s + 1) * HAND_DIM)
-            scale = hand_scale[:, s].repeat_interleave(count)
-            fk = hand.hand_fk_from_feature(pred_f[:, cols], side, scale)
+            scale = hand_scale[:, s:s + 1].expand(-1, pred_f.shape[1])
+            fk = hand.hand_fk_from_feature(pred_f[..., cols], side, scale)
             verts = hand.hand_surface(fk, side)[0]
+            if hidx is None:  # the same surface subset for both hands and for the GT
+                hidx = torch.randperm(verts.shape[-2], generator=gen)[:cfg.geo_hand_points]
             with torch.no_grad():
-                gt_verts = hand.hand_surface(
-                    hand.hand_fk_from_feature(gt_f[:, cols], side, scale), side)[0]
+                gt_fk = hand.hand_fk_from_feature(gt_f[..., cols], side, scale)
+                gt_verts = hand.hand_surface(gt_fk, side)[0][..., hidx, :]
             terms = geometry.geometric_loss(
-                CM * verts, CM * fk.joints, CM * gt_verts, CM * obj_pts, obj_nrm,
-                lam=1.0, beta=1.0, gamma=1.0, phi=CM * cfg.approach_threshold_m,
-                tau=CM * cfg.contact_threshold_m)
-            for key, value in _loss_terms(terms).items():
-                totals[key] = totals[key] + value / len(HAND_SIDES)
-        return {k: torch.as_tensor(v, dtype=frames.dtype) for k, v in totals.items()}
-
-
-def _loss_terms(terms: Any) -> Dict[str, torch.Tensor]:
-    """Normalise what ``geometry.geometric_loss`` returns to the three named terms."""
-    if isinstance(terms, Mapping):
-        get = terms.get
-        return {"penetration": get("penetration", get("pen")),
-                "contact_approach": get("contact_approach", get("approach")),
-                "contact_region": get("contact_region", get("region"))}
-    if isinstance(terms, (tuple, list)) and len(terms) >= 2 and isinstance(terms[1], Mapping):
-        return _loss_terms(terms[1])
-    raise TypeError(f"unexpected geometric_loss result {type(terms).__name__}")
-
-
-def transform_object_points(points: torch.Tensor, normals: torch.Tensor,
-                            obj_feat: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
-    """Canonical (B, N, 3) points/normals moved by (B, 10) object features (rigid part)."""
-    from ..core.rotations import rotation_6d_to_matrix
-    rmat = rotation_6d_to_matrix(obj_feat[:, 3:9])
-    moved = points @ rmat.transpose(1, 2) + obj_feat[:, None, :3]
-    return moved, normals @ rmat.transpose(1, 2)
+                CM * verts[..., hidx, :], CM * fk.keypoints, CM * gt_verts, CM * obj_pts,
+                obj_nrm, phi=CM * cfg.approach_threshold_m, tau=CM * cfg.contact_threshold_m,
+                mask=valid)
+            for key, value in (("penetration", terms.penetration),
+                               ("contact_approach", terms.contact),
+                               ("contact_region", terms.region)):
+                totals[key] = totals.get(key, 0.0) + value / len(HAND_SIDES)
+        return totals

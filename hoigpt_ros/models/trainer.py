@@ -300,7 +300,7 @@ class TokenizerTrainer:
             torch.nn.utils.clip_grad_norm_(self.model.parameters(), cfg.grad_clip)
         self.optimizer.step()
         self.step += 1
-        return {k: float(v) for k, v in parts.items()}
+        return {k: float(v.detach()) for k, v in parts.items()}
 
     @torch.no_grad()
     def validate(self) -> Dict[str, float]:

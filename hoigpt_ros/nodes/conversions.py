@@ -162,6 +162,74 @@ def msg_to_sequence(msg: HOISequenceMsg, field: str = "sequence") -> HOISequence
         raise InvalidInput(exc.message, field) from exc
 
 
+# ------------------------------------------------------------ robot results
+def trajectory_to_msg(results: dict, header=None):
+    """``{side: RetargetResult}`` to ``trajectory_msgs/JointTrajectory``.
+
+    One side keeps the URDF joint names; ``both`` prefixes them ``left/`` and ``right/``
+    (the two hands' URDFs share joint names) and uses the right hand's time base.
+    """
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    sides = sorted(results, key=lambda s: s != "left")
+    msg = JointTrajectory()
+    if header is not None:
+        msg.header = header
+    prefix = len(sides) > 1
+    base = results[sides[-1]]
+    names, positions, velocities = [], [], []
+    for side in sides:
+        r = results[side]
+        if r.num_frames != base.num_frames:
+            raise InvalidInput("left and right trajectories differ in length", "results")
+        names += [f"{side}/{n}" if prefix else n for n in r.joint_names]
+        positions.append(np.asarray(r.positions, dtype=np.float64))
+        velocities.append(np.asarray(r.velocities, dtype=np.float64))
+    q, dq = np.concatenate(positions, axis=1), np.concatenate(velocities, axis=1)
+    msg.joint_names = names
+    msg.points = [JointTrajectoryPoint(positions=q[i].tolist(), velocities=dq[i].tolist(),
+                                       time_from_start=seconds_to_duration(t))
+                  for i, t in enumerate(base.time_from_start)]
+    return msg
+
+
+def wrist_poses_to_msgs(results: dict, header=None) -> list:
+    """Wrist paths as ``geometry_msgs/PoseStamped`` (stamp = header stamp + time_from_start)."""
+    from geometry_msgs.msg import PoseStamped
+
+    out = []
+    for side in sorted(results, key=lambda s: s != "left"):
+        r = results[side]
+        for t, pose in zip(r.time_from_start, r.wrist_poses):
+            msg = PoseStamped()
+            if header is not None:
+                msg.header.frame_id = header.frame_id
+                stamp_ns = header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+                stamp_ns += int(round(float(t) * 1e9))
+                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+            msg.header.frame_id = msg.header.frame_id or "world"
+            p, o = msg.pose.position, msg.pose.orientation
+            p.x, p.y, p.z, o.x, o.y, o.z, o.w = (float(v) for v in pose)
+            out.append(msg)
+    return out
+
+
+def report_to_msg(report, header=None):
+    """``robot.verification.VerificationReport`` to ``hoigpt_msgs/VerificationReport``."""
+    from hoigpt_msgs.msg import VerificationCheck, VerificationReport
+
+    msg = VerificationReport(passed=bool(report.passed), hand=str(report.hand),
+                             timestep=float(report.timestep), sim_time=float(report.sim_time_s),
+                             wall_time=float(report.wall_time_s))
+    if header is not None:
+        msg.header = header
+    msg.checks = [VerificationCheck(name=c.name, side=c.side, value=float(c.value),
+                                    threshold=float(c.threshold), unit=c.unit,
+                                    passed=bool(c.passed)) for c in report.checks]
+    msg.summary = "passed" if report.passed else report.reason()
+    return msg
+
+
 def header_or_default(header: Optional[object], frame_id: str = "world"):
     """Copy an input header to an output (REFERENCE: copy input headers to outputs)."""
     from std_msgs.msg import Header
@@ -175,4 +243,5 @@ def header_or_default(header: Optional[object], frame_id: str = "world"):
 
 
 __all__ = ["sequence_to_msg", "msg_to_sequence", "hand_to_msg", "msg_to_hand", "pose_to_msg",
-           "msg_to_pose", "duration_to_seconds", "seconds_to_duration", "header_or_default"]
+           "msg_to_pose", "duration_to_seconds", "seconds_to_duration", "header_or_default",
+           "trajectory_to_msg", "wrist_poses_to_msgs", "report_to_msg"]

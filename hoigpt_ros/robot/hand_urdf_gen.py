@@ -35,7 +35,7 @@ CLEARANCE = 0.002  # m between geometry that MuJoCo would otherwise report in co
 
 
 def transform(xyz: Sequence[float] = (0, 0, 0), rpy: Sequence[float] = (0, 0, 0)) -> np.ndarray:
-    """A 4x4 homogeneous transform from a translation and URDF roll-pitch-yaw."""
+    """Build a 4x4 homogeneous transform from a translation and URDF roll-pitch-yaw."""
     out = np.eye(4)
     out[:3, :3] = Rotation.from_euler("xyz", rpy).as_matrix()
     out[:3, 3] = xyz
@@ -115,7 +115,7 @@ class Segment:
 
 
 def phalanx(length: float, radius: float, next_length: float = 1.0) -> List[Geom]:
-    """A capsule-like phalanx along +x: a cylinder with a sphere at its far end.
+    """Build a capsule-like phalanx along +x: a cylinder with a sphere at its far end.
 
     MuJoCo skips contacts between a parent and its child only, so a link followed by a
     zero-length link (two joints at one point) stops ``radius`` short of the joint and
@@ -126,15 +126,15 @@ def phalanx(length: float, radius: float, next_length: float = 1.0) -> List[Geom
         return []
     if next_length < radius + CLEARANCE:
         short = max(length - radius - CLEARANCE, 1e-3)
-        return [Geom("cylinder", (radius, short), transform((short / 2.0, 0, 0),
-                                                             (0, np.pi / 2.0, 0)))]
+        pose = transform((short / 2.0, 0, 0), (0, np.pi / 2.0, 0))
+        return [Geom("cylinder", (radius, short), pose)]
     body = transform((length / 2.0, 0, 0), (0, np.pi / 2.0, 0))
     return [Geom("cylinder", (radius, length), body),
             Geom("sphere", (radius,), transform((length, 0, 0)))]
 
 
 def palm_box(knuckle_x: float, radius: float, width: float, thickness: float) -> Geom:
-    """The palm: a box from the wrist up to ``radius`` short of the nearest knuckle."""
+    """Build the palm: a box from the wrist to ``radius`` short of the nearest knuckle."""
     length = knuckle_x - radius - CLEARANCE
     return Geom("box", (length, width, thickness), transform((length / 2.0, 0, 0)))
 
@@ -166,8 +166,11 @@ ADDUCT = (0.0, 0.0, -1.0)  # thumb adduction: swings the thumb toward the index 
 
 
 def thumb_rpy(yaw: float, roll: float) -> Tuple[float, float, float]:
-    """Thumb frame after the opposition joint: x along the resting thumb (``yaw`` from the
-    palm's long axis toward the thumb side), z rolled by ``roll`` toward the nail side."""
+    """Return the thumb frame's roll-pitch-yaw after the opposition joint.
+
+    x runs along the resting thumb (``yaw`` from the palm's long axis toward the thumb
+    side) and z is rolled by ``roll`` toward the nail side.
+    """
     rot = Rotation.from_euler("z", yaw) * Rotation.from_euler("x", roll)
     return tuple(float(v) for v in rot.as_euler("xyz"))
 
@@ -226,8 +229,8 @@ def shadow() -> HandModel:
     split, so 24 joints with 20 actuated.
     """
     hand = HandModel("shadow")
-    hand.add_link("forearm", 0.3, [Geom("cylinder", (0.03, 0.06), transform((-0.045, 0, 0),
-                                                                           (0, np.pi / 2, 0)))])
+    forearm = transform((-0.045, 0, 0), (0, np.pi / 2, 0))
+    hand.add_link("forearm", 0.3, [Geom("cylinder", (0.03, 0.06), forearm)])
     hand.add_link("wrist", 0.1, [Geom("box", (0.03, 0.04, 0.025), transform((0.017, 0, 0)))])
     hand.joints.append(Joint("WRJ2", "forearm", "wrist", np.eye(4), axis=Z_AXIS,
                              lower=-0.524, upper=0.175, velocity=2.0, effort=10.0))
@@ -301,7 +304,7 @@ HANDS: Dict[str, Callable[[], HandModel]] = {
 
 # ---------------------------------------------------------------------------- mirroring
 def mirror(hand: HandModel) -> HandModel:
-    """The left hand: reflect every frame through the x-z plane (y -> -y)."""
+    """Make the left hand: reflect every frame through the x-z plane (y -> -y)."""
     def refl(pose: np.ndarray) -> np.ndarray:
         out = np.eye(4)
         out[:3, :3] = MIRROR @ pose[:3, :3] @ MIRROR

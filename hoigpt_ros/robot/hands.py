@@ -18,6 +18,10 @@ YAML schema (``config/hands/<hand>.yaml``; a user's file in the same schema work
     low_pass_alpha: 0.5           # optional, 0 < alpha <= 1 (1 = no filtering)
     max_velocity: 4.0             # optional rad/s bound, min'd with each URDF velocity limit
     hold_joints: {WRJ1: 0.0}      # optional: joints kept at a value (not retargeted)
+    finger_bases:                 # optional: human finger base keypoint -> robot link at the
+      index_mcp: link_0.0         # finger's first joint; the finger's targets are shifted so
+      thumb_cmc: link_12.0        # that the scaled human base lands on the robot's (robots
+                                  # space their fingers unlike a human hand)
     dex_retargeting: {}           # optional extra keys passed to dex-retargeting's config
 
 Every link and joint the YAML names is checked against the URDF; a URDF that does not
@@ -40,7 +44,7 @@ from ..core.hand import KEYPOINT_NAMES
 from .retarget_kinematics import Kinematics, UrdfModel, parse_urdf
 
 SIDES = ("right", "left")
-DEFAULT_TIP_WEIGHT, DEFAULT_OTHER_WEIGHT = 1.0, 0.1
+DEFAULT_TIP_WEIGHT, DEFAULT_OTHER_WEIGHT = 1.0, 0.02
 HANDS_DIR_ENV = "HOIGPT_HANDS_DIR"
 
 
@@ -94,6 +98,7 @@ class RobotHand:
     hold_joints: Dict[str, float] = field(default_factory=dict)
     mimic: Dict[str, tuple] = field(default_factory=dict)
     dex_retargeting: Dict[str, Any] = field(default_factory=dict)
+    finger_bases: Dict[str, str] = field(default_factory=dict)
     model: Optional[UrdfModel] = field(default=None, repr=False)
 
     @cached_property
@@ -122,11 +127,38 @@ class RobotHand:
         return np.clip(q, self.lower, self.upper)
 
     def neutral(self) -> np.ndarray:
-        """A mid-range pose (held joints at their values), shape (J,)."""
+        """Return a mid-range pose (held joints at their values), shape (J,)."""
         q = 0.5 * (self.lower + self.upper)
         for joint, value in self.hold_joints.items():
             q[self.joint_names.index(joint)] = value
         return q
+
+    @cached_property
+    def target_offsets(self) -> np.ndarray:
+        """(21, 3) shift added to the scaled human keypoints (``finger_bases``; else zero).
+
+        Every keypoint of a finger moves by ``robot base link (rest) - scaling * human base
+        keypoint (rest template)``; the wrist and unaligned fingers do not move.
+        """
+        from ..core.hand import REST_KEYPOINTS
+
+        offsets = np.zeros((len(KEYPOINT_NAMES), 3))
+        if not self.finger_bases:
+            return offsets
+        rest_q = self.clip(np.zeros(self.num_joints))[None]
+        robot = self.kinematics.link_positions(rest_q, list(self.finger_bases.values()))[0]
+        rest = REST_KEYPOINTS if self.side == "right" else REST_KEYPOINTS * [1.0, -1.0, 1.0]
+        for (kp, _), target in zip(self.finger_bases.items(), robot):
+            finger = kp.split("_")[0]
+            shift = target - self.scaling * rest[KEYPOINT_NAMES.index(kp)]
+            for i, name in enumerate(KEYPOINT_NAMES):
+                if name.startswith(finger + "_"):
+                    offsets[i] = shift
+        return offsets
+
+    def targets(self, keypoints: np.ndarray) -> np.ndarray:
+        """Scale and shift wrist-frame human keypoints (T, 21, 3) into the robot base frame."""
+        return self.scaling * keypoints + self.target_offsets
 
     def fingertip_positions(self, q: np.ndarray) -> np.ndarray:
         """(T, F, 3) fingertip positions in the base frame for (T, J) joint values."""
@@ -178,13 +210,15 @@ def _check_names(yaml_path: str, model: UrdfModel, data: Dict[str, Any]) -> None
     named_links = [("base_link", data["base_link"])]
     named_links += [("fingertips", link) for link in data["fingertips"]]
     named_links += [(f"keypoint_links.{k}", v) for k, v in data["keypoint_links"].items()]
+    named_links += [(f"finger_bases.{k}", v)
+                    for k, v in (data.get("finger_bases") or {}).items()]
     for key, link in named_links:
         if link not in links:
             raise InvalidInput(f"{yaml_path}: link {link!r} not in {model.path}", key)
     if data["base_link"] != model.root:
         raise InvalidInput(f"{yaml_path}: base_link {data['base_link']!r} must be the URDF "
                            f"root link {model.root!r}", "base_link")
-    for kp in data["keypoint_links"]:
+    for kp in list(data["keypoint_links"]) + list(data.get("finger_bases") or {}):
         if kp not in KEYPOINT_NAMES:
             raise InvalidInput(f"{yaml_path}: unknown human keypoint {kp!r}; one of "
                                f"{', '.join(KEYPOINT_NAMES)}", "keypoint_links")
@@ -242,6 +276,7 @@ def load_hand(name_or_path: str, side: str = "right") -> RobotHand:
         low_pass_alpha=_number(data, "low_pass_alpha", 1.0, 0.0, 1.0, yaml_path),
         hold_joints={k: float(v) for k, v in (data.get("hold_joints") or {}).items()},
         mimic={j.name: j.mimic for j in model.moving_joints if j.mimic is not None},
-        dex_retargeting=dict(data.get("dex_retargeting") or {}), model=model)
+        dex_retargeting=dict(data.get("dex_retargeting") or {}),
+        finger_bases=dict(data.get("finger_bases") or {}), model=model)
     hand.__dict__["kinematics"] = kin  # reuse the one built for validation
     return hand

@@ -17,16 +17,21 @@ servos of real hands hold their own weight, so gravity would only add a servo of
 
 from __future__ import annotations
 
+import functools
 import os
 import sys
-import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence
 
-import numpy as np
+# Headless by default: mujoco picks its GL backend when first imported, and the replay
+# video renders offscreen (EGL; use MUJOCO_GL=osmesa where EGL is missing).
+os.environ.setdefault("MUJOCO_GL", "egl")
+import xml.etree.ElementTree as ET  # noqa: E402
+from dataclasses import dataclass, field  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any, Dict, List, Optional, Sequence  # noqa: E402
 
-from ..core.errors import HOIError, InvalidInput, UNKNOWN_HAND
+import numpy as np  # noqa: E402
+
+from ..core.errors import HOIError, InvalidInput, UNKNOWN_HAND  # noqa: E402
 
 import mujoco  # noqa: E402  (after numpy so import errors name mujoco clearly)
 
@@ -135,7 +140,7 @@ class HandScene:
     options: SceneOptions
 
     def make_data(self) -> Any:
-        """A fresh ``mujoco.MjData`` for this scene."""
+        """Return a fresh ``mujoco.MjData`` for this scene."""
         return mujoco.MjData(self.model)
 
 
@@ -154,6 +159,14 @@ def resource_dir(*parts: str) -> Path:
 
 def _urdf_joint_table(urdf_path: str) -> Dict[str, Dict[str, Any]]:
     """Joint name -> {type, lower, upper, velocity, mimic} from a URDF file."""
+    if not os.path.exists(urdf_path):
+        raise InvalidInput(f"no such URDF: {urdf_path}", "urdf")
+    path = os.path.abspath(urdf_path)
+    return {k: dict(v) for k, v in _joint_table_cached(path, os.path.getmtime(path)).items()}
+
+
+@functools.lru_cache(maxsize=32)
+def _joint_table_cached(urdf_path: str, mtime: float) -> Dict[str, Dict[str, Any]]:
     try:
         root = ET.parse(urdf_path).getroot()
     except (OSError, ET.ParseError) as exc:
@@ -231,11 +244,12 @@ def _from_robot_hand(hand: Any, side: str) -> HandDescription:
     names = list(getattr(hand, "joint_names", []) or [])
     desc = _description(str(getattr(hand, "name", Path(urdf).stem)),
                         str(getattr(hand, "side", side) or side), urdf, names, table)
-    limits = getattr(hand, "limits", hand)  # limits may be a sub-record or attributes
-    for key in ("lower", "upper", "velocity"):
-        value = getattr(limits, key, None)
+    # The hand library's limits win over the URDF's (its YAML may narrow them).
+    for key, attr in (("lower", "lower"), ("upper", "upper"), ("velocity", "velocity_limit")):
+        value = getattr(hand, attr, None)
         if value is not None and np.shape(value) == (len(names),):
-            setattr(desc, key, np.asarray(value, dtype=np.float64))
+            setattr(desc, key, np.where(np.asarray(value, dtype=np.float64) > 0, value, np.inf)
+                    if key == "velocity" else np.asarray(value, dtype=np.float64))
     return desc
 
 
@@ -251,11 +265,11 @@ def object_geometry(obj: Any, name: str = "object") -> ObjectGeometry:
     return ObjectGeometry(primitives=[dict(p) for p in prims],
                           hinge=dict(hinge) if hinge else None,
                           mass=float(getattr(obj, "mass", 0.2) or 0.2),
-                          name=str(getattr(obj, "object_id", "") or getattr(obj, "name", name)))
+                          name=str(getattr(obj, "id", "") or getattr(obj, "name", name)))
 
 
 def object_for_sequence(seq: Any) -> Optional[ObjectGeometry]:
-    """The object of a sequence from ``meta['object_spec']`` or its ``object_id``; None if none."""
+    """Return the object of a sequence (``meta["object_spec"]`` or ``object_id``), or None."""
     spec = (getattr(seq, "meta", None) or {}).get("object_spec")
     if not spec and not getattr(seq, "object_id", ""):
         return None
@@ -266,6 +280,12 @@ def object_for_sequence(seq: Any) -> Optional[ObjectGeometry]:
 
 # --------------------------------------------------------------------------- building
 def _prepared_urdf(urdf_path: str) -> str:
+    path = os.path.abspath(urdf_path)
+    return _prepared_urdf_cached(path, os.path.getmtime(path))
+
+
+@functools.lru_cache(maxsize=32)
+def _prepared_urdf_cached(urdf_path: str, mtime: float) -> str:
     """URDF text with the MuJoCo compiler settings the scene relies on.
 
     ``fusestatic`` off keeps the base and fingertip links as bodies; ``discardvisual``
@@ -316,6 +336,9 @@ def _style_hand(body: Any, settings: ActuatorSettings, options: SceneOptions,
         geom.condim = 4
         geom.material = hand_default.geom.material
         geom.contype, geom.conaffinity = 1, 1
+        # Scripted replays step without contact forces, so a margin only widens what is
+        # reported; a free replay keeps margin 0 so contacts act only on real touch.
+        geom.margin = options.detection_margin if options.object_mode != "free" else 0.0
     for joint in body.find_all(mujoco.mjtObj.mjOBJ_JOINT):
         joint.armature = settings.armature
         # MuJoCo 4 stores damping as a polynomial (linear term first).

@@ -50,7 +50,7 @@ class UrdfModel:
         return [j for j in self.joints if j.kind in MOVING_TYPES]
 
     def joint(self, name: str) -> UrdfJoint:
-        """The joint called ``name`` (KeyError if absent)."""
+        """Return the joint called ``name`` (KeyError if absent)."""
         for j in self.joints:
             if j.name == name:
                 return j
@@ -135,12 +135,12 @@ def _ordered_model(name: str, links: List[str], joints: List[UrdfJoint],
     by_parent: Dict[str, List[UrdfJoint]] = {}
     for j in joints:
         by_parent.setdefault(j.parent, []).append(j)
-    ordered, stack = [], [roots[0]]
-    while stack:
-        link = stack.pop()
-        for j in reversed(by_parent.get(link, [])):
-            ordered.append(j)
-            stack.append(j.child)
+    ordered: List[UrdfJoint] = []
+    stack = list(reversed(by_parent.get(roots[0], [])))
+    while stack:  # depth-first, children in file order (the URDF's joint order per finger)
+        j = stack.pop()
+        ordered.append(j)
+        stack.extend(reversed(by_parent.get(j.child, [])))
     if len(ordered) != len(joints):
         raise InvalidInput(f"{path}: the joints do not form a tree", "urdf")
     names = {j.name for j in ordered}

@@ -62,7 +62,9 @@ def test_arctic_values_units_and_fps(arctic_files):
 def test_mano_frame_maps_onto_hand_model_frame(side):
     # MANO's flat template at identity: fingers along -x (right) / +x (left), thumb side
     # +z, back of the hand +y. Our FK of the converted pose must point the same way.
-    feat = mano_hand_feature(np.zeros((1, 3)), np.zeros((1, 45)), np.zeros((1, 3)), side)
+    feat, scale, info = mano_hand_feature(np.zeros((1, 3)), np.zeros((1, 45)),
+                                          np.zeros((1, 3)), side)
+    assert scale == 1.0 and info["wrist_joint"] == "template_J0"
     fk = hand_fk_from_feature(feat, side)
     wrist, middle_mcp, middle_tip = fk.keypoints[0, 0], fk.keypoints[0, 4], fk.keypoints[0, 17]
     along = (middle_tip - middle_mcp) / np.linalg.norm(middle_tip - middle_mcp)

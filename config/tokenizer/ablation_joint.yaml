@@ -1,0 +1,6 @@
+# Table 3 "w/o HOI-decomposed VQ": one encoder and one codebook over the whole 208-d frame.
+base: default.yaml
+name: ablation_joint
+description: w/o HOI-decomposed VQ (one joint codebook)
+model:
+  architecture: joint

@@ -1,0 +1,7 @@
+# Table 3 "w/o contact loss" (both contact terms, eq. 5 and 6).
+base: default.yaml
+name: ablation_no_contact
+description: w/o contact losses
+loss:
+  contact_approach: 0.0
+  contact_region: 0.0

@@ -1,0 +1,57 @@
+# HOI tokenizer: the hand-object-decomposed VQ-VAE of HOIGPT (sections 3.3-3.5).
+# Sized to train meaningfully in about an hour on a 2-core CPU (see MODEL_CARD /
+# `hoigpt bench tokenizer --train-step`); the paper's model is width 512, codebooks
+# 512 x 512, trained 2000 epochs on 32 A100s.
+name: default
+description: HOI-decomposed VQ-VAE with geometric losses (HOI Tokenizer, ours)
+model:
+  architecture: decomposed   # decomposed | joint
+  cross_condition: true      # hands decoded conditioned on the decoded object (eq. 2)
+  width: 128
+  depth: 3
+  dilation_growth: 3
+  down_t: 2                  # 2 -> 4x temporal down-sampling; 3 -> 8x
+  code_dim: 128
+  hand_codes: 512
+  object_codes: 512
+  joint_codes: 512
+  ema_mu: 0.99
+  reset_threshold: 1.0
+  pointnet_dim: 256
+  pointnet_seed: 0
+  num_points: 1024
+loss:
+  recon_hand: 1.0
+  recon_object: 1.0
+  velocity: 0.5
+  commit: 0.02
+  penetration: 0.1           # lambda, on squared cm
+  contact_approach: 0.1      # beta, on cm
+  contact_region: 0.1        # gamma
+  approach_threshold_m: 0.02 # phi
+  contact_threshold_m: 0.005 # tau
+  geo_frames: 4              # frames per window for the geometric terms
+  geo_object_points: 256
+  geo_hand_points: 256
+  geo_start_step: 1000       # reconstruction first, then the geometric terms
+  mask_prob: 0.1             # MAE-style zeroing of latent steps
+train:
+  steps: 4000
+  batch_size: 64
+  lr: 2.0e-4
+  weight_decay: 0.0
+  warmup_steps: 200
+  decay_at: [0.75]
+  decay_gamma: 0.1
+  grad_clip: 1.0
+  val_every: 250
+  val_batches: 4
+  ckpt_every: 250
+  log_every: 25
+  seed: 0
+  window: 64
+  stride: 16
+  threads: 0                 # 0: torch's default
+data:
+  corpus: null               # or pass --data CORPUS_DIR; without one: synthetic sequences
+  synthetic: {sequences: 64, frames: 128}

@@ -1,0 +1,251 @@
+"""``hoigpt`` subcommands of the HOI tokenizer.
+
+* ``hoigpt train tokenizer --config C [--data CORPUS] [--out RUN] [--resume]
+  [--max-minutes M]`` (also under ``torchrun --nproc_per_node=N -m hoigpt_ros ...``)
+* ``hoigpt tokenize SEQ.npz --model DIR --out tokens.json``
+* ``hoigpt detokenize tokens.json --model DIR --object-from SEQ.npz --out recon.npz``
+* ``hoigpt eval tokenizer --runs R1 R2 ... --data CORPUS --split test``
+* ``hoigpt export tokenizer --model DIR`` (ONNX graphs next to the weights)
+* ``hoigpt bench tokenizer [--model DIR]``
+
+``train``, ``eval`` and ``export`` are shared groups: another module may add its own
+``hoigpt train <name>``; :func:`group` reuses a group parser that already exists.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from typing import Any, Dict, List, Optional
+
+from ..core.errors import InvalidInput
+from ..core.sequence import HOISequence
+
+TOKENS_FORMAT = "hoigpt-tokens"
+_PKG_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def default_config_path() -> str:
+    """``config/tokenizer/default.yaml`` of the source tree or the installed share dir."""
+    candidates = [os.path.join(_PKG_ROOT, "config", "tokenizer", "default.yaml")]
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        candidates.append(os.path.join(get_package_share_directory("hoigpt_ros"), "config",
+                                       "tokenizer", "default.yaml"))
+    except (ImportError, LookupError, ValueError):
+        pass
+    for path in candidates:
+        if os.path.isfile(path):
+            return path
+    raise InvalidInput("no default tokenizer config found; pass --config", "config")
+
+
+def group(subparsers: Any, name: str, help_text: str) -> Any:
+    """The sub-subparsers of group ``name`` (``train``/``eval``/``export``), made once."""
+    parser = subparsers.choices.get(name)
+    if parser is None:
+        parser = subparsers.add_parser(name, help=help_text)
+        parser.set_defaults(func=lambda args, p=parser: (p.print_help(), 2)[1])
+    for action in parser._actions:  # reuse the group another module already made
+        if isinstance(action, argparse._SubParsersAction):
+            return action
+    return parser.add_subparsers(dest=f"{name}_target", metavar="TARGET")
+
+
+# --------------------------------------------------------------------- train
+def _train(args: argparse.Namespace) -> int:
+    from ..models.trainer import load_config, train_tokenizer
+    config_path = args.config or default_config_path()
+    doc = load_config(config_path)
+    name = os.path.splitext(os.path.basename(config_path))[0]
+    out = args.out or os.path.join("runs", "tokenizer", name)
+    summary = train_tokenizer(doc, out, args.data, args.resume, args.max_minutes,
+                              args.max_steps, progress=not args.no_progress)
+    if int(os.environ.get("RANK", "0")) == 0:
+        print(f"{summary['status']} at step {summary['step']} in {summary['seconds']:.0f} s; "
+              f"model directory: {out}")
+    return 0
+
+
+def _register_train(subparsers: Any) -> None:
+    p = group(subparsers, "train", "train a model").add_parser(
+        "tokenizer", help="train the HOI tokenizer (VQ-VAE)")
+    p.add_argument("--config", help="YAML config (default config/tokenizer/default.yaml)")
+    p.add_argument("--data", help="corpus directory (default: the config's data.corpus, "
+                   "else synthetic sequences)")
+    p.add_argument("--out", help="run directory (default runs/tokenizer/<config name>)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out")
+    p.add_argument("--max-minutes", type=float, help="stop (resumably) after this long")
+    p.add_argument("--max-steps", type=int, help="stop (resumably) after this many steps")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_train)
+
+
+# ------------------------------------------------------------ tokenize/detok
+def _load_sequence(path: str, field: str) -> HOISequence:
+    if not os.path.isfile(path):
+        raise InvalidInput(f"no such file: {path}", field)
+    return HOISequence.load(path).validate()
+
+
+def _tokenize(args: argparse.Namespace) -> int:
+    from ..models.runtime import TokenizerRuntime
+    seq = _load_sequence(args.sequence, "sequence")
+    rt = TokenizerRuntime(args.model, args.backend)
+    tokens = rt.encode(seq)
+    doc = dict(format=TOKENS_FORMAT, version=1, model=os.path.abspath(args.model),
+               architecture=rt.config.architecture, downsample=rt.config.downsample,
+               num_frames=seq.num_frames, fps=seq.fps, object_id=seq.object_id,
+               tokens={k: v.tolist() for k, v in tokens.items()},
+               lm_ids=rt.layout.flatten(tokens))
+    _write_json(args.out, doc)
+    print(f"{len(doc['lm_ids'])} LM ids ({len(next(iter(tokens.values())))} steps x "
+          f"{len(tokens)} streams) -> {args.out} [{rt.backend}]")
+    return 0
+
+
+def _write_json(path: str, doc: Dict[str, Any]) -> None:
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    with open(path, "w", encoding="utf-8") as fh:
+        json.dump(doc, fh)
+
+
+def read_tokens(path: str) -> Dict[str, Any]:
+    """A tokens JSON file written by ``hoigpt tokenize`` (errors name the field)."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            doc = json.load(fh)
+    except (OSError, ValueError) as exc:
+        raise InvalidInput(f"cannot read {path}: {exc}", "tokens") from exc
+    if not isinstance(doc, dict) or doc.get("format") != TOKENS_FORMAT:
+        raise InvalidInput(f"{path} is not a {TOKENS_FORMAT} file", "tokens")
+    if not isinstance(doc.get("tokens"), dict):
+        raise InvalidInput(f"{path} has no 'tokens' mapping", "tokens")
+    return doc
+
+
+def _detokenize(args: argparse.Namespace) -> int:
+    import numpy as np
+    from ..models.runtime import TokenizerRuntime
+    doc = read_tokens(args.tokens)
+    source = _load_sequence(args.object_from, "object_from")
+    rt = TokenizerRuntime(args.model, args.backend)
+    tokens = {k: np.asarray(v) for k, v in doc["tokens"].items()}
+    frames = doc.get("num_frames")
+    rec = rt.decode(tokens, source.object_points, source.object_normals,
+                    int(frames) if frames else None, float(doc.get("fps", 30.0)),
+                    doc.get("object_id", source.object_id))
+    rec.hand_scale, rec.hand_shape = source.hand_scale.copy(), source.hand_shape.copy()
+    path = rec.save(args.out)
+    print(f"{rec.num_frames} frames -> {path} [{rt.backend}]")
+    return 0
+
+
+def _register_codec(subparsers: Any) -> None:
+    p = subparsers.add_parser("tokenize", help="HOI sequence (.npz) -> tokens (.json)")
+    p.add_argument("sequence", help="HOISequence .npz (with object points)")
+    p.add_argument("--model", required=True, help="tokenizer model directory")
+    p.add_argument("--out", required=True, help="tokens JSON to write")
+    p.add_argument("--backend", default="auto", choices=("auto", "onnx", "torch"))
+    p.set_defaults(func=_tokenize)
+    p = subparsers.add_parser("detokenize", help="tokens (.json) -> HOI sequence (.npz)")
+    p.add_argument("tokens", help="tokens JSON from `hoigpt tokenize`")
+    p.add_argument("--model", required=True, help="tokenizer model directory")
+    p.add_argument("--object-from", required=True,
+                   help="sequence .npz whose object point cloud (and hand scale) to use")
+    p.add_argument("--out", required=True, help="sequence .npz to write")
+    p.add_argument("--backend", default="auto", choices=("auto", "onnx", "torch"))
+    p.set_defaults(func=_detokenize)
+
+
+# ------------------------------------------------------------ eval / export
+def _eval(args: argparse.Namespace) -> int:
+    from ..models.evaluate import evaluate_runs, format_table
+    from ..models.trainer import load_sequences
+    sequences = load_sequences({}, args.data, args.split) if args.data else []
+    if not args.data:
+        from ..models.synthetic import synthetic_sequences
+        sequences = synthetic_sequences(8, 128, 200000, args.split)
+    if args.max_sequences:
+        sequences = sequences[:args.max_sequences]
+    rows = evaluate_runs(args.runs, sequences, args.iv_stride)
+    print(f"split {args.split}: {len(sequences)} sequences "
+          f"({args.data or 'synthetic'})")
+    print(format_table(rows))
+    if args.json:
+        _write_json(args.json, dict(split=args.split, rows=rows))
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from ..models.export import export_model_dir
+    for path in export_model_dir(args.model):
+        print(path)
+    return 0
+
+
+def _register_eval_export(subparsers: Any) -> None:
+    p = group(subparsers, "eval", "evaluate models").add_parser(
+        "tokenizer", help="reconstruction table of tokenizer runs (paper Table 3)")
+    p.add_argument("--runs", nargs="+", required=True, help="run / model directories")
+    p.add_argument("--data", help="corpus directory (default: synthetic sequences)")
+    p.add_argument("--split", default="test")
+    p.add_argument("--max-sequences", type=int, default=0, help="evaluate the first N only")
+    p.add_argument("--iv-stride", type=int, default=10,
+                   help="interpenetration volume on every N-th frame")
+    p.add_argument("--json", help="also write the rows as JSON")
+    p.set_defaults(func=_eval)
+    p = group(subparsers, "export", "export models").add_parser(
+        "tokenizer", help="write encoder.onnx / decoder.onnx into a model directory")
+    p.add_argument("--model", required=True, help="tokenizer model directory")
+    p.set_defaults(func=_export)
+
+
+def register(subparsers: Any) -> None:
+    """Add the tokenizer subcommands to the ``hoigpt`` parser."""
+    _register_train(subparsers)
+    _register_codec(subparsers)
+    _register_eval_export(subparsers)
+
+
+# --------------------------------------------------------------------- bench
+def _bench(args: argparse.Namespace) -> int:
+    from ..models import bench
+    from ..models.trainer import load_config
+    doc = load_config(args.config or default_config_path())
+    result = bench.bench_inference(args.model, doc, args.frames, args.threads, args.repeats)
+    print(bench.format_inference(result))
+    if args.train_step:
+        step = bench.bench_train_step(doc, threads=args.threads)
+        print(f"training step, batch {step['batch_size']} x {doc['train']['window']} frames, "
+              f"{step['trainable_params'] / 1e6:.2f} M parameters, geometric losses "
+              f"{'on' if step['geometry'] else 'off'}: {step['seconds_per_step']:.2f} s/step "
+              f"({step['windows_per_second']:.0f} windows/s; REFERENCE.md baseline: width 256 "
+              "1.1 s/step without geometric losses)")
+    return 0
+
+
+def register_bench(bench_subparsers: Any) -> None:
+    """Add ``hoigpt bench tokenizer``."""
+    p = bench_subparsers.add_parser("tokenizer", help="tokenizer encode+decode speed")
+    add_bench_arguments(p)
+    p.set_defaults(func=_bench)
+
+
+def add_bench_arguments(p: argparse.ArgumentParser) -> None:
+    """Options shared by ``hoigpt bench tokenizer`` and ``bench/bench_tokenizer.py``."""
+    p.add_argument("--model", help="model directory (default: an untrained --config model)")
+    p.add_argument("--config", help="config for the untrained model (default: default.yaml)")
+    p.add_argument("--frames", type=int, default=300)
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--repeats", type=int, default=20)
+    p.add_argument("--train-step", action="store_true",
+                   help="also time training steps of the config")
+
+
+def main_bench(argv: Optional[List[str]] = None) -> int:
+    """Entry point of ``bench/bench_tokenizer.py``."""
+    parser = argparse.ArgumentParser(description="tokenizer speed")
+    add_bench_arguments(parser)
+    return _bench(parser.parse_args(argv))

@@ -1,0 +1,104 @@
+"""Speed figures of the tokenizer: inference (onnxruntime vs torch) and training steps."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from typing import Any, Dict, Mapping, Optional
+
+import numpy as np
+import torch
+
+from .checkpoint import save_model_dir
+from .export import export_onnx
+from .features import Normalizer
+from .runtime import TokenizerRuntime
+from .synthetic import synthetic_sequence, synthetic_sequences
+from .trainer import TokenizerTrainer, parse_config
+
+TARGET_MS = 20.0
+
+
+def untrained_model_dir(doc: Mapping[str, Any], directory: str) -> str:
+    """A model directory (weights at initialisation + ONNX) for timing only."""
+    from .tokenizer import HOITokenizer
+    model_cfg = parse_config(doc)[0]
+    torch.manual_seed(0)
+    model = HOITokenizer(model_cfg).eval()
+    normalizer = Normalizer.fit([s.features() for s in synthetic_sequences(4, 64)])
+    save_model_dir(directory, model, normalizer, dict(doc), dict(status="untrained"))
+    export_onnx(model, directory)
+    return directory
+
+
+def _time_roundtrip(rt: TokenizerRuntime, seq: Any, repeats: int) -> float:
+    """Median milliseconds of encode + decode of ``seq``."""
+    rt.decode(rt.encode(seq), seq.object_points, seq.object_normals)  # warm-up
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        tokens = rt.encode(seq)
+        rt.decode(tokens, seq.object_points, seq.object_normals, seq.num_frames)
+        times.append(1000.0 * (time.perf_counter() - t0))
+    return float(np.median(times))
+
+
+def bench_inference(model_dir: Optional[str], doc: Optional[Mapping[str, Any]] = None,
+                    frames: int = 300, threads: int = 2, repeats: int = 20) -> Dict[str, Any]:
+    """Encode + decode time of a ``frames``-frame sequence: onnxruntime vs torch."""
+    with tempfile.TemporaryDirectory() as tmp:
+        if model_dir is None:
+            model_dir = untrained_model_dir(doc or {}, os.path.join(tmp, "model"))
+        elif not os.path.isfile(os.path.join(model_dir, "encoder.onnx")):
+            model_dir = _exported_copy(model_dir, os.path.join(tmp, "model"))
+        seq = synthetic_sequence(1, frames, num_points=2048)
+        torch.set_num_threads(threads)
+        onnx_ms = _time_roundtrip(TokenizerRuntime(model_dir, "onnx", threads), seq, repeats)
+        torch_ms = _time_roundtrip(TokenizerRuntime(model_dir, "torch", threads), seq, repeats)
+    return dict(frames=frames, threads=threads, onnxruntime_ms=onnx_ms, torch_ms=torch_ms,
+                speedup=torch_ms / onnx_ms, target_ms=TARGET_MS)
+
+
+def _exported_copy(model_dir: str, directory: str) -> str:
+    """Copy of a model directory with ONNX graphs (the original stays untouched)."""
+    from .checkpoint import load_model_dir
+    model, normalizer, doc = load_model_dir(model_dir)
+    meta = doc.get("meta") or {}
+    doc = {k: v for k, v in doc.items() if k not in ("format", "version", "meta")}
+    save_model_dir(directory, model, normalizer, doc, meta)
+    export_onnx(model, directory)
+    return directory
+
+
+def bench_train_step(doc: Mapping[str, Any], steps: int = 5, batch_size: int = 64,
+                     threads: int = 2) -> Dict[str, Any]:
+    """Seconds per training step of a config on synthetic windows (after one warm-up)."""
+    doc = dict(doc)
+    doc["train"] = dict(doc.get("train") or {}, batch_size=batch_size, val_every=0,
+                        ckpt_every=0, threads=threads)
+    doc["data"] = dict(synthetic=dict(sequences=max(8, batch_size // 2), frames=128))
+    with tempfile.TemporaryDirectory() as tmp:
+        trainer = TokenizerTrainer(doc, tmp, progress=False)
+        try:
+            trainer.train_step()
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                trainer.train_step()
+            per_step = (time.perf_counter() - t0) / steps
+            params = sum(p.numel() for p in trainer.model.parameters() if p.requires_grad)
+        finally:
+            trainer.close()
+    return dict(seconds_per_step=per_step, windows_per_second=batch_size / per_step,
+                batch_size=batch_size, trainable_params=params,
+                geometry=bool(trainer.objective.geometry))
+
+
+def format_inference(result: Mapping[str, Any]) -> str:
+    """Human-readable lines for :func:`bench_inference`."""
+    return "\n".join([
+        f"tokenizer encode+decode, {result['frames']} frames, {result['threads']} threads",
+        f"  torch (baseline)   {result['torch_ms']:8.2f} ms",
+        f"  onnxruntime        {result['onnxruntime_ms']:8.2f} ms   "
+        f"({result['speedup']:.1f}x faster than torch; target < {result['target_ms']:.0f} ms:"
+        f" {'met' if result['onnxruntime_ms'] < result['target_ms'] else 'NOT met'})"])

@@ -1,0 +1,163 @@
+"""Reconstruction metrics of trained tokenizers and the ablation table (HOIGPT Table 3).
+
+Each run directory is reconstructed (encode -> decode) on a corpus split and scored:
+
+* ``mpjpe_mm``: mean per-joint position error of both hands' 21 keypoints (hand FK
+  of the original and of the reconstructed features, with the sequence's hand scale);
+* ``obj_trans_mm``: mean object translation error; ``artic_deg``: mean absolute
+  articulation error;
+* ``iv_cm3``: hand-object interpenetration volume of the *reconstruction* (object
+  voxels at ``pitch`` inside the capsule hand, ``hand_signed_distance < 0``), mean
+  over every ``iv_stride``-th frame; ``pen_mm``: the mean per-frame maximum depth of
+  hand surface points inside the object. Both need the object's exact model, taken
+  from ``meta['object_spec']`` or the object library by id; sequences without one
+  are left out of these two columns;
+* ``usage_%``: share of each codebook's codes used on the split.
+
+FID and Diversity (the paper's other Table 3 columns) need a trained motion-text
+evaluator, which this package does not have yet; the table footer says so.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Dict, List, Optional, Sequence
+
+import numpy as np
+
+from ..core import geometry, hand
+from ..core.errors import InvalidInput
+from ..core.sequence import HAND_SIDES, HOISequence
+from .runtime import TokenizerRuntime
+
+COLUMNS = (("mpjpe_mm", "MPJPE mm"), ("obj_trans_mm", "Obj.trans mm"),
+           ("artic_deg", "Artic. deg"), ("iv_cm3", "IV cm3"), ("pen_mm", "Pen.depth mm"),
+           ("usage_%", "Usage %"))
+FOOTER = ("FID / Diversity (paper Table 3) are not reported: they need a trained "
+          "motion-text evaluator, which does not exist in this package yet.")
+
+
+def object_model(seq: HOISequence) -> Optional[Any]:
+    """The exact object model of ``seq`` (its spec, else the library id), or None."""
+    from ..core import objects
+    spec = seq.meta.get("object_spec")
+    try:
+        if spec:
+            return objects.object_from_spec(spec)
+        if seq.object_id in objects.list_objects():
+            return objects.get_object(seq.object_id)
+    except (ValueError, KeyError):
+        return None
+    return None
+
+
+def _fk(seq: HOISequence, side: str) -> Any:
+    s = 0 if side == "left" else 1
+    return hand.hand_fk_from_feature(seq.hand(side).astype(np.float64), side,
+                                     float(seq.hand_scale[s]))
+
+
+def reconstruction_errors(gt: HOISequence, rec: HOISequence) -> Dict[str, float]:
+    """MPJPE (mm), object translation error (mm) and articulation error (deg)."""
+    errs = [np.linalg.norm(_fk(gt, side).keypoints - _fk(rec, side).keypoints, axis=-1)
+            for side in HAND_SIDES]
+    return dict(mpjpe_mm=1000.0 * float(np.mean(errs)),
+                obj_trans_mm=1000.0 * float(np.mean(np.linalg.norm(
+                    gt.object[:, :3] - rec.object[:, :3], axis=-1))),
+                artic_deg=float(np.degrees(np.mean(np.abs(gt.object[:, 9] - rec.object[:, 9])))))
+
+
+def plausibility(seq: HOISequence, obj: Any, iv_stride: int = 10, pitch: float = 0.005
+                 ) -> Dict[str, float]:
+    """Interpenetration volume (cm^3, mean over sampled frames) and penetration depth (mm)."""
+    fks = {side: _fk(seq, side) for side in HAND_SIDES}
+    surface = np.concatenate([hand.hand_surface(fks[s], s)[0] for s in HAND_SIDES], axis=1)
+    depth = geometry.penetration_stats(obj, surface, seq.object.astype(np.float64))
+    volumes = []
+    for t in range(0, seq.num_frames, max(1, iv_stride)):
+        def inside(points: np.ndarray, t: int = t) -> np.ndarray:
+            sd = [hand.hand_signed_distance(points, _frame(fks[s], t), s) for s in HAND_SIDES]
+            return np.minimum(*sd) < 0
+        volumes.append(geometry.interpenetration_volume(obj, seq.object[t].astype(np.float64),
+                                                        inside, pitch))
+    return dict(iv_cm3=1e6 * float(np.mean(volumes)),
+                pen_mm=1000.0 * float(np.mean(depth["per_frame_max"])))
+
+
+def _frame(fk: Any, t: int) -> Any:
+    return fk._replace(joints=fk.joints[t], keypoints=fk.keypoints[t],
+                       transforms=fk.transforms[t])
+
+
+def evaluate_run(run_dir: str, sequences: Sequence[HOISequence], iv_stride: int = 10,
+                 backend: str = "auto") -> Dict[str, Any]:
+    """Metrics of one model directory over ``sequences`` (means over sequences)."""
+    rt = TokenizerRuntime(run_dir, backend=backend)
+    rows: List[Dict[str, float]] = []
+    used: Dict[str, set] = {}
+    for seq in sequences:
+        tokens = rt.encode(seq)
+        rec = rt.decode(tokens, seq.object_points, seq.object_normals, seq.num_frames,
+                        seq.fps, seq.object_id)
+        rec.hand_scale = seq.hand_scale.copy()
+        row = reconstruction_errors(seq, rec)
+        obj = object_model(seq)
+        if obj is not None:
+            row.update(plausibility(rec, obj, iv_stride))
+        rows.append(row)
+        for key, ids in tokens.items():
+            used.setdefault("hand" if key.startswith("hand") else key, set()).update(
+                ids.tolist())
+    sizes = dict(hand=rt.config.hand_codes, object=rt.config.object_codes,
+                 joint=rt.config.joint_codes)
+    out: Dict[str, Any] = dict(run=run_dir, sequences=len(rows))
+    for key, _ in COLUMNS[:-1]:
+        vals = [r[key] for r in rows if key in r]
+        out[key] = float(np.mean(vals)) if vals else float("nan")
+    out["usage"] = {k: 100.0 * len(v) / sizes[k] for k, v in used.items()}
+    out["usage_%"] = "/".join(f"{v:.0f}" for v in out["usage"].values())
+    return out
+
+
+def ground_truth_row(sequences: Sequence[HOISequence], iv_stride: int = 10) -> Dict[str, Any]:
+    """IV and penetration of the ground truth itself (the floor a tokenizer can reach)."""
+    vals = [plausibility(s, o, iv_stride) for s in sequences
+            for o in [object_model(s)] if o is not None]
+    row: Dict[str, Any] = dict(run="ground truth", mpjpe_mm=0.0, obj_trans_mm=0.0,
+                               artic_deg=0.0, sequences=len(sequences), **{"usage_%": "-"})
+    for key in ("iv_cm3", "pen_mm"):
+        row[key] = float(np.mean([v[key] for v in vals])) if vals else float("nan")
+    return row
+
+
+def _name(run: str) -> str:
+    return os.path.basename(os.path.normpath(run)) or run
+
+
+def format_table(rows: Sequence[Dict[str, Any]]) -> str:
+    """A fixed-width text table of ``rows`` with the footer."""
+    name_w = max([len("Tokenizer")] + [len(_name(r["run"])) for r in rows])
+    head = f"{'Tokenizer':<{name_w}}  " + "  ".join(f"{t:>12}" for _, t in COLUMNS)
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        cells = []
+        for key, _ in COLUMNS:
+            v = r.get(key, "")
+            cells.append(f"{v:>12.2f}" if isinstance(v, float) else f"{str(v):>12}")
+        lines.append(f"{_name(r['run']):<{name_w}}  " + "  ".join(cells))
+    lines.append("")
+    lines.append("Usage % = hand/object codebook (joint ablation: its single codebook). "
+                 "IV and Pen.depth are of the reconstruction.")
+    lines.append(FOOTER)
+    return "\n".join(lines)
+
+
+def evaluate_runs(runs: Sequence[str], sequences: Sequence[HOISequence], iv_stride: int = 10,
+                  with_ground_truth: bool = True) -> List[Dict[str, Any]]:
+    """Rows for every run (and optionally the ground-truth reference row)."""
+    if not runs:
+        raise InvalidInput("give at least one run directory", "runs")
+    if not sequences:
+        raise InvalidInput("the split has no sequences", "split")
+    rows = [ground_truth_row(sequences, iv_stride)] if with_ground_truth else []
+    return rows + [evaluate_run(r, sequences, iv_stride) for r in runs]

@@ -1,0 +1,233 @@
+"""Encode HOI sequences to tokens and decode tokens to sequences with a model directory.
+
+:class:`TokenizerRuntime` runs the exported ONNX graphs with onnxruntime when they
+are present (no torch needed on that path) and falls back to the torch model
+otherwise (or when ``backend="torch"``). Both give the same API::
+
+    rt = TokenizerRuntime("models/default/tokenizer")
+    tokens = rt.encode(seq)          # {"hand_left": (W,), "hand_right": (W,), "object": (W,)}
+    ids = rt.layout.flatten(tokens)  # <HOI> L R O ... </HOI> for the language model
+    recon = rt.decode(tokens, seq.object_points, seq.object_normals, num_frames=seq.num_frames)
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Dict, Mapping, Optional, Tuple
+
+import numpy as np
+import yaml
+
+from ..core import rotations as rot
+from ..core.errors import MODEL_ERROR, HOIError, InvalidInput
+from ..core.sequence import FRAME_DIM, HAND_DIM, HOISequence
+from .features import Normalizer
+from .tokens import TokenizerConfig, TokenLayout, prepare_points
+
+ENCODER_FILE = "encoder.onnx"
+DECODER_FILE = "decoder.onnx"
+BACKENDS = ("auto", "onnx", "torch")
+FEATURE_INPUTS = ("feat_hand_left", "feat_hand_right", "feat_object")
+
+
+def _read_model_config(directory: str) -> TokenizerConfig:
+    path = os.path.join(directory, "config.yaml")
+    try:
+        with open(path, encoding="utf-8") as fh:
+            doc = yaml.safe_load(fh)
+    except (OSError, yaml.YAMLError) as exc:
+        raise HOIError(f"cannot read {path}: {exc}", "config.yaml", MODEL_ERROR) from exc
+    if not isinstance(doc, dict) or doc.get("format") != "hoigpt-tokenizer":
+        raise HOIError(f"{path} is not a hoigpt-tokenizer config", "config.yaml", MODEL_ERROR)
+    return TokenizerConfig.from_dict(doc.get("model"))
+
+
+class _OnnxBackend:
+    def __init__(self, directory: str, threads: Optional[int]) -> None:
+        import onnxruntime as ort
+        opts = ort.SessionOptions()
+        if threads:
+            opts.intra_op_num_threads = int(threads)
+            opts.inter_op_num_threads = 1
+        self.name = "onnxruntime"
+        try:
+            self.encoder = ort.InferenceSession(os.path.join(directory, ENCODER_FILE), opts,
+                                                providers=["CPUExecutionProvider"])
+            self.decoder = ort.InferenceSession(os.path.join(directory, DECODER_FILE), opts,
+                                                providers=["CPUExecutionProvider"])
+        except Exception as exc:  # onnxruntime raises its own exception types
+            raise HOIError(f"cannot load the ONNX graphs in {directory}: {exc}",
+                           ENCODER_FILE, MODEL_ERROR) from exc
+        self.keys = [o.name for o in self.encoder.get_outputs()]
+
+    def encode(self, feats: Tuple[np.ndarray, ...], points: np.ndarray) -> Dict[str, np.ndarray]:
+        inputs = dict(zip(FEATURE_INPUTS, (f[None] for f in feats)), points=points[None])
+        outs = self.encoder.run(None, inputs)
+        return {k: v[0].astype(np.int64) for k, v in zip(self.keys, outs)}
+
+    def decode(self, ids: Mapping[str, np.ndarray], points: np.ndarray
+               ) -> Tuple[np.ndarray, ...]:
+        inputs = {k: np.asarray(ids[k], np.int64)[None] for k in self.keys}
+        inputs["points"] = points[None]
+        return tuple(o[0] for o in self.decoder.run(None, inputs))
+
+
+class _TorchBackend:
+    def __init__(self, directory: str, threads: Optional[int]) -> None:
+        import torch
+        from .checkpoint import load_model_dir
+        if threads:
+            torch.set_num_threads(int(threads))
+        self.torch = torch
+        self.model = load_model_dir(directory)[0]
+        self.keys = list(self.model.token_keys)
+        self.name = "torch"
+
+    def encode(self, feats: Tuple[np.ndarray, ...], points: np.ndarray) -> Dict[str, np.ndarray]:
+        t = self.torch
+        with t.no_grad():
+            ids = self.model.encode_indices(*(t.from_numpy(f)[None] for f in feats),
+                                            t.from_numpy(points)[None])
+        return {k: v[0].numpy().astype(np.int64) for k, v in ids.items()}
+
+    def decode(self, ids: Mapping[str, np.ndarray], points: np.ndarray
+               ) -> Tuple[np.ndarray, ...]:
+        t = self.torch
+        idx = {k: t.from_numpy(np.asarray(ids[k], np.int64))[None] for k in self.keys}
+        with t.no_grad():
+            out = self.model.decode_indices(idx, t.from_numpy(points)[None])
+        return tuple(o[0].numpy() for o in out)
+
+
+class TokenizerRuntime:
+    """Tokenizer inference over a model directory (onnxruntime, torch fallback)."""
+
+    def __init__(self, model_dir: str, backend: str = "auto",
+                 threads: Optional[int] = None) -> None:
+        if backend not in BACKENDS:
+            raise InvalidInput(f"must be one of {BACKENDS}, got {backend!r}", "backend")
+        if not os.path.isdir(model_dir):
+            raise InvalidInput(f"no such model directory: {model_dir}", "model")
+        self.model_dir = model_dir
+        self.config = _read_model_config(model_dir)
+        self.normalizer = Normalizer.load(model_dir)
+        self.layout = TokenLayout.for_config(self.config)
+        have_onnx = all(os.path.isfile(os.path.join(model_dir, f))
+                        for f in (ENCODER_FILE, DECODER_FILE))
+        if backend == "onnx" and not have_onnx:
+            raise HOIError(f"{model_dir} has no {ENCODER_FILE}/{DECODER_FILE}; run "
+                           "`hoigpt export tokenizer`", ENCODER_FILE, MODEL_ERROR)
+        self._backend = self._open(backend, have_onnx, threads)
+
+    def _open(self, backend: str, have_onnx: bool, threads: Optional[int]):
+        if backend == "torch" or not have_onnx:
+            return _TorchBackend(self.model_dir, threads)
+        try:
+            return _OnnxBackend(self.model_dir, threads)
+        except ImportError:
+            if backend == "onnx":
+                raise HOIError("onnxruntime is not installed", "backend", MODEL_ERROR)
+            return _TorchBackend(self.model_dir, threads)
+
+    @property
+    def backend(self) -> str:
+        """``onnxruntime`` or ``torch``."""
+        return self._backend.name
+
+    @property
+    def token_keys(self) -> Tuple[str, ...]:
+        """Names of the token streams."""
+        return self.config.token_keys
+
+    # ------------------------------------------------------------ encode
+    def _features(self, frames: np.ndarray) -> Tuple[np.ndarray, ...]:
+        """Raw (T, 208) -> normalised float32 streams padded to a multiple of f."""
+        f = self.config.downsample
+        pad = (-len(frames)) % f
+        if pad:  # repeat the last frame: padding must not invent motion
+            frames = np.concatenate([frames, np.repeat(frames[-1:], pad, axis=0)])
+        return tuple(np.ascontiguousarray(a, dtype=np.float32)
+                     for a in self.normalizer.normalize(frames.astype(np.float64)))
+
+    def encode(self, sequence: HOISequence) -> Dict[str, np.ndarray]:
+        """Token ids (W,) per stream for ``sequence`` (W = ceil(T / downsample))."""
+        if not isinstance(sequence, HOISequence):
+            raise InvalidInput(f"expected an HOISequence, got {type(sequence).__name__}",
+                               "sequence")
+        sequence.validate()
+        points = prepare_points(sequence.object_points, sequence.object_normals,
+                                self.config.num_points)
+        return self.encode_features(sequence.features(), points)
+
+    def encode_features(self, frames: np.ndarray, points: np.ndarray) -> Dict[str, np.ndarray]:
+        """Token ids for raw (T, 208) frames and a prepared (N, 6) cloud."""
+        frames = np.asarray(frames, dtype=np.float64)
+        if frames.ndim != 2 or frames.shape[1] != FRAME_DIM or len(frames) == 0:
+            raise InvalidInput(f"must be (T, {FRAME_DIM}) with T > 0, got {frames.shape}",
+                               "features")
+        if not np.all(np.isfinite(frames)):
+            raise InvalidInput("non-finite value", "features")
+        return self._backend.encode(self._features(frames),
+                                    np.ascontiguousarray(points, dtype=np.float32))
+
+    # ------------------------------------------------------------ decode
+    def _check_tokens(self, tokens: Mapping[str, Any]) -> Dict[str, np.ndarray]:
+        if not isinstance(tokens, Mapping):
+            raise InvalidInput("must map stream names to id arrays", "tokens")
+        out, lengths = {}, set()
+        for key in self.token_keys:
+            if key not in tokens:
+                raise InvalidInput(f"missing token stream '{key}'", f"tokens.{key}")
+            arr = np.asarray(tokens[key])
+            if arr.ndim != 1 or arr.size == 0 or not np.issubdtype(arr.dtype, np.integer):
+                raise InvalidInput(f"must be a non-empty 1-D integer array, got {arr.shape}",
+                                   f"tokens.{key}")
+            size = (self.config.object_codes if key == "object" else
+                    self.config.joint_codes if key == "joint" else self.config.hand_codes)
+            if arr.min() < 0 or arr.max() >= size:
+                raise InvalidInput(f"ids must be in [0, {size})", f"tokens.{key}")
+            out[key] = arr.astype(np.int64)
+            lengths.add(arr.size)
+        if len(lengths) != 1:
+            raise InvalidInput("token streams differ in length", "tokens")
+        return out
+
+    def decode(self, tokens: Mapping[str, Any], object_points: np.ndarray,
+               object_normals: Optional[np.ndarray] = None, num_frames: Optional[int] = None,
+               fps: float = 30.0, object_id: str = "") -> HOISequence:
+        """Token ids -> HOISequence (``num_frames`` crops the W * downsample frames)."""
+        ids = self._check_tokens(tokens)
+        points = prepare_points(object_points, object_normals, self.config.num_points)
+        left, right, obj = self._backend.decode(ids, points)
+        frames = self.normalizer.denormalize(left.astype(np.float64), right.astype(np.float64),
+                                             obj.astype(np.float64))
+        total = len(frames)
+        if num_frames is not None:
+            if not 0 < int(num_frames) <= total:
+                raise InvalidInput(f"must be in 1..{total}, got {num_frames}", "num_frames")
+            frames = frames[:int(num_frames)]
+        frames = orthonormalize_rotations(frames)
+        return HOISequence.from_features(frames, fps=fps, object_id=object_id,
+                                         object_points=object_points,
+                                         object_normals=object_normals)
+
+    def reconstruct(self, sequence: HOISequence) -> HOISequence:
+        """Encode then decode ``sequence`` (same length, same object)."""
+        tokens = self.encode(sequence)
+        out = self.decode(tokens, sequence.object_points, sequence.object_normals,
+                          sequence.num_frames, sequence.fps, sequence.object_id)
+        out.hand_scale, out.hand_shape = sequence.hand_scale.copy(), sequence.hand_shape.copy()
+        return out
+
+
+def orthonormalize_rotations(frames: np.ndarray) -> np.ndarray:
+    """Replace every 6D block of (T, 208) features by that of its Gram-Schmidt rotation."""
+    out = np.array(frames, dtype=np.float64)
+    for start in (0, HAND_DIM):
+        d6 = out[:, start + 3:start + HAND_DIM].reshape(len(out), 16, 6)
+        out[:, start + 3:start + HAND_DIM] = rot.matrix_to_rotation_6d(
+            rot.rotation_6d_to_matrix(d6)).reshape(len(out), -1)
+    obj = 2 * HAND_DIM
+    out[:, obj + 3:obj + 9] = rot.matrix_to_rotation_6d(
+        rot.rotation_6d_to_matrix(out[:, obj + 3:obj + 9]))
+    return out

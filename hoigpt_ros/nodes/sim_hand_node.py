@@ -1,0 +1,123 @@
+"""``sim_hand_node``: a MuJoCo-simulated robot hand behind ROS 2 topics.
+
+Subscribes ``joint_trajectory`` (trajectory_msgs/JointTrajectory, joints matched by
+name, as a joint_trajectory_controller does) and publishes ``joint_states``
+(sensor_msgs/JointState) and ``object_pose`` (geometry_msgs/PoseStamped, frame
+``world``). All topic names are relative, so they can be namespaced or remapped.
+The physics lives in :mod:`hoigpt_ros.robot.sim_hand`; this file only wires ROS.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import List, Optional
+
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from ..core.errors import HOIError
+from ..robot.sim_hand import SimulatedHand
+
+PARAMETERS = (
+    ("hand", "allegro", "Robot hand: a name from config/hands (allegro, leap, shadow, "
+     "inspire), a hand YAML file or a URDF path."),
+    ("side", "right", "Which hand: 'left' or 'right'."),
+    ("rate_factor", 1.0, "Simulated seconds per wall-clock second (1.0 = real time)."),
+    ("publish_rate_hz", 50.0, "Rate of joint_states / object_pose messages and of the "
+     "physics catch-up timer (Hz)."),
+    ("object_id", "", "Object from the object library placed on the table ('' = none)."),
+    ("frame_id", "world", "frame_id of the published object pose."),
+)
+
+
+class SimHandNode(Node):
+    """Owns a :class:`SimulatedHand` and keeps it stepping in (scaled) real time."""
+
+    def __init__(self) -> None:
+        super().__init__("sim_hand")
+        for name, default, text in PARAMETERS:
+            # Numbers accept `-p rate_factor:=2` as well as `:=2.0`.
+            descriptor = ParameterDescriptor(description=text,
+                                             dynamic_typing=isinstance(default, float))
+            self.declare_parameter(name, default, descriptor)
+        p = {name: self.get_parameter(name).value for name, _, _ in PARAMETERS}
+        rate_hz = float(p["publish_rate_hz"])
+        if rate_hz <= 0:
+            raise HOIError(f"must be > 0, got {rate_hz}", "publish_rate_hz")
+        self.frame_id = str(p["frame_id"])
+        self.sim = SimulatedHand(str(p["hand"]), str(p["side"]), str(p["object_id"]),
+                                 float(p["rate_factor"]))
+        self.joint_pub = self.create_publisher(JointState, "joint_states", 10)
+        self.object_pub = self.create_publisher(PoseStamped, "object_pose", 10)
+        self.create_subscription(JointTrajectory, "joint_trajectory", self.on_trajectory, 10)
+        self._last_wall = time.monotonic()
+        self.create_timer(1.0 / rate_hz, self.on_timer)
+        self.get_logger().info(
+            f"simulating {self.sim.description.name} ({self.sim.description.side}), "
+            f"{len(self.sim.joint_names)} joints, dt "
+            f"{self.sim.scene.model.opt.timestep * 1e3:.1f} ms, x{self.sim.rate_factor}")
+
+    def on_trajectory(self, msg: JointTrajectory) -> None:
+        """Start a trajectory; a bad one is logged and rejected, the node stays up."""
+        times = [float(pt.time_from_start.sec) + pt.time_from_start.nanosec * 1e-9
+                 for pt in msg.points]
+        positions: List[List[float]] = [list(pt.positions) for pt in msg.points]
+        try:
+            traj = self.sim.set_trajectory(list(msg.joint_names), times, positions)
+        except HOIError as exc:
+            self.get_logger().error(f"rejected trajectory: {exc.message}")
+            return
+        self.get_logger().info(f"trajectory accepted: {len(msg.points)} points, "
+                               f"{traj.times[-1]:.2f} s")
+
+    def on_timer(self) -> None:
+        """Advance the physics by the wall time elapsed and publish the state."""
+        now = time.monotonic()
+        self.sim.advance(now - self._last_wall)
+        self._last_wall = now
+        stamp = self.get_clock().now().to_msg()
+        state = JointState()
+        state.header.stamp = stamp
+        state.name = self.sim.joint_names
+        state.position = self.sim.joint_positions().tolist()
+        state.velocity = self.sim.joint_velocities().tolist()
+        self.joint_pub.publish(state)
+        pose = self.sim.object_pose()
+        if pose is not None:
+            msg = PoseStamped()
+            msg.header.stamp, msg.header.frame_id = stamp, self.frame_id
+            (msg.pose.position.x, msg.pose.position.y, msg.pose.position.z) = \
+                (float(v) for v in pose[0])
+            (msg.pose.orientation.x, msg.pose.orientation.y, msg.pose.orientation.z,
+             msg.pose.orientation.w) = (float(v) for v in pose[1])
+            self.object_pub.publish(msg)
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Entry point of the ``sim_hand_node`` console script."""
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = None
+    try:
+        node = SimHandNode()
+        rclpy.spin(node)
+    except HOIError as exc:  # bad parameters: say which one and exit non-zero
+        print(f"sim_hand_node: {exc.message}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Headless visualisation of HOI sequences (MuJoCo offscreen rendering)."""

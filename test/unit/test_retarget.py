@@ -1,0 +1,141 @@
+"""Retargeting: known robot poses round-trip, limits, velocity bound, I/O, CLI."""
+
+import numpy as np
+import pytest
+
+from hoigpt_ros.cli import main
+from hoigpt_ros.core.errors import InvalidInput
+from hoigpt_ros.core.hand import KEYPOINT_NAMES
+from hoigpt_ros.robot.hands import load_hand
+from hoigpt_ros.robot.retarget import (DEFAULT_METHOD, METHODS, RetargetResult,
+                                       retarget_keypoints, retarget_sequence,
+                                       sequence_keypoints)
+from hoigpt_ros.robot.retarget_bench import synthetic_sequence
+
+pytestmark = pytest.mark.unit
+
+
+def smooth_robot_motion(hand, frames=90, seed=0):
+    """A slow joint trajectory inside the limits (held joints held)."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0, 1, frames)[:, None]
+    phase = rng.uniform(0, 2 * np.pi, hand.num_joints)
+    unit = 0.5 + 0.3 * np.sin(2 * np.pi * 0.5 * t + phase)
+    q = hand.lower + unit * (hand.upper - hand.lower)
+    for joint, value in hand.hold_joints.items():
+        q[:, hand.joint_names.index(joint)] = value
+    return q
+
+
+def keypoints_of_robot_pose(hand, q):
+    """Human keypoints (T, 21, 3) whose targets are exactly the robot's mapped links."""
+    kin = hand.kinematics
+    links = list(hand.keypoint_links.values())
+    pos = kin.link_positions(q, links)
+    kp = np.zeros((q.shape[0], len(KEYPOINT_NAMES), 3))
+    kp[:, hand.keypoint_indices] = (pos - hand.target_offsets[hand.keypoint_indices])
+    return kp / hand.scaling
+
+
+@pytest.mark.parametrize("name,side", [("allegro", "right"), ("allegro", "left"),
+                                       ("leap", "right"), ("shadow", "right"),
+                                       ("inspire", "left")])
+def test_known_robot_pose_round_trips_within_2mm(name, side):
+    hand = load_hand(name, side)
+    q = smooth_robot_motion(hand)
+    keypoints = keypoints_of_robot_pose(hand, q)
+    result = retarget_keypoints(keypoints, hand, DEFAULT_METHOD, fps=30.0)
+    tips_in = hand.fingertip_positions(q)
+    tips_out = hand.fingertip_positions(result.positions)
+    err = np.linalg.norm(tips_out - tips_in, axis=-1)
+    assert err.max() < 2e-3, f"max fingertip error {err.max() * 1e3:.2f} mm"
+    assert result.fingertip_error_m.max() < 2e-3
+
+
+@pytest.mark.parametrize("method", ["dls", "dex_position", "dex_vector", "dex_dexpilot"])
+def test_limits_and_velocity_bound_respected(method):
+    hand = load_hand("allegro", "right")
+    seq = synthetic_sequence(40, seed=3)
+    keypoints, poses = sequence_keypoints(seq, "right")
+    result = retarget_keypoints(keypoints * 1.6, hand, method, 30.0, poses)  # some unreachable
+    assert result.positions.shape == (40, 16) and result.method == method
+    assert (result.positions >= hand.lower - 1e-9).all()
+    assert (result.positions <= hand.upper + 1e-9).all()
+    assert (np.abs(result.velocities) <= hand.velocity_limit + 1e-6).all()
+    assert np.isfinite(result.fingertip_error_m).all()
+
+
+def test_velocity_bound_and_resampling():
+    hand = load_hand("leap", "right")
+    q = smooth_robot_motion(hand, frames=30)
+    q[15:] = hand.upper * 0.9  # a jump no hand can follow in one frame
+    keypoints = keypoints_of_robot_pose(hand, q)
+    result = retarget_keypoints(keypoints, hand, "dls", fps=30.0, rate_hz=100.0)
+    assert result.time_from_start[1] == pytest.approx(0.01)
+    assert result.time_from_start[-1] == pytest.approx(29 / 30, abs=0.011)
+    assert (np.abs(result.velocities) <= hand.velocity_limit + 1e-6).all()
+    assert result.max_joint_velocity > 0.5 * hand.velocity_limit.min()
+
+
+def test_sequence_both_sides_and_wrist_pose():
+    seq = synthetic_sequence(30, seed=1)
+    results = retarget_sequence(seq, "allegro", side="both")
+    assert set(results) == {"left", "right"}
+    for side, result in results.items():
+        assert result.side == side and result.num_frames == 30
+        np.testing.assert_allclose(result.wrist_poses[:, :3], seq.hand(side)[:, :3],
+                                   atol=1e-6)
+        np.testing.assert_allclose(np.linalg.norm(result.wrist_poses[:, 3:], axis=1), 1.0)
+        assert result.mean_fingertip_error_mm < 10.0
+
+
+def test_custom_hand_retargets(tmp_path):
+    from test_robot_hands import write_custom_hand
+
+    hand = load_hand(write_custom_hand(tmp_path), "right")
+    q = smooth_robot_motion(hand, frames=20)
+    result = retarget_keypoints(keypoints_of_robot_pose(hand, q), hand)
+    assert result.joint_names == ["a_j1", "a_j2", "b_j1", "b_j2"]
+    assert result.fingertip_error_m.max() < 2e-3
+
+
+@pytest.mark.parametrize("ext", [".npz", ".yaml"])
+def test_result_save_load_round_trip(tmp_path, ext):
+    seq = synthetic_sequence(12)
+    result = retarget_sequence(seq, "inspire", "right", rate_hz=20.0)["right"]
+    path = result.save(str(tmp_path / f"traj{ext}"))
+    back = RetargetResult.load(path)
+    assert back.joint_names == result.joint_names and back.hand == "inspire"
+    np.testing.assert_allclose(back.positions, result.positions)
+    np.testing.assert_allclose(back.wrist_poses, result.wrist_poses)
+    np.testing.assert_allclose(back.time_from_start, result.time_from_start)
+
+
+def test_bad_inputs_are_named():
+    hand = load_hand("allegro")
+    with pytest.raises(InvalidInput, match="keypoints"):
+        retarget_keypoints(np.zeros((5, 20, 3)), hand)
+    with pytest.raises(InvalidInput, match="keypoints"):
+        retarget_keypoints(np.full((5, 21, 3), np.nan), hand)
+    with pytest.raises(InvalidInput, match="method"):
+        retarget_keypoints(np.zeros((5, 21, 3)), hand, method="magic")
+    with pytest.raises(InvalidInput, match="side"):
+        retarget_sequence(synthetic_sequence(4), "allegro", side="middle")
+    with pytest.raises(InvalidInput, match="out"):
+        retarget_keypoints(np.zeros((2, 21, 3)), hand).save("traj.csv")
+    assert set(METHODS) == {"dls", "dex_position", "dex_vector", "dex_dexpilot"}
+
+
+def test_cli_retarget_and_bench(tmp_path, capsys):
+    seq_path = synthetic_sequence(20).save(str(tmp_path / "seq.npz"))
+    out = tmp_path / "traj.yaml"
+    assert main(["retarget", seq_path, "--hand", "leap", "--side", "both",
+                 "--out", str(out)]) == 0
+    line = capsys.readouterr().out
+    assert "20 frames" in line and "mean fingertip error" in line
+    assert RetargetResult.load(str(tmp_path / "traj_left.yaml")).side == "left"
+    assert main(["retarget", seq_path, "--hand", "nohand", "--out", str(out)]) == 2
+    assert main(["bench", "retarget", "--frames", "10", "--hands", "allegro",
+                 "--methods", "dls,dex_position,dex_vector"]) == 0
+    table = capsys.readouterr().out
+    assert "dex_vector" in table and "speed/pos" in table

@@ -1,0 +1,336 @@
+"""Unit tests of the HOI tokenizer: features, codebook, model, losses, training, files."""
+
+import os
+
+import numpy as np
+import pytest
+import torch
+
+from hoigpt_ros.core.errors import HOIError, InvalidInput
+from hoigpt_ros.models import features as feat
+from hoigpt_ros.models.checkpoint import WEIGHTS_FILE, load_model_dir, save_model_dir
+from hoigpt_ros.models.losses import LossConfig, TokenizerObjective
+from hoigpt_ros.models.quantizer import EMACodebook
+from hoigpt_ros.models.runtime import TokenizerRuntime
+from hoigpt_ros.models.synthetic import synthetic_sequence, synthetic_sequences
+from hoigpt_ros.models.tokenizer import HOITokenizer, TokenizerConfig, TokenLayout
+from hoigpt_ros.models.trainer import TokenizerTrainer, load_config, train_tokenizer
+
+pytestmark = pytest.mark.unit
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+TINY_MODEL = dict(width=32, code_dim=32, depth=2, hand_codes=64, object_codes=64,
+                  joint_codes=64, pointnet_dim=32, num_points=128)
+
+
+def tiny_doc(steps=6, **model):
+    """A tiny config: trains a step in a few tens of milliseconds."""
+    return dict(model=dict(TINY_MODEL, **model),
+                loss=dict(geo_frames=2, geo_object_points=32, geo_hand_points=32),
+                train=dict(steps=steps, batch_size=4, warmup_steps=1, val_every=3,
+                           val_batches=1, ckpt_every=0, log_every=2),
+                data=dict(synthetic=dict(sequences=4, frames=64)))
+
+
+def tiny_inputs(model, batch=2, frames=16, seed=0):
+    gen = torch.Generator().manual_seed(seed)
+    n = model.config.num_points
+    return (torch.randn(batch, frames, 99, generator=gen),
+            torch.randn(batch, frames, 99, generator=gen),
+            torch.randn(batch, frames, 10, generator=gen),
+            torch.randn(batch, n, 6, generator=gen))
+
+
+@pytest.fixture(scope="module")
+def trained_run(tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("run"))
+    summary = train_tokenizer(tiny_doc(steps=6), out, progress=False)
+    assert summary["status"] == "complete"
+    return out
+
+
+# ------------------------------------------------------------------ features
+def test_mirror_matches_core_hand_and_is_an_involution(rng):
+    from hoigpt_ros.core import hand
+    x = rng.normal(size=(5, 99))
+    np.testing.assert_allclose(feat.mirror_hand(x), hand.mirror_hand_feature(x))
+    np.testing.assert_allclose(feat.mirror_hand(feat.mirror_hand(x)), x)
+
+
+def test_feature_transform_is_invertible_numpy_and_torch():
+    frames = synthetic_sequence(3, 40).features().astype(np.float64)
+    norm = feat.Normalizer.fit([frames])
+    back = norm.denormalize(*norm.normalize(frames))
+    np.testing.assert_allclose(back, frames, atol=1e-9)
+    t = torch.from_numpy(frames)
+    np.testing.assert_allclose(norm.denormalize(*norm.normalize(t)).numpy(), frames, atol=1e-9)
+
+
+def test_hand_translation_is_relative_to_object():
+    frames = synthetic_sequence(1, 8).features().astype(np.float64)
+    left, right, obj = feat.to_model_space(frames)
+    np.testing.assert_allclose(right[:, :3], frames[:, 99:102] - frames[:, 198:201])
+    rel_left = frames[:, 0:3] - frames[:, 198:201]
+    np.testing.assert_allclose(left[:, :3], rel_left * np.array([1, -1, 1]))
+    np.testing.assert_allclose(obj, frames[:, 198:])
+
+
+def test_normalizer_file_roundtrip_and_corrupt_file(tmp_path):
+    norm = feat.Normalizer.fit([synthetic_sequence(2, 16).features()])
+    norm.save(str(tmp_path))
+    again = feat.Normalizer.load(str(tmp_path))
+    np.testing.assert_allclose(again.hand_std, norm.hand_std)
+    (tmp_path / feat.STATS_FILE).write_text('{"hand_mean": [1, 2]}')
+    with pytest.raises(HOIError, match="hand_mean"):
+        feat.Normalizer.load(str(tmp_path))
+
+
+# ------------------------------------------------------------------ codebook
+def test_ema_codebook_moves_used_codes_and_resets_dead_ones():
+    vq = EMACodebook(8, 4, mu=0.5).train()
+    gen = torch.Generator().manual_seed(0)
+    base = torch.randn(8, 4, 1, generator=gen).repeat(1, 1, 4)  # 8 distinct vectors
+    vq(base, gen)
+    target = torch.full((2, 4, 16), 3.0)  # then all encoder outputs are one point
+    for _ in range(30):
+        vq(target, gen)
+    # the one code in use converged to it; every dead code was reset onto the batch
+    np.testing.assert_allclose(vq.codebook.numpy(), 3.0, atol=1e-3)
+
+
+def test_quantizer_straight_through_gradient_and_commitment():
+    vq = EMACodebook(16, 4).train()
+    z = torch.randn(2, 4, 8, requires_grad=True)
+    q, commit, idx = vq(z)
+    assert idx.shape == (2, 8) and commit.item() >= 0
+    q.sum().backward()
+    np.testing.assert_allclose(z.grad.numpy(), 1.0)
+
+
+# --------------------------------------------------------------------- model
+@pytest.mark.parametrize("arch,cross,down_t,keys", [
+    ("decomposed", True, 2, ("hand_left", "hand_right", "object")),
+    ("decomposed", False, 2, ("hand_left", "hand_right", "object")),
+    ("joint", True, 2, ("joint",)),
+    ("decomposed", True, 3, ("hand_left", "hand_right", "object")),
+])
+def test_model_shapes(arch, cross, down_t, keys):
+    torch.manual_seed(0)
+    model = HOITokenizer(TokenizerConfig(architecture=arch, cross_condition=cross,
+                                         down_t=down_t, **TINY_MODEL)).train()
+    left, right, obj, pts = tiny_inputs(model, frames=32)
+    out = model(left, right, obj, pts, mask_prob=0.2)
+    assert out["left"].shape == left.shape and out["object"].shape == obj.shape
+    assert tuple(out["indices"]) == keys
+    assert all(v.shape == (2, 32 // 2 ** down_t) for v in out["indices"].values())
+    assert hasattr(model, "obj_reenc") == (arch == "decomposed" and cross)
+
+
+def test_hands_are_decoded_conditioned_on_object_tokens_only_when_cross_conditioned():
+    for cross in (True, False):
+        torch.manual_seed(0)
+        model = HOITokenizer(TokenizerConfig(cross_condition=cross, **TINY_MODEL))
+        left, right, obj, pts = tiny_inputs(model, batch=1, frames=16)
+        model.train()
+        model(left, right, obj, pts)  # initialises the codebooks
+        model.eval()
+        ids = model.encode_indices(left, right, obj, pts)
+        other = dict(ids, object=(ids["object"] + 7) % 64)
+        a = model.decode_indices(ids, pts)
+        b = model.decode_indices(other, pts)
+        changed = not torch.allclose(a[1], b[1])
+        assert changed == cross
+        assert not torch.allclose(a[2], b[2])  # the object always follows its tokens
+
+
+def test_length_must_be_multiple_of_downsampling():
+    model = HOITokenizer(TokenizerConfig(**TINY_MODEL))
+    left, right, obj, pts = tiny_inputs(model, frames=18)
+    with pytest.raises(InvalidInput, match="frames"):
+        model.encode_indices(left, right, obj, pts)
+
+
+def test_pointnet_is_frozen_and_seeded():
+    a = HOITokenizer(TokenizerConfig(**TINY_MODEL)).pointnet
+    torch.manual_seed(123)  # the global RNG must not matter
+    b = HOITokenizer(TokenizerConfig(**TINY_MODEL)).pointnet
+    assert all(not p.requires_grad for p in a.parameters())
+    for pa, pb in zip(a.parameters(), b.parameters()):
+        assert torch.equal(pa, pb)
+
+
+def test_config_validation_names_the_field():
+    with pytest.raises(InvalidInput, match="model.widht"):
+        TokenizerConfig.from_dict(dict(widht=3))
+    with pytest.raises(InvalidInput, match="model.architecture"):
+        TokenizerConfig.from_dict(dict(architecture="tree"))
+    with pytest.raises(InvalidInput, match="loss.commit"):
+        LossConfig.from_dict(dict(commit=-1))
+
+
+def test_ablation_configs_differ_only_where_they_should():
+    base = load_config(os.path.join(REPO, "config", "tokenizer", "default.yaml"))
+    joint = load_config(os.path.join(REPO, "config", "tokenizer", "ablation_joint.yaml"))
+    naive = load_config(os.path.join(REPO, "config", "tokenizer", "ablation_naive.yaml"))
+    nopen = load_config(os.path.join(REPO, "config", "tokenizer",
+                                     "ablation_no_penetration.yaml"))
+    nocon = load_config(os.path.join(REPO, "config", "tokenizer", "ablation_no_contact.yaml"))
+    assert joint["model"]["architecture"] == "joint" and joint["loss"] == base["loss"]
+    assert naive["model"]["cross_condition"] is False
+    assert nopen["loss"]["penetration"] == 0 and nopen["loss"]["contact_region"] > 0
+    assert nocon["loss"]["contact_approach"] == nocon["loss"]["contact_region"] == 0
+    assert base["model"]["hand_codes"] == 512 and base["model"]["down_t"] == 2
+
+
+# -------------------------------------------------------------------- losses
+def test_geometric_losses_reach_the_hand_decoder():
+    torch.manual_seed(0)
+    seqs = synthetic_sequences(2, 16)
+    frames = torch.from_numpy(np.stack([s.features() for s in seqs]))
+    pts = torch.from_numpy(np.stack([np.concatenate([s.object_points[:128],
+                                                     s.object_normals[:128]], -1)
+                                     for s in seqs]))
+    model = HOITokenizer(TokenizerConfig(**TINY_MODEL)).train()
+    norm = feat.Normalizer.fit([s.features() for s in seqs])
+    only_geo = LossConfig(recon_hand=0, recon_object=0, velocity=0, commit=0, penetration=1,
+                          contact_approach=1, contact_region=1, mask_prob=0)
+    objective = TokenizerObjective(model, norm, only_geo)
+    assert objective.geometry
+    total, parts = objective(frames, pts, torch.ones(2, 16, dtype=torch.bool),
+                             torch.ones(2, 2), torch.Generator().manual_seed(0))
+    assert {"penetration", "contact_approach", "contact_region"} <= set(parts)
+    total.backward()
+    grad = model.hand_dec.head[-1].weight.grad
+    assert grad is not None and grad.abs().sum() > 0
+
+
+# ------------------------------------------------------------------ training
+def test_training_reduces_the_reconstruction_loss(tmp_path):
+    doc = tiny_doc(steps=40)
+    doc["train"].update(lr=3e-3, warmup_steps=1, decay_at=[], val_every=0, log_every=1)
+    doc["loss"].update(penetration=0, contact_approach=0, contact_region=0, mask_prob=0)
+    trainer = TokenizerTrainer(doc, str(tmp_path), progress=False)
+    first = trainer.train_step()
+    for _ in range(39):
+        last = trainer.train_step()
+    trainer.close()
+    assert last["recon_hand"] < 0.8 * first["recon_hand"]
+    assert last["recon_object"] < 0.8 * first["recon_object"]
+
+
+def test_resume_continues_exactly_like_an_uninterrupted_run(tmp_path):
+    straight = str(tmp_path / "straight")
+    chunked = str(tmp_path / "chunked")
+    train_tokenizer(tiny_doc(steps=6), straight, progress=False)
+    first = train_tokenizer(tiny_doc(steps=6), chunked, max_steps=3, progress=False)
+    assert first["status"] == "paused" and first["step"] == 3
+    second = train_tokenizer(tiny_doc(steps=6), chunked, resume=True, progress=False)
+    assert second["status"] == "complete" and second["step"] == 6
+    a, b = load_model_dir(straight)[0].state_dict(), load_model_dir(chunked)[0].state_dict()
+    for key in a:
+        assert torch.equal(a[key], b[key]), key
+    assert os.path.getsize(os.path.join(chunked, "train.log")) > 0
+
+
+def test_time_budget_pauses_resumably(tmp_path):
+    out = str(tmp_path / "run")
+    summary = train_tokenizer(tiny_doc(steps=50), out, max_minutes=1e-9, progress=False)
+    assert summary["status"] == "paused" and summary["step"] == 1
+    assert os.path.isfile(os.path.join(out, "train_state.pt"))
+
+
+def test_train_cli_on_a_corpus_directory(tmp_path):
+    from hoigpt_ros.cli import main
+    from hoigpt_ros.data.corpus_io import write_corpus
+    seqs = (synthetic_sequences(4, 64, 0, "train") + synthetic_sequences(2, 64, 50, "val")
+            + synthetic_sequences(2, 64, 90, "test"))
+    corpus = str(tmp_path / "corpus")
+    write_corpus(seqs, corpus)
+    out = str(tmp_path / "run")
+    code = main(["train", "tokenizer", "--config",
+                 os.path.join(REPO, "config", "tokenizer", "tiny.yaml"), "--data", corpus,
+                 "--out", out, "--max-steps", "2", "--no-progress"])
+    assert code == 0
+    model, _, doc = load_model_dir(out)
+    assert doc["meta"]["step"] == 2 and doc["meta"]["data"] == corpus
+    assert model.config.width == 32
+    code = main(["eval", "tokenizer", "--runs", out, "--data", corpus, "--split", "test",
+                 "--iv-stride", "32"])
+    assert code == 0
+
+
+def test_train_cli_rejects_a_missing_corpus(tmp_path, capsys):
+    from hoigpt_ros.cli import main
+    code = main(["train", "tokenizer", "--config",
+                 os.path.join(REPO, "config", "tokenizer", "tiny.yaml"), "--data",
+                 str(tmp_path / "nope"), "--out", str(tmp_path / "run")])
+    assert code == 2 and "data" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------- files / tokens
+def test_model_directory_roundtrip_without_pickle(trained_run, tmp_path):
+    model, norm, doc = load_model_dir(trained_run)
+    copy = str(tmp_path / "copy")
+    save_model_dir(copy, model, norm, {k: v for k, v in doc.items() if k != "meta"})
+    assert sorted(os.listdir(copy)) == ["config.yaml", "model.safetensors",
+                                        "normalization.json"]
+    again = load_model_dir(copy)[0]
+    left, right, obj, pts = tiny_inputs(model, batch=1, frames=16)
+    a = model.encode_indices(left, right, obj, pts)
+    b = again.encode_indices(left, right, obj, pts)
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_truncated_weights_raise_naming_the_file(trained_run, tmp_path):
+    model, norm, doc = load_model_dir(trained_run)
+    broken = str(tmp_path / "broken")
+    save_model_dir(broken, model, norm, {})
+    path = os.path.join(broken, WEIGHTS_FILE)
+    data = open(path, "rb").read()
+    open(path, "wb").write(data[:len(data) // 2])
+    with pytest.raises(HOIError, match=WEIGHTS_FILE):
+        load_model_dir(broken)
+
+
+def test_mismatched_tensor_shape_raises_naming_the_tensor(trained_run, tmp_path):
+    model, norm, _ = load_model_dir(trained_run)
+    other = str(tmp_path / "other")
+    save_model_dir(other, model, norm, {})
+    wider = HOITokenizer(TokenizerConfig(**dict(TINY_MODEL, hand_codes=32)))
+    from safetensors.torch import save_file
+    save_file({k: v.contiguous() for k, v in wider.state_dict().items()},
+              os.path.join(other, WEIGHTS_FILE))
+    with pytest.raises(HOIError, match=r"model\.safetensors.*hand_vq\.codebook"):
+        load_model_dir(other)
+
+
+def test_token_layout_flatten_unflatten():
+    layout = TokenLayout(hand_codes=64, object_codes=32, offset=1000)
+    tokens = dict(hand_left=[1, 2], hand_right=[3, 63], object=[0, 31])
+    ids = layout.flatten(tokens)
+    assert ids == [layout.hoi_start, 1001, 1002, 1064, 1003, 1063, 1095, layout.hoi_end]
+    back = layout.unflatten(ids)
+    assert {k: v.tolist() for k, v in back.items()} == tokens
+    assert len(layout.token_strings()) == layout.size == 64 + 32 + 3
+    with pytest.raises(InvalidInput, match="tokens"):
+        layout.unflatten([1001, 1002, 1003])  # an object slot holding a hand id
+    with pytest.raises(InvalidInput, match="tokens.object"):
+        layout.flatten(dict(tokens, object=[0, 32]))
+
+
+def test_runtime_encode_decode_api(trained_run):
+    rt = TokenizerRuntime(trained_run, backend="torch")
+    seq = synthetic_sequence(77, 50)
+    tokens = rt.encode(seq)
+    assert set(tokens) == {"hand_left", "hand_right", "object"}
+    assert all(v.shape == (13,) and v.dtype == np.int64 for v in tokens.values())
+    rec = rt.decode(tokens, seq.object_points, seq.object_normals, num_frames=50)
+    rec.validate()
+    assert rec.num_frames == 50 and rec.object_points is not None
+    assert rt.decode(tokens, seq.object_points).num_frames == 52
+    with pytest.raises(InvalidInput, match="tokens.object"):
+        rt.decode(dict(tokens, object=tokens["object"][:-1] * 0 + 999), seq.object_points)
+    with pytest.raises(InvalidInput, match="object_points"):
+        bad = seq.copy()
+        bad.object_points = None
+        rt.encode(bad)

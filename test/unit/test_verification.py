@@ -1,0 +1,334 @@
+"""MuJoCo verification gate: a passing plan, planted failures, config validation."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from hoigpt_ros.core.errors import InvalidInput
+from hoigpt_ros.core.sequence import HOISequence, rest_sequence
+from hoigpt_ros.robot import mujoco_scene as ms
+from hoigpt_ros.robot import verification as ver
+
+pytestmark = pytest.mark.unit
+
+FPS = 30.0
+# A tiny two-finger hand in the wrist frame (x wrist -> tips, z back of hand): a palm box
+# 8 x 7 x 2 cm and two fingers whose distal joint mimics the proximal one (0.8x).
+URDF_HEAD = """<?xml version="1.0"?>
+<robot name="twofinger">
+  <link name="palm">
+    <inertial><origin xyz="0.04 0 0"/><mass value="0.2"/>
+      <inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>
+    <collision><origin xyz="0.04 0 0"/><geometry><box size="0.08 0.07 0.02"/></geometry>
+    </collision>
+  </link>
+"""
+URDF_FINGER = """
+  <link name="{f}_prox">
+    <inertial><origin xyz="0.02 0 0"/><mass value="0.02"/>
+      <inertia ixx="2e-6" iyy="4e-6" izz="4e-6" ixy="0" ixz="0" iyz="0"/></inertial>
+    <collision><origin xyz="0.022 0 0" rpy="0 1.5708 0"/>
+      <geometry><cylinder radius="0.008" length="0.036"/></geometry></collision>
+  </link>
+  <link name="{f}_dist">
+    <inertial><origin xyz="0.015 0 0"/><mass value="0.01"/>
+      <inertia ixx="1e-6" iyy="2e-6" izz="2e-6" ixy="0" ixz="0" iyz="0"/></inertial>
+    <collision><origin xyz="0.017 0 0" rpy="0 1.5708 0"/>
+      <geometry><cylinder radius="0.007" length="0.026"/></geometry></collision>
+  </link>
+  <link name="{f}_tip"/>
+  <joint name="{f}_j1" type="revolute"><parent link="palm"/><child link="{f}_prox"/>
+    <origin xyz="0.08 {y} 0"/><axis xyz="0 1 0"/>
+    <limit lower="-0.2" upper="1.6" effort="2" velocity="6"/></joint>
+  <joint name="{f}_j2" type="revolute"><parent link="{f}_prox"/><child link="{f}_dist"/>
+    <origin xyz="0.04 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="0" upper="1.6" effort="2" velocity="6"/>
+    <mimic joint="{f}_j1" multiplier="0.8" offset="0.0"/></joint>
+  <joint name="{f}_tip_joint" type="fixed"><parent link="{f}_dist"/><child link="{f}_tip"/>
+    <origin xyz="0.03 0 0"/></joint>
+"""
+JOINTS = ["index_j1", "middle_j1"]
+# A 6 x 6 x 10 cm box standing on the table at the world origin (top face at z = 0.1).
+BOX = ms.ObjectGeometry([dict(type="box", size=[0.03, 0.03, 0.05], pos=[0, 0, 0.05],
+                              quat=[1, 0, 0, 0], part="base")], mass=0.2, name="test_box")
+PALM_HALF_HEIGHT = 0.01
+LIBRARY_BOX_SPEC = {"format_version": 1, "kind": "procedural", "object_id": "box",
+                    "params": {"size_x": 0.06, "size_y": 0.06, "size_z": 0.1}}
+
+
+@pytest.fixture(scope="module")
+def hand(tmp_path_factory) -> ms.HandDescription:
+    path = tmp_path_factory.mktemp("hand") / "twofinger.urdf"
+    pairs = (("index", 0.02), ("middle", -0.02))
+    fingers = "".join(URDF_FINGER.format(f=f, y=y) for f, y in pairs)
+    path.write_text(URDF_HEAD + fingers + "</robot>\n")
+    return ms.hand_from_urdf(str(path), "right")
+
+
+def make_plan(wrist_z, fingers, object_z=None, contact=None, duration=1.5):
+    """A right-hand plan over the box; arguments are functions of time (s)."""
+    n = int(round(duration * FPS)) + 1
+    t = np.arange(n) / FPS
+    seq = rest_sequence(n, FPS, object_id="test_box")
+    obj = seq.object.copy()
+    if object_z is not None:
+        obj[:, 2] = object_z(t)
+    seq.object = obj
+    labels = np.zeros((n, 2), dtype=bool)
+    if contact is not None:
+        labels[:, 1] = contact(t)
+    seq.contact = labels
+    wrist = np.zeros((n, 7))
+    wrist[:, 0], wrist[:, 2], wrist[:, 6] = -0.06, wrist_z(t), 1.0
+    q = np.stack([fingers(t), fingers(t)], axis=1)
+    plan = ver.JointPlan(joint_names=list(JOINTS), positions=q, time_from_start=t,
+                         wrist_poses=wrist, hand="twofinger")
+    return {"right": plan}, seq
+
+
+def touch_plan():
+    """The palm comes down onto the box top and rests on it (1 mm above) - plausible."""
+    rest = 0.1 + PALM_HALF_HEIGHT + 0.001
+    return make_plan(lambda t: np.interp(t, [0, 0.7, 1.5], [0.16, rest, rest]),
+                     lambda t: 0.2 * np.sin(t) ** 2, contact=lambda t: t > 0.75)
+
+
+def failed_names(report: ver.VerificationReport) -> set:
+    return {c.name for c in report.failures}
+
+
+@pytest.fixture(scope="module")
+def touch_report(hand):
+    results, seq = touch_plan()
+    return ver.verify_plan(results, seq, hand, obj=BOX)
+
+
+def test_plausible_plan_passes_and_is_released(hand, touch_report):
+    report = touch_report
+    assert report.passed, report.summary()
+    assert report.failures == [] and report.reason() == ""
+    side = report.metrics["sides"]["right"]
+    assert side["sim_contact_fraction"] > 0.3  # the palm really touches the box
+    assert side["object_penetration_max"] < 0.005
+    assert report.timestep == pytest.approx(0.002)
+    assert report.sim_time_s > 2 * 1.5  # both replays ran the whole plan
+    names = {c.name for c in report.checks}
+    assert names == set(ver.CHECKS)
+    results, seq = touch_plan()
+    gated_report, released = ver.gate(results, seq, hand, obj=BOX)
+    assert gated_report.passed and released is results
+
+
+def test_report_to_dict_is_json(touch_report):
+    data = json.loads(json.dumps(touch_report.to_dict()))
+    assert data["passed"] is True and data["failed"] == []
+    assert {c["name"] for c in data["checks"]} == set(ver.CHECKS)
+    assert all(c["unit"] in ("m", "deg", "rad", "ratio") for c in data["checks"])
+
+
+def test_fingers_through_object_fail_penetration(hand):
+    results, seq = make_plan(lambda t: np.interp(t, [0, 0.7, 1.5], [0.16, 0.08, 0.08]),
+                             lambda t: 0 * t, contact=lambda t: t > 0.6)
+    report, released = ver.gate(results, seq, hand, obj=BOX)
+    assert not report.passed and released is None
+    assert "object_penetration_max" in failed_names(report)
+    check = next(c for c in report.failures if c.name == "object_penetration_max")
+    assert check.side == "right" and check.unit == "m"
+    # The palm bottom goes 3 cm into the box top (wrist 0.08, palm half height 0.01).
+    assert check.value == pytest.approx(0.1 - (0.08 - PALM_HALF_HEIGHT), abs=0.004)
+    assert "object_penetration_max" in report.reason()
+    assert "joint_limit_violation" not in failed_names(report)
+
+
+def test_object_released_mid_air_fails_drop(hand):
+    # The plan lifts the box 20 cm and says it stays held, but the hand only rests its palm
+    # on top and opens its fingers mid-air: in the free replay the box stays on the table.
+    lift = [0.0, 0.2]
+    results, seq = make_plan(
+        lambda t: np.interp(t, [0, 1.5], [0.111 + lift[0], 0.111 + lift[1]]),
+        lambda t: np.interp(t, [0, 0.7, 1.0, 1.5], [0.0, 0.0, -0.2, -0.2]),
+        object_z=lambda t: np.interp(t, [0, 1.5], lift), contact=lambda t: t >= 0)
+    report, released = ver.gate(results, seq, hand, obj=BOX)
+    assert released is None
+    assert "object_drop" in failed_names(report)
+    drop = next(c for c in report.checks if c.name == "object_drop")
+    assert drop.value == pytest.approx(0.2, abs=0.02) and drop.side == ""
+    assert "object_penetration_max" not in failed_names(report)
+
+
+def test_joints_outside_limits_fail_limit_check(hand):
+    results, seq = make_plan(lambda t: 0.25 + 0 * t,
+                             lambda t: np.interp(t, [0, 1.5], [0.0, 2.0]))
+    report = ver.verify_plan(results, seq, hand, obj=BOX)
+    assert failed_names(report) == {"joint_limit_violation"}
+    check = report.failures[0]
+    assert check.value == pytest.approx(2.0 - 1.6, abs=1e-6) and check.unit == "rad"
+    assert report.metrics["sides"]["right"]["joint_limit_worst_joint"] in JOINTS
+
+
+def test_too_fast_plan_fails_velocity_check(hand):
+    results, seq = make_plan(lambda t: 0.25 + 0 * t,
+                             lambda t: 0.7 + 0.7 * np.sin(2 * np.pi * 3 * t))
+    report = ver.verify_plan(results, seq, hand, obj=BOX)
+    assert "joint_velocity_ratio" in failed_names(report)
+    # peak speed 0.7 * 2 pi * 3 = 13.2 rad/s against the URDF limit of 6 rad/s
+    check = next(c for c in report.failures if c.name == "joint_velocity_ratio")
+    assert 1.5 < check.value < 2.3
+
+
+def test_disabled_check_is_not_run(hand):
+    results, seq = make_plan(lambda t: 0.25 + 0 * t,
+                             lambda t: np.interp(t, [0, 1.5], [0.0, 2.0]))
+    cfg = {"checks": {"joint_limit_violation": None, "object_drop": 0.05}}
+    report = ver.verify_plan(results, seq, hand, config=cfg, obj=BOX)
+    assert report.passed
+    assert {c.name for c in report.checks} == {"object_drop"}  # only what is enabled
+
+
+def test_no_object_skips_free_checks(hand):
+    results, seq = touch_plan()
+    seq.object_id = ""
+    report = ver.verify_plan(results, seq, hand)
+    assert not any(c.mode == "free" for c in report.checks)
+    assert report.metrics["skipped"]
+
+
+def test_scene_handles_mimic_and_articulated_object(hand):
+    lid = ms.ObjectGeometry(
+        [dict(type="box", size=[0.05, 0.05, 0.02], pos=[0, 0, 0.02], part="base"),
+         dict(type="box", size=[0.05, 0.05, 0.005], pos=[0, 0, 0.045], part="moving")],
+        hinge=dict(axis=[-1, 0, 0], origin=[0, 0.05, 0.04], range=(0.0, 1.5)), mass=0.3)
+    scene = ms.build_scene([hand], lid, ms.SceneOptions(object_mode="free"))
+    hb = scene.hands["right"]
+    assert len(hb.actuator_ids) == 2 and len(hb.mimic) == 2  # followers get no actuator
+    assert scene.obj.hinge_qpos >= 0 and scene.obj.free_qpos >= 0
+    data = scene.make_data()
+    ms.set_hand_pose(scene, data, "right", np.array([0, 0, 0.3]), np.array([1., 0, 0, 0]),
+                     np.array([1.0, 0.5]))
+    follower, leader, _, gain = hb.mimic[0]
+    assert data.qpos[follower] == pytest.approx(gain * data.qpos[leader])
+    assert scene.model.body_mass[scene.obj.base_body] > 0
+
+
+def test_library_object_from_sequence_builds(hand):
+    objects = pytest.importorskip("hoigpt_ros.core.objects")
+    seq = rest_sequence(5, object_id="box")
+    geometry = ms.object_for_sequence(seq)
+    assert geometry.name == "box" and geometry.primitives
+    model = objects.get_object("box")
+    scene = ms.build_scene([hand], geometry, ms.SceneOptions(object_mode="free"))
+    total = scene.model.body_subtreemass[scene.obj.base_body]
+    assert total == pytest.approx(model.mass, rel=1e-6)
+
+
+def test_plan_round_trips_through_npz(tmp_path, hand):
+    results, seq = touch_plan()
+    path = ver.save_plan(str(tmp_path / "traj.npz"), results, seq)
+    loaded = ver.load_plan(path)
+    assert list(loaded) == ["right"]
+    np.testing.assert_allclose(loaded["right"].positions, results["right"].positions)
+    assert loaded["right"].joint_names == JOINTS
+    assert HOISequence.load(path).num_frames == seq.num_frames
+    assert ver.load_plan(seq.save(str(tmp_path / "seq.npz"))) == {}
+
+
+# --------------------------------------------------------------------------- bad input
+def test_nan_in_plan_is_rejected(hand):
+    results, seq = touch_plan()
+    results["right"].positions[3, 1] = math.nan
+    with pytest.raises(InvalidInput) as err:
+        ver.verify_plan(results, seq, hand, obj=BOX)
+    assert "positions" in err.value.field
+
+
+def test_unknown_joint_is_rejected(hand):
+    results, seq = touch_plan()
+    results["right"].joint_names[0] = "thumb_j9"
+    with pytest.raises(InvalidInput, match="thumb_j9"):
+        ver.verify_plan(results, seq, hand, obj=BOX)
+
+
+def test_bad_side_is_rejected(hand):
+    results, seq = touch_plan()
+    with pytest.raises(InvalidInput) as err:
+        ver.verify_plan({"middle": results["right"]}, seq, hand, obj=BOX)
+    assert err.value.field == "results"
+
+
+@pytest.mark.parametrize("raw, field", [
+    ({"simulation": {"timestep": 0.001}}, "simulation.timestep"),
+    ({"simulation": {"timestep_s": "fast"}}, "simulation.timestep_s"),
+    ({"simulation": {"timestep_s": 0}}, "simulation.timestep_s"),
+    ({"checks": {"object_penetration_max": True}}, "checks.object_penetration_max"),
+    ({"checks": {"penetration": 0.01}}, "checks.penetration"),
+    ({"checks": {"object_drop": -1.0}}, "checks.object_drop"),
+    ({"actuators": {"kp": [1, 2]}}, "actuators.kp"),
+    ({"hands": {"allegro": {"stiffness": 3}}}, "hands.allegro.stiffness"),
+    ({"gates": {}}, "gates"),
+    ({"simulation": [1, 2]}, "simulation"),
+])
+def test_config_errors_name_the_key(raw, field):
+    with pytest.raises(InvalidInput) as err:
+        ver.config_from_dict(raw)
+    assert err.value.field == field
+
+
+def test_shipped_config_loads_with_every_check():
+    cfg = ver.load_config()
+    assert set(cfg.checks) == set(ver.CHECKS)
+    assert all(v is not None for v in cfg.checks.values())
+    assert cfg.simulation.timestep_s > 0
+    assert cfg.actuators_for("allegro").kp != cfg.actuators_for("unknown_hand").kp or \
+        cfg.hands == {}
+    assert ver.load_config() is cfg  # parsed and validated once
+
+
+def test_config_file_errors(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("checks:\n  object_drop: lots\n")
+    with pytest.raises(InvalidInput) as err:
+        ver.load_config(str(bad))
+    assert err.value.field == "checks.object_drop"
+    with pytest.raises(InvalidInput) as err:
+        ver.load_config(str(tmp_path / "missing.yaml"))
+    assert err.value.field == "config"
+
+
+# --------------------------------------------------------------------------- CLI, video
+def test_cli_exit_codes(tmp_path, hand, capsys):
+    from hoigpt_ros.cli import main
+    results, seq = make_plan(lambda t: 0.25 + 0 * t,
+                             lambda t: np.interp(t, [0, 1.5], [0.0, 2.0]))
+    seq.object_id = ""  # no object: only the plan/scripted checks run
+    bad = ver.save_plan(str(tmp_path / "bad.npz"), results, seq)
+    pytest.importorskip("hoigpt_ros.core.objects")
+    good_results, good_seq = touch_plan()
+    # the library's box at the fixture's size: the CLI reads the object from the file
+    good_seq.object_id = "box"
+    good_seq.meta["object_spec"] = LIBRARY_BOX_SPEC
+    good = ver.save_plan(str(tmp_path / "good.npz"), good_results, good_seq)
+    assert main(["verify", good, "--hand", hand.urdf_path]) == 0
+    assert "PASSED" in capsys.readouterr().out
+    assert main(["verify", bad, "--hand", hand.urdf_path, "--json"]) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert out["failed"] == ["joint_limit_violation"]
+    assert main(["verify", str(tmp_path / "missing.npz"), "--hand", hand.urdf_path]) == 2
+    assert main(["verify", bad, "--hand", hand.urdf_path, "--side", "left"]) == 2
+
+
+def test_render_gif(tmp_path, hand):
+    imageio = pytest.importorskip("imageio.v2")
+    from hoigpt_ros.robot.replay_video import render_replay
+    results, seq = touch_plan()
+    out = render_replay(results, seq, hand, str(tmp_path / "replay.gif"), obj=BOX, fps=10,
+                        width=64, height=48, progress=False)
+    frames = imageio.mimread(out)
+    assert len(frames) >= 10 and frames[0].shape[:2] == (48, 64)
+    assert np.ptp(np.asarray(frames[-1], dtype=float)) > 10  # an image, not a blank frame
+    with pytest.raises(InvalidInput) as err:
+        render_replay(results, seq, hand, str(tmp_path / "replay.avi"), obj=BOX)
+    assert err.value.field == "render"
