@@ -31,13 +31,13 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from hoigpt_ros.core import geometry as G  # noqa: E402
-from hoigpt_ros.core import objects as O  # noqa: E402
+from hoigpt_ros.core import objects as objlib  # noqa: E402
 
 DEFAULT_OBJECTS = "ball,can,bottle,mug,banana,laptop"
 
 
 def _rate(fn: Callable[[np.ndarray], object], points: np.ndarray) -> float:
-    """Queries per second of ``fn`` over ``points`` (best of 2 runs after a warm-up)."""
+    """Return queries per second of ``fn`` over ``points`` (best of 2 after a warm-up)."""
     fn(points[:1000])
     best = float("inf")
     for _ in range(2):
@@ -57,16 +57,16 @@ def _trimesh_rate(mesh, points: np.ndarray) -> Optional[float]:
     return _rate(lambda p: trimesh.proximity.signed_distance(mesh, p), sub)
 
 
-def _mesh_object(obj: O.ObjectModel, art: float, workdir: str) -> O.ObjectModel:
+def _mesh_object(obj: objlib.ObjectModel, art: float, workdir: str) -> objlib.ObjectModel:
     path = os.path.join(workdir, f"{obj.id}.ply")
     obj.mesh(art).export(path)
-    return O.load_mesh_object(path, object_id=obj.id, recenter=False)
+    return objlib.load_mesh_object(path, object_id=obj.id, recenter=False)
 
 
 def bench_object(oid: str, n_points: int, workdir: str) -> Dict[str, Optional[float]]:
     """Rates (queries/s) of every method for one object."""
     import torch
-    obj = O.get_object(oid)
+    obj = objlib.get_object(oid)
     art = 1.0 if obj.articulated else 0.0
     lo, hi = obj.bounding_box(art)
     rng = np.random.default_rng(0)

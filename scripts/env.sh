@@ -13,6 +13,9 @@ if [ -f "$_hoigpt_root/install/setup.bash" ]; then
   # shellcheck disable=SC1091
   . "$_hoigpt_root/install/setup.bash"
 fi
+# Import hoigpt_ros from the source tree (colcon's symlink build mirrors only the files
+# present at build time).
+export PYTHONPATH="$_hoigpt_root${PYTHONPATH:+:$PYTHONPATH}"
 # Console scripts (hoigpt, the node executables) live in lib/<pkg> per ROS convention.
 export PATH="$_hoigpt_root/install/hoigpt_ros/lib/hoigpt_ros:$PATH"
 unset _hoigpt_root _hoigpt_venv

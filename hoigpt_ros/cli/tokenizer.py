@@ -28,21 +28,22 @@ _PKG_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__fi
 
 def default_config_path() -> str:
     """``config/tokenizer/default.yaml`` of the source tree or the installed share dir."""
-    candidates = [os.path.join(_PKG_ROOT, "config", "tokenizer", "default.yaml")]
+    source = os.path.join(_PKG_ROOT, "config", "tokenizer", "default.yaml")
+    if os.path.isfile(source):
+        return source
     try:
         from ament_index_python.packages import get_package_share_directory
-        candidates.append(os.path.join(get_package_share_directory("hoigpt_ros"), "config",
-                                       "tokenizer", "default.yaml"))
-    except (ImportError, LookupError, ValueError):
-        pass
-    for path in candidates:
-        if os.path.isfile(path):
-            return path
+        installed = os.path.join(get_package_share_directory("hoigpt_ros"), "config",
+                                 "tokenizer", "default.yaml")
+    except (ImportError, LookupError, ValueError, OSError):
+        installed = ""
+    if installed and os.path.isfile(installed):
+        return installed
     raise InvalidInput("no default tokenizer config found; pass --config", "config")
 
 
 def group(subparsers: Any, name: str, help_text: str) -> Any:
-    """The sub-subparsers of group ``name`` (``train``/``eval``/``export``), made once."""
+    """Return the sub-subparsers of group ``name`` (``train``/``eval``/``export``)."""
     parser = subparsers.choices.get(name)
     if parser is None:
         parser = subparsers.add_parser(name, help=help_text)
@@ -112,7 +113,7 @@ def _write_json(path: str, doc: Dict[str, Any]) -> None:
 
 
 def read_tokens(path: str) -> Dict[str, Any]:
-    """A tokens JSON file written by ``hoigpt tokenize`` (errors name the field)."""
+    """Read a tokens JSON file written by ``hoigpt tokenize`` (errors name the field)."""
     try:
         with open(path, encoding="utf-8") as fh:
             doc = json.load(fh)
@@ -218,11 +219,14 @@ def _bench(args: argparse.Namespace) -> int:
     print(bench.format_inference(result))
     if args.train_step:
         step = bench.bench_train_step(doc, threads=args.threads)
-        print(f"training step, batch {step['batch_size']} x {doc['train']['window']} frames, "
-              f"{step['trainable_params'] / 1e6:.2f} M parameters, geometric losses "
-              f"{'on' if step['geometry'] else 'off'}: {step['seconds_per_step']:.2f} s/step "
-              f"({step['windows_per_second']:.0f} windows/s; REFERENCE.md baseline: width 256 "
-              "1.1 s/step without geometric losses)")
+        window = (doc.get("train") or {}).get("window", 64)
+        print(f"training step, batch {step['batch_size']} x {window} frames, "
+              f"{step['trainable_params'] / 1e6:.2f} M trainable parameters")
+        print("  REFERENCE.md baseline  width 256, no geometric losses: 1.10 s/step")
+        print(f"  this config            reconstruction only:   {step['recon_only_s']:.2f} s/step")
+        if step["geometry"]:
+            print(f"  this config            with geometric losses: "
+                  f"{step['with_geometry_s']:.2f} s/step")
     return 0
 
 

@@ -67,6 +67,15 @@ def _rotate_about(vectors: np.ndarray, axis: np.ndarray, angle) -> np.ndarray:
     return vectors * c + cross * s + (1.0 - c) * dot[..., None] * axis
 
 
+def _is_identity(m: np.ndarray) -> bool:
+    return bool(np.array_equal(m, np.eye(3)))
+
+
+def _times3(v: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """``v @ m`` for (M, 3) x (3, 3), written out: avoids BLAS threading overhead."""
+    return v[:, 0:1] * m[0] + v[:, 1:2] * m[1] + v[:, 2:3] * m[2]
+
+
 def _quat_wxyz(rotmat: np.ndarray) -> np.ndarray:
     q = rot.matrix_to_quaternion(rotmat)
     return np.array([q[3], q[0], q[1], q[2]])
@@ -294,9 +303,34 @@ class Primitive:
 
     def sdf_local(self, points: np.ndarray):
         """(sd, closest, normal) for (M, 3) points given in the part frame."""
-        q = (points - self.pos) @ self.rot
+        if _is_identity(self.rot):
+            sd, c, n = _SDF[self.type](points - self.pos, self.size)
+            return sd, c + self.pos, n
+        q = _times3(points - self.pos, self.rot)
         sd, c, n = _SDF[self.type](q, self.size)
-        return sd, c @ self.rot.T + self.pos, n @ self.rot.T
+        return sd, _times3(c, self.rot.T) + self.pos, _times3(n, self.rot.T)
+
+    def sd_only(self, points: np.ndarray) -> np.ndarray:
+        """Signed distance alone (cheaper: no closest point, no normal, few rotations)."""
+        v = points - self.pos
+        s = self.size
+        if self.type in ("capsule", "cylinder"):
+            d = self.rot[:, 2]  # the primitive's axis
+            z = v[:, 0] * d[0] + v[:, 1] * d[1] + v[:, 2] * d[2]
+            rho2 = np.maximum(np.einsum("ij,ij->i", v, v) - z * z, 0.0)
+            if self.type == "capsule":
+                dz = z - np.clip(z, -s[1], s[1])
+                return np.sqrt(rho2 + dz * dz) - s[0]
+            dr, dz = np.sqrt(rho2) - s[0], np.abs(z) - s[1]
+            outside = np.hypot(np.maximum(dr, 0.0), np.maximum(dz, 0.0))
+            return np.minimum(np.maximum(dr, dz), 0.0) + outside
+        if self.type == "sphere":
+            return np.sqrt(np.einsum("ij,ij->i", v, v)) - s[0]
+        if self.type == "box":
+            q = v if _is_identity(self.rot) else _times3(v, self.rot)
+            d = np.abs(q) - s[:3]
+            return np.linalg.norm(np.maximum(d, 0.0), axis=-1) + np.minimum(d.max(-1), 0.0)
+        return self.sdf_local(points)[0]
 
     def area(self) -> float:
         """Surface area in m^2."""
@@ -485,6 +519,8 @@ class ProceduralObject(ObjectModel):
                               range=tuple(float(v) for v in hinge["range"]))
         self.density = float(density)
         self._mass: Optional[float] = None
+        # Closed-form primitives first so the ellipsoids' culling bound bites.
+        self._pass1_order = sorted(range(len(prims)), key=lambda i: prims[i].type == "ellipsoid")
 
     # ----------------------------------------------------------- transforms
     def _to_part(self, p: np.ndarray, part: str, art) -> np.ndarray:
@@ -501,22 +537,38 @@ class ProceduralObject(ObjectModel):
 
     # ----------------------------------------------------------- SDF
     def _sdf_block(self, p: np.ndarray, art):
-        best_sd = np.full(len(p), np.inf)
-        best_c = np.zeros_like(p)
-        best_n = np.zeros_like(p)
-        best_i = np.zeros(len(p), dtype=np.int64)
         local = {part: self._to_part(p, part, art) for part in PARTS}
-        for i, prim in enumerate(self._prims):
-            sd, c, n = prim.sdf_local(local[prim.part])
-            if prim.part == "moving":
-                c = self._from_part(c, "moving", art, True)
-                n = self._from_part(n, "moving", art, False)
+        # Pass 1: the cheap distance of every primitive picks the nearest one;
+        # pass 2: closest point and normal only for that primitive.
+        best_sd = np.full(len(p), np.inf)
+        best_i = np.zeros(len(p), dtype=np.int64)
+        for i in self._pass1_order:
+            prim = self._prims[i]
+            if prim.type == "ellipsoid":  # iterative: only where it can beat the best
+                pts = local[prim.part]
+                reach = np.linalg.norm(pts - prim.pos, axis=-1) - prim.size[:3].max()
+                cand = np.flatnonzero(reach < best_sd)
+                sd = prim.sd_only(pts[cand])
+                better = sd < best_sd[cand]
+                best_sd[cand[better]] = sd[better]
+                best_i[cand[better]] = i
+                continue
+            sd = prim.sd_only(local[prim.part])
             better = sd < best_sd
             best_sd = np.where(better, sd, best_sd)
-            best_c = np.where(better[:, None], c, best_c)
-            best_n = np.where(better[:, None], n, best_n)
-            best_i = np.where(better, i, best_i)
-        return best_sd, best_c, best_n, best_i
+            best_i[better] = i
+        out_sd = np.empty(len(p))
+        out_c, out_n = np.empty_like(p), np.empty_like(p)
+        for i in np.unique(best_i):
+            prim = self._prims[i]
+            sel = np.flatnonzero(best_i == i) if len(self._prims) > 1 else slice(None)
+            sd, c, n = prim.sdf_local(local[prim.part][sel])
+            if prim.part == "moving":
+                sub_art = art[sel] if np.ndim(art) else art
+                c = self._from_part(c, "moving", sub_art, True)
+                n = self._from_part(n, "moving", sub_art, False)
+            out_sd[sel], out_c[sel], out_n[sel] = sd, c, n
+        return out_sd, out_c, out_n, best_i
 
     def _query(self, points_local: Any, articulation: Any):
         p = _validate_points(points_local)
@@ -1125,14 +1177,14 @@ def _face_rings(tm, max_width: int = 32) -> np.ndarray:
     ring = np.sort(ring, axis=1)
     dup = np.zeros_like(ring, dtype=bool)
     dup[:, 1:] = ring[:, 1:] == ring[:, :-1]
-    ring = np.where(dup, own, ring)
-    if ring.shape[1] > max_width:
-        cen = tm.triangles_center
-        d = np.linalg.norm(cen[ring] - cen[:, None, :], axis=-1)
-        d = np.where(dup, np.inf, d)
-        keep = np.argsort(d, axis=1)[:, :max_width]
-        ring = np.take_along_axis(ring, keep, axis=1)
-    return ring
+    # Rank the distinct faces by centroid distance (duplicates last), then trim the
+    # width to the largest distinct count (at most max_width).
+    cen = tm.triangles_center
+    d = np.where(dup, np.inf, np.linalg.norm(cen[ring] - cen[:, None, :], axis=-1))
+    order = np.argsort(d, axis=1, kind="stable")
+    ring = np.take_along_axis(np.where(dup, own, ring), order, axis=1)
+    width = min(max_width, int((~dup).sum(axis=1).max()))
+    return ring[:, :width]
 
 
 class MeshObject(ObjectModel):

@@ -47,7 +47,7 @@ _BASE_WITH_OBJECT = {"drink": "drink from", "see": "look through", "offhand": "h
 
 
 def verb_forms(verb: str) -> Tuple[str, str, str, str]:
-    """(base, third person, present participle, past participle) of a verb phrase."""
+    """Return (base, third person, present participle, past participle) of a verb."""
     verb = verb.strip().lower()
     if not verb:
         raise InvalidInput("empty verb", "verb")
@@ -97,7 +97,7 @@ def hands_from_contact(contact: np.ndarray, min_frames: int = 1) -> Optional[str
 
 
 def _the_hand(hands: str) -> str:
-    """'the left hand' / 'the right hand' / 'both hands'."""
+    """Return 'the left hand' / 'the right hand' / 'both hands'."""
     return hand_phrase(hands) if hands == "both" else f"the {hand_phrase(hands)}"
 
 
@@ -107,7 +107,7 @@ def _their_hand(hands: str) -> str:
 
 
 def object_display_name(object_id: str) -> str:
-    """A readable noun for an object id ('mug_03' -> 'mug', 'waterbottle' stays)."""
+    """Return a readable noun for an object id ('mug_03' -> 'mug')."""
     name = str(object_id).strip().lower().replace("-", " ").replace("_", " ")
     words = [w for w in name.split() if not w.isdigit()]
     return " ".join(words) or "object"

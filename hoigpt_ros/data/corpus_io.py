@@ -244,7 +244,7 @@ class CorpusReader:
         return [i for _, _, i in sorted(rows)]
 
     def entry(self, seq_id: str) -> Dict[str, Any]:
-        """The captions.json entry of ``seq_id``."""
+        """Return the captions.json entry of ``seq_id``."""
         if seq_id not in self.entries:
             raise InvalidInput(f"unknown sequence id {seq_id!r}", "seq_id")
         return self.entries[seq_id]
@@ -264,7 +264,7 @@ class CorpusReader:
         return data
 
     def get(self, seq_id: str) -> HOISequence:
-        """The sequence ``seq_id`` with its captions and meta restored."""
+        """Return the sequence ``seq_id`` with its captions and meta restored."""
         entry = self.entry(seq_id)
         data = self._shard(int(entry["shard"]))
         i = int(entry["index"])

@@ -52,8 +52,10 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 
 def orientation_options(approach: np.ndarray, closing: np.ndarray) -> List[np.ndarray]:
-    """Four wrist rotations (object frame): palm facing ``approach``, fingers along the
-    closing axis or across it, either way round."""
+    """Return four wrist rotations (object frame) with the palm facing ``approach``.
+
+    The fingers point along the closing axis or across it, either way round.
+    """
     z = -_unit(approach)
     k = closing - (closing @ z) * z
     if np.linalg.norm(k) < 1e-6:  # closing axis parallel to the approach
@@ -210,7 +212,7 @@ def synthesize_grasp(obj: Any, sdf: CulledSDF, candidate: dict, side: str,
 
 
 def mirror_candidate(candidate: dict) -> dict:
-    """The candidate reflected through the vertical plane across its approach.
+    """Reflect the candidate through the vertical plane across its approach.
 
     For objects symmetric about that plane this is the grasp on the opposite side (the
     second hand of a two-handed grasp).

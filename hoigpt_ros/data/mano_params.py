@@ -48,7 +48,7 @@ def mano_rotations_to_hand_frame(rotmats: np.ndarray, side: str) -> np.ndarray:
 
 
 def template_wrist_offset(side: str) -> np.ndarray:
-    """The mean-shape MANO wrist joint J0 for ``side`` (3,), metres."""
+    """Return the mean-shape MANO wrist joint J0 for ``side`` (3,), metres."""
     return MANO_MEAN_WRIST[side].copy()
 
 

@@ -20,16 +20,21 @@ from __future__ import annotations
 
 import functools
 import math
+import multiprocessing
+import os
+import time
 from dataclasses import dataclass, field
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple
 
 import numpy as np
+from tqdm import tqdm
 
 from ..core import geometry, hand, objects
 from ..core import rotations as rot
 from ..core.errors import InvalidInput
 from ..core.sequence import HOISequence, hand_feature, object_feature
 from . import grasping
+from .corpus_io import write_corpus
 from .captions import HELDOUT_TEMPLATES, TRAIN_TEMPLATES, describe, hands_from_contact
 
 GENERATOR_NAME = "hoigpt-procedural"
@@ -38,7 +43,7 @@ FPS = 30.0
 VERBS = ("approach", "grasp", "lift", "place", "move", "rotate", "shake", "pour", "open",
          "close", "pass", "hand over", "inspect")
 DEFAULT_UNSEEN = ("egg", "spray_bottle", "waffle_iron")
-VARIANTS_PER_TYPE = 8
+VARIANTS_PER_TYPE = 6
 NUM_POINTS = 1024
 MIN_SECONDS, MAX_SECONDS = 2.0, 12.0
 PENETRATION_LIMIT_M = 0.002
@@ -49,7 +54,7 @@ _R_REST = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # fing
 _REST_XY = {"left": np.array([-0.24, 0.0]), "right": np.array([0.24, 0.0])}
 _REST_CURL = np.array([0.2, 0.22, 0.25, 0.24, 0.1])
 _OPEN_CURL = np.full(5, 0.05)
-_NEAR_M = 0.25  # hands farther than this from the object bounding box cannot touch it
+_HAND_REACH_M = 0.22  # every hand surface point lies within this of the wrist
 
 
 # ============================================================ small maths
@@ -116,7 +121,7 @@ def _grasp(object_type: str, variant: int, seed: int, art_key: int, cand: int, m
            side: str, option: int) -> Optional[grasping.Grasp]:
     obj = object_variant(object_type, variant, seed)
     art = art_key / 1000.0
-    candidate = (obj.grasp_candidates(art) + _extra_candidates(obj, art))[cand]
+    candidate = _candidates(obj, art)[cand]
     if mirrored:
         candidate = grasping.mirror_candidate(candidate)
     rotation = grasping.orientation_options(np.asarray(candidate["approach"]),
@@ -249,7 +254,7 @@ def _reach(plan: _Plan, sides: Sequence[str], grasps: Dict[str, grasping.Grasp],
 
 
 def _release(plan: _Plan, sides: Sequence[str], seconds: float) -> None:
-    """Holding hands open, back off along the approach, and return to rest."""
+    """Open the holding hands, back off along the approach and return to rest."""
     n = _frames(seconds)
     n1 = int(0.4 * n)
     r_o, p_o, art = plan.pose()
@@ -276,14 +281,9 @@ def _release(plan: _Plan, sides: Sequence[str], seconds: float) -> None:
 
 
 # ============================================================ choosing grasps
-def _candidate_count(obj: objects.ObjectModel, art: float) -> int:
-    return len(obj.grasp_candidates(art)) + len(_extra_candidates(obj, art))
-
-
-def _grasp_score(plan: _Plan, g: grasping.Grasp, side: str) -> float:
-    """How natural the grasp is at the object's current pose (higher is better)."""
-    r_o, p_o, art = plan.pose()
-    r_w, p_w = _world_grasp(plan, g, r_o, p_o, art)
+def _orientation_score(plan: _Plan, r_local: np.ndarray, side: str) -> float:
+    """How natural a wrist orientation (object frame) is at the current object pose."""
+    r_w = plan.pose()[0] @ r_local
     fingers, thumb = r_w[:, 0], r_w[:, 1] * (1.0 if side == "right" else -1.0)
     approach = -r_w[:, 2]
     outward = 1.0 if side == "right" else -1.0
@@ -292,37 +292,42 @@ def _grasp_score(plan: _Plan, g: grasping.Grasp, side: str) -> float:
     return score - 2.0 * max(0.0, -fingers[1] - 0.3)
 
 
+def _candidates(obj: objects.ObjectModel, art: float) -> List[dict]:
+    return obj.grasp_candidates(art) + _extra_candidates(obj, art)
+
+
 def _find_grasps(plan: _Plan, sides: Sequence[str], part: Optional[str] = None,
                  exclude: Optional[grasping.Grasp] = None) -> Optional[Dict[str, grasping.Grasp]]:
-    """Grasps for ``sides`` at the current pose (two hands: a candidate and its mirror)."""
+    """Grasps for ``sides`` at the current pose (two hands: a candidate and its mirror).
+
+    Orientations are ranked by naturalness (plus a little noise) before any closing
+    search runs, so only the few best are synthesised.
+    """
     otype, variant, seed = plan.key
     art = plan.obj_art[-1] if plan.obj_art else 0.0
     art_key = int(round(art * 1000))
-    options = []
-    for cand in range(_candidate_count(plan.obj, art)):
-        c = (plan.obj.grasp_candidates(art) + _extra_candidates(plan.obj, art))[cand]
+    ranked = []
+    for cand, c in enumerate(_candidates(plan.obj, art)):
         if part is not None and c["part"] != part:
             continue
-        for option in range(4):
-            options.append((cand, option))
-    order = plan.rng.permutation(len(options))
-    found: List[Tuple[float, Dict[str, grasping.Grasp]]] = []
-    for idx in order[:24]:
-        cand, option = options[idx]
+        if exclude is not None and c["name"] == exclude.name:
+            continue
+        rotations = grasping.orientation_options(np.asarray(c["approach"]),
+                                                 np.asarray(c["closing_axis"]))
+        for option, r in enumerate(rotations):
+            score = _orientation_score(plan, r, sides[0]) + 0.4 * plan.rng.random()
+            ranked.append((score, cand, option))
+    ranked.sort(key=lambda x: -x[0])
+    for _, cand, option in ranked[:6]:
         got = {}
         for i, side in enumerate(sides):
             g = _grasp(otype, variant, seed, art_key, cand, i == 1, side, option)
-            if g is None or (exclude is not None and g.name == exclude.name):
+            if g is None:
                 break
             got[side] = g
         if len(got) == len(sides):
-            score = sum(_grasp_score(plan, got[s], s) for s in sides)
-            found.append((score + 0.3 * plan.rng.random(), got))
-        if len(found) >= 4:
-            break
-    if not found:
-        return None
-    return max(found, key=lambda f: f[0])[1]
+            return got
+    return None
 
 
 # ============================================================ actions
@@ -590,13 +595,13 @@ def hand_object_queries(plan: _Plan) -> Tuple[np.ndarray, np.ndarray]:
     contact = np.zeros((n, 2), dtype=bool)
     penetration = np.zeros(n)
     sdf = _sdf(*plan.key)
-    center = 0.5 * (sdf.lo + sdf.hi)
-    radius = 0.5 * float(np.linalg.norm(sdf.hi - sdf.lo))
     art = np.asarray(plan.obj_art)
     for col, side in enumerate(("left", "right")):
         r_rel, p_rel = _relative_frames(plan, side)
         curl = np.stack(plan.hands[side].curl)
-        near = np.flatnonzero(np.linalg.norm(p_rel - center, axis=1) < _NEAR_M + radius)
+        gap = np.linalg.norm(np.maximum(0.0, np.maximum(sdf.lo - p_rel, p_rel - sdf.hi)),
+                             axis=1)
+        near = np.flatnonzero(gap < _HAND_REACH_M)
         if near.size == 0:
             continue
         keys = np.round(np.concatenate([r_rel[near].reshape(-1, 9), p_rel[near], curl[near],
@@ -606,21 +611,40 @@ def hand_object_queries(plan: _Plan) -> Tuple[np.ndarray, np.ndarray]:
         frames = near[first]
         local = (grasping.hand_frame_points(side, curl[frames])
                  @ np.swapaxes(r_rel[frames], 1, 2) + p_rel[frames][:, None, :])
-        inside = np.all((local >= sdf.lo) & (local <= sdf.hi), axis=2)
-        width = max(1, int(inside.sum(axis=1).max()))
-        far = sdf.hi + 1.0
-        packed = np.tile(far, (len(frames), width, 1))
-        for i in range(len(frames)):
-            pts = local[i][inside[i]]
-            packed[i, :len(pts)] = pts
-        feats = object_feature(np.zeros((len(frames), 3)), np.tile(np.eye(3), (len(frames), 1, 1)),
-                               art[frames])
-        labels = geometry.contact_labels(plan.obj, packed, feats)
-        pen = geometry.penetration_stats(plan.obj, packed, feats)["per_frame_max"]
+        labels, pen = _query_frames(plan.obj, sdf, local, art[frames])
         inverse = np.asarray(inverse).reshape(-1)
         contact[near, col] = labels[inverse]
         penetration[near] = np.maximum(penetration[near], pen[inverse])
     return contact, penetration
+
+
+def _query_frames(obj: objects.ObjectModel, sdf: grasping.CulledSDF, local: np.ndarray,
+                  art: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Contact labels and max penetration of (F, P, 3) object-frame hand points.
+
+    Only points inside the object's box (+ margin) can touch; frames are grouped by how
+    many such points they have, so padding stays small.
+    """
+    inside = np.all((local >= sdf.lo) & (local <= sdf.hi), axis=2)
+    counts = inside.sum(axis=1)
+    labels = np.zeros(len(local), dtype=bool)
+    pen = np.zeros(len(local))
+    order = [i for i in np.argsort(counts) if counts[i] > 0]
+    far = sdf.hi + 1.0
+    for chunk in range(0, len(order), 12):
+        idx = np.asarray(order[chunk:chunk + 12])
+        width = int(counts[idx].max())
+        packed = np.tile(far, (len(idx), width, 1))
+        for row, i in enumerate(idx):
+            packed[row, :counts[i]] = local[i][inside[i]]
+        feats = object_feature(np.zeros((len(idx), 3)), np.tile(np.eye(3), (len(idx), 1, 1)),
+                               art[idx])
+        got = geometry.contact_labels(obj, packed, feats)
+        labels[idx] = got
+        if got.any():  # penetration implies contact
+            pen[idx[got]] = geometry.penetration_stats(
+                obj, packed[got], feats[got])["per_frame_max"]
+    return labels, pen
 
 
 def _moving_frames(plan: _Plan) -> np.ndarray:
@@ -718,15 +742,15 @@ def _attempt(index: int, attempt: int, config: CorpusConfig) -> Optional[HOISequ
                 max_penetration_m=float(penetration.max()), frac_frames_over_2mm=over,
                 generator=dict(name=GENERATOR_NAME, version=GENERATOR_VERSION),
                 attempt=attempt)
+    captions = describe(clauses, plan.obj.name, TRAIN_TEMPLATES)
     return HOISequence(left=feats["left"], right=feats["right"], object=feats["object"],
-                       fps=FPS, object_id=otype, captions=describe(clauses, plan.obj.name,
-                                                                    TRAIN_TEMPLATES),
-                       contact=contact, object_points=points, object_normals=normals,
-                       meta=meta)
+                       fps=FPS, object_id=otype, captions=captions, contact=contact,
+                       object_points=points, object_normals=normals, meta=meta)
 
 
-def generate_sequence(index: int, config: CorpusConfig = CorpusConfig()) -> HOISequence:
+def generate_sequence(index: int, config: Optional[CorpusConfig] = None) -> HOISequence:
     """Sequence ``index`` of the corpus for ``config.seed`` (deterministic)."""
+    config = config or CorpusConfig()
     if int(index) < 0:
         raise InvalidInput(f"must be >= 0, got {index}", "index")
     for attempt in range(config.max_attempts):
@@ -734,3 +758,48 @@ def generate_sequence(index: int, config: CorpusConfig = CorpusConfig()) -> HOIS
         if seq is not None:
             return seq
     raise RuntimeError(f"sequence {index}: no valid draw in {config.max_attempts} attempts")
+
+
+def _generate_one(args: Tuple[int, CorpusConfig]) -> HOISequence:
+    return generate_sequence(*args)
+
+
+def iter_sequences(num: int, config: CorpusConfig, workers: int = 1,
+                   progress: bool = False) -> Iterator[HOISequence]:
+    """Sequences ``0..num-1`` in order, from ``workers`` processes (same output for any)."""
+    if int(num) < 1:
+        raise InvalidInput(f"must be >= 1, got {num}", "num")
+    if int(workers) < 1:
+        raise InvalidInput(f"must be >= 1, got {workers}", "workers")
+    jobs = ((i, config) for i in range(int(num)))
+    bar = tqdm(total=int(num), unit="seq", disable=not progress, desc="synth")
+    try:
+        if int(workers) == 1:
+            for job in jobs:
+                yield _generate_one(job)
+                bar.update()
+        else:
+            ctx = multiprocessing.get_context("fork" if hasattr(os, "fork") else "spawn")
+            with ctx.Pool(int(workers)) as pool:
+                for seq in pool.imap(_generate_one, jobs, chunksize=4):
+                    yield seq
+                    bar.update()
+    finally:
+        bar.close()
+
+
+def synthesize_corpus(out_dir: str, num: int, seed: int = 0, workers: int = 2,
+                      shard_size: int = 500, progress: bool = True,
+                      config: Optional[CorpusConfig] = None) -> Dict[str, Any]:
+    """Generate ``num`` sequences into a corpus directory; returns the manifest."""
+    config = config or CorpusConfig(seed=int(seed))
+    extra: Dict[str, Any] = dict(
+        generator=dict(name=GENERATOR_NAME, version=GENERATOR_VERSION), seed=config.seed,
+        workers=int(workers), unseen_objects=list(config.unseen_objects), verbs=list(VERBS))
+    started = time.perf_counter()
+
+    def timed() -> Iterator[HOISequence]:
+        yield from iter_sequences(num, config, workers, progress)
+        extra["generation_seconds"] = round(time.perf_counter() - started, 3)
+
+    return write_corpus(timed(), out_dir, shard_size=shard_size, manifest_extra=extra)

@@ -127,7 +127,7 @@ class WindowDataset(Dataset):
                     start=torch.tensor(start))
 
     def sequence_features(self, seq_index: int) -> np.ndarray:
-        """The full (T, 208) features of sequence ``seq_index`` (after mirroring)."""
+        """Return the full (T, 208) features of sequence ``seq_index`` (after mirroring)."""
         return self._features[seq_index]
 
     @property

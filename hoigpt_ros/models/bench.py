@@ -21,7 +21,7 @@ TARGET_MS = 20.0
 
 
 def untrained_model_dir(doc: Mapping[str, Any], directory: str) -> str:
-    """A model directory (weights at initialisation + ONNX) for timing only."""
+    """Write a model directory (weights at initialisation + ONNX) for timing only."""
     from .tokenizer import HOITokenizer
     model_cfg = parse_config(doc)[0]
     torch.manual_seed(0)
@@ -73,25 +73,33 @@ def _exported_copy(model_dir: str, directory: str) -> str:
 
 def bench_train_step(doc: Mapping[str, Any], steps: int = 5, batch_size: int = 64,
                      threads: int = 2) -> Dict[str, Any]:
-    """Seconds per training step of a config on synthetic windows (after one warm-up)."""
+    """Seconds per training step of a config on synthetic windows (after one warm-up).
+
+    Timed twice: reconstruction only (the steps before ``geo_start_step``) and with
+    the geometric losses.
+    """
     doc = dict(doc)
     doc["train"] = dict(doc.get("train") or {}, batch_size=batch_size, val_every=0,
                         ckpt_every=0, threads=threads)
+    doc["loss"] = dict(doc.get("loss") or {}, geo_start_step=0)
     doc["data"] = dict(synthetic=dict(sequences=max(8, batch_size // 2), frames=128))
+    out: Dict[str, Any] = dict(batch_size=batch_size)
     with tempfile.TemporaryDirectory() as tmp:
         trainer = TokenizerTrainer(doc, tmp, progress=False)
         try:
-            trainer.train_step()
-            t0 = time.perf_counter()
-            for _ in range(steps):
+            out["geometry"] = bool(trainer.objective.geometry)
+            for label, geo in (("recon_only", False), ("with_geometry", True)):
+                trainer.objective.geometry = geo and out["geometry"]
                 trainer.train_step()
-            per_step = (time.perf_counter() - t0) / steps
-            params = sum(p.numel() for p in trainer.model.parameters() if p.requires_grad)
+                t0 = time.perf_counter()
+                for _ in range(steps):
+                    trainer.train_step()
+                out[f"{label}_s"] = (time.perf_counter() - t0) / steps
+            out["trainable_params"] = sum(p.numel() for p in trainer.model.parameters()
+                                          if p.requires_grad)
         finally:
             trainer.close()
-    return dict(seconds_per_step=per_step, windows_per_second=batch_size / per_step,
-                batch_size=batch_size, trainable_params=params,
-                geometry=bool(trainer.objective.geometry))
+    return out
 
 
 def format_inference(result: Mapping[str, Any]) -> str:

@@ -55,7 +55,7 @@ def save_model_dir(directory: str, model: HOITokenizer, normalizer: Normalizer,
 
 
 def read_config(directory: str) -> Dict[str, Any]:
-    """The parsed ``config.yaml`` of a model directory."""
+    """Read the ``config.yaml`` of a model directory."""
     path = os.path.join(directory, CONFIG_FILE)
     if not os.path.isfile(path):
         raise HOIError(f"not a tokenizer model directory: {path} is missing", CONFIG_FILE,

@@ -38,7 +38,7 @@ FOOTER = ("FID / Diversity (paper Table 3) are not reported: they need a trained
 
 
 def object_model(seq: HOISequence) -> Optional[Any]:
-    """The exact object model of ``seq`` (its spec, else the library id), or None."""
+    """Return the exact object model of ``seq`` (spec, else library id) or None."""
     from ..core import objects
     spec = seq.meta.get("object_spec")
     try:
@@ -135,7 +135,7 @@ def _name(run: str) -> str:
 
 
 def format_table(rows: Sequence[Dict[str, Any]]) -> str:
-    """A fixed-width text table of ``rows`` with the footer."""
+    """Format ``rows`` as a fixed-width text table with the footer."""
     name_w = max([len("Tokenizer")] + [len(_name(r["run"])) for r in rows])
     head = f"{'Tokenizer':<{name_w}}  " + "  ".join(f"{t:>12}" for _, t in COLUMNS)
     lines = [head, "-" * len(head)]

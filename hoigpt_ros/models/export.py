@@ -12,6 +12,7 @@ normalisation and the invertible feature transform stay in numpy
 from __future__ import annotations
 
 import os
+import warnings
 from typing import Dict, List, Tuple
 
 import torch
@@ -70,7 +71,9 @@ def export_onnx(model: HOITokenizer, directory: str) -> List[str]:
     dec_path = os.path.join(directory, DECODER_FILE)
     enc_axes: Dict[str, Dict[int, str]] = {name: time_axis for name in FEATURE_INPUTS}
     enc_axes.update({k: step_axis for k in keys}, points={1: "points"})
-    with torch.no_grad():
+    with torch.no_grad(), warnings.catch_warnings():
+        # the length check is a Python-level guard; the runtime pads T to a multiple of f
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)
         torch.onnx.export(EncoderGraph(model), (*feats, points), enc_path, dynamo=False,
                           input_names=[*FEATURE_INPUTS, "points"], output_names=keys,
                           dynamic_axes=enc_axes, opset_version=OPSET)

@@ -223,11 +223,13 @@ class TokenizerRuntime:
 def orthonormalize_rotations(frames: np.ndarray) -> np.ndarray:
     """Replace every 6D block of (T, 208) features by that of its Gram-Schmidt rotation."""
     out = np.array(frames, dtype=np.float64)
-    for start in (0, HAND_DIM):
-        d6 = out[:, start + 3:start + HAND_DIM].reshape(len(out), 16, 6)
-        out[:, start + 3:start + HAND_DIM] = rot.matrix_to_rotation_6d(
-            rot.rotation_6d_to_matrix(d6)).reshape(len(out), -1)
+    t = len(out)
     obj = 2 * HAND_DIM
-    out[:, obj + 3:obj + 9] = rot.matrix_to_rotation_6d(
-        rot.rotation_6d_to_matrix(out[:, obj + 3:obj + 9]))
+    blocks = np.concatenate([out[:, 3:HAND_DIM].reshape(t, 16, 6),
+                             out[:, HAND_DIM + 3:obj].reshape(t, 16, 6),
+                             out[:, obj + 3:obj + 9].reshape(t, 1, 6)], axis=1)
+    clean = rot.matrix_to_rotation_6d(rot.rotation_6d_to_matrix(blocks))  # one batched call
+    out[:, 3:HAND_DIM] = clean[:, :16].reshape(t, -1)
+    out[:, HAND_DIM + 3:obj] = clean[:, 16:32].reshape(t, -1)
+    out[:, obj + 3:obj + 9] = clean[:, 32]
     return out

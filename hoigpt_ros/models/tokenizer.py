@@ -90,7 +90,7 @@ class HOITokenizer(nn.Module):
         return self.config.token_keys
 
     def codebook(self, key: str) -> EMACodebook:
-        """The codebook behind token stream ``key``."""
+        """Return the codebook behind token stream ``key``."""
         if key == "joint":
             return self.joint_vq
         return self.obj_vq if key == "object" else self.hand_vq

@@ -118,7 +118,7 @@ class TokenLayout:
 
     @classmethod
     def for_config(cls, config: TokenizerConfig, offset: int = 0) -> "TokenLayout":
-        """The layout of a tokenizer config (joint: one range of ``joint_codes``)."""
+        """Return the layout of a tokenizer config (joint: one range of ``joint_codes``)."""
         if config.architecture == "joint":
             return cls(config.joint_codes, 0, offset, JOINT_KEYS)
         return cls(config.hand_codes, config.object_codes, offset, DECOMPOSED_KEYS)

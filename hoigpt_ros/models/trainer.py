@@ -152,7 +152,7 @@ class WindowBatches:
                     mask=torch.stack([it["mask"] for it in items]), hand_scale=scale)
 
     def full_sequences(self) -> List[np.ndarray]:
-        """The raw (T, 208) features of every sequence (for normalisation statistics)."""
+        """Return the raw (T, 208) features of every sequence (for the statistics)."""
         return [self.dataset.sequence_features(i) for i in range(self.dataset.num_sequences)]
 
 

@@ -41,6 +41,7 @@ import yaml
 
 from ..core.errors import UNKNOWN_HAND, HOIError, InvalidInput
 from ..core.hand import KEYPOINT_NAMES
+from ..resources import share_path
 from .retarget_kinematics import Kinematics, UrdfModel, parse_urdf
 
 SIDES = ("right", "left")
@@ -53,13 +54,7 @@ def hands_config_dirs() -> List[str]:
     dirs = []
     if os.environ.get(HANDS_DIR_ENV):
         dirs.append(os.environ[HANDS_DIR_ENV])
-    dirs.append(os.path.normpath(os.path.join(os.path.dirname(__file__), "..", "..",
-                                              "config", "hands")))
-    try:  # installed with colcon: share/hoigpt_ros/config/hands
-        from ament_index_python.packages import get_package_share_directory
-        dirs.append(os.path.join(get_package_share_directory("hoigpt_ros"), "config", "hands"))
-    except Exception:  # noqa: BLE001 - no ament index or package not installed
-        pass
+    dirs.append(str(share_path("config", "hands", must_exist=False)))
     return [d for d in dirs if os.path.isdir(d)]
 
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import functools
 import os
-import sys
 
 # Headless by default: mujoco picks its GL backend when first imported, and the replay
 # video renders offscreen (EGL; use MUJOCO_GL=osmesa where EGL is missing).
@@ -32,6 +31,7 @@ from typing import Any, Dict, List, Optional, Sequence  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..core.errors import HOIError, InvalidInput, UNKNOWN_HAND  # noqa: E402
+from ..resources import share_path  # noqa: E402
 
 import mujoco  # noqa: E402  (after numpy so import errors name mujoco clearly)
 
@@ -147,14 +147,7 @@ class HandScene:
 # --------------------------------------------------------------------------- resources
 def resource_dir(*parts: str) -> Path:
     """Locate a folder of the shipped ``sim/`` tree (source checkout or installed share)."""
-    candidates = [Path(__file__).resolve().parents[2] / "sim",
-                  Path(sys.prefix) / "share" / "hoigpt_ros" / "sim"]
-    for base in candidates:
-        path = base.joinpath(*parts)
-        if path.exists():
-            return path
-    raise HOIError(f"cannot find sim/{'/'.join(parts)} next to the package or in "
-                   f"{sys.prefix}/share/hoigpt_ros", "sim")
+    return share_path("sim", *parts)
 
 
 def _urdf_joint_table(urdf_path: str) -> Dict[str, Dict[str, Any]]:

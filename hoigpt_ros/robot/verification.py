@@ -28,6 +28,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from ..core import rotations as rot
+from ..resources import share_path
 from ..core.errors import InvalidInput
 from . import mujoco_scene as ms
 
@@ -143,11 +144,7 @@ def _checks(raw: Any) -> Dict[str, Optional[float]]:
 
 def default_config_path() -> Path:
     """Return the shipped ``config/verification.yaml`` (source checkout or installed share)."""
-    here = Path(__file__).resolve().parents[2] / "config" / "verification.yaml"
-    if here.exists():
-        return here
-    import sys  # installed layout: share/hoigpt_ros/config
-    return Path(sys.prefix) / "share" / "hoigpt_ros" / "config" / "verification.yaml"
+    return share_path("config", "verification.yaml", must_exist=False)
 
 
 @functools.lru_cache(maxsize=16)

@@ -171,7 +171,6 @@ class _SceneBuilder:
         self.spec = mujoco.MjSpec()
         self.spec.visual.global_.offwidth = width
         self.spec.visual.global_.offheight = height
-        self.spec.visual.quality.shadowsize = 2048
         self.spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
         self.spec.visual.headlight.diffuse = [0.45, 0.45, 0.45]
         self.pos: List[np.ndarray] = []  # (T, 3) per body
@@ -188,8 +187,9 @@ class _SceneBuilder:
         material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "table"
         self.spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.01],
                                      material="table", contype=0, conaffinity=0)
+        # no shadows: they halve the frame rate of software (llvmpipe) GL
         self.spec.worldbody.add_light(pos=[0.3, -0.3, 2.0], dir=[-0.15, 0.15, -1.0],
-                                      castshadow=True, diffuse=[0.7, 0.7, 0.7])
+                                      castshadow=False, diffuse=[0.7, 0.7, 0.7])
         self.spec.worldbody.add_light(pos=[-0.5, 0.5, 1.5], dir=[0.3, -0.3, -1.0],
                                       castshadow=False, diffuse=[0.3, 0.3, 0.3])
 

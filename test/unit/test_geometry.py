@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from hoigpt_ros.core import geometry as G
-from hoigpt_ros.core import objects as O
+from hoigpt_ros.core import objects as objlib
 from hoigpt_ros.core import rotations as rot
 from hoigpt_ros.core.errors import InvalidInput
 
@@ -37,7 +37,7 @@ def test_frames_round_trip_numpy_and_torch():
 
 
 def test_signed_distance_world_posed_ball_and_per_frame_articulation():
-    ball = O.get_object("ball", radius=0.03)
+    ball = objlib.get_object("ball", radius=0.03)
     feats = np.stack([pose([0.1, 0.2, 0.0]), pose([0.0, 0.0, 0.5], [math.pi / 2, 0, 0])])
     pts = np.random.default_rng(1).normal(scale=0.05, size=(2, 100, 3)) + feats[:, None, :3]
     sd, closest, normal = G.signed_distance_world(ball, pts, feats)
@@ -47,9 +47,8 @@ def test_signed_distance_world_posed_ball_and_per_frame_articulation():
     np.testing.assert_allclose(sd, expect, atol=1e-9)
     np.testing.assert_allclose(np.linalg.norm(closest - centres[:, None], axis=-1), 0.03,
                                atol=1e-9)
-    np.testing.assert_allclose(normal, (pts - closest) / sd[..., None] *
-                               np.sign(sd[..., None]) * np.sign(sd[..., None]), atol=1e-6)
-    laptop = O.get_object("laptop")
+    np.testing.assert_allclose(normal, (pts - closest) / sd[..., None], atol=1e-6)
+    laptop = objlib.get_object("laptop")
     feats = np.stack([pose([0, 0, 0], art=a) for a in (0.0, 1.0, 2.0)])
     pts = np.tile(np.random.default_rng(2).uniform(-0.2, 0.2, (1, 200, 3)), (3, 1, 1))
     sd, _, _ = G.signed_distance_world(laptop, pts, feats)
@@ -62,7 +61,7 @@ def test_signed_distance_world_posed_ball_and_per_frame_articulation():
 
 
 def test_point_cloud_distance_numpy_and_torch_agree():
-    ball = O.get_object("ball", radius=0.05)
+    ball = objlib.get_object("ball", radius=0.05)
     cloud, normals = ball.sample_surface(1024, seed=0)
     rng = np.random.default_rng(3)
     pts = rng.uniform(-0.1, 0.1, (2000, 3)) + [0, 0, 0.05]
@@ -83,7 +82,7 @@ def test_point_cloud_distance_numpy_and_torch_agree():
 
 
 def test_penetration_stats_on_planted_penetration():
-    box = O.get_object("box", size_x=0.2, size_y=0.2, size_z=0.1)
+    box = objlib.get_object("box", size_x=0.2, size_y=0.2, size_z=0.1)
     feats = np.stack([pose([0.5, 0, 0])] * 3)
     hand = np.zeros((3, 4, 3))
     hand[:, :, :] = [0.5, 0.0, 0.2]  # 10 cm above the box
@@ -105,7 +104,7 @@ def test_penetration_stats_on_planted_penetration():
 
 
 def test_interpenetration_volume_matches_sphere_volume():
-    box = O.get_object("box", size_x=0.2, size_y=0.2, size_z=0.2)
+    box = objlib.get_object("box", size_x=0.2, size_y=0.2, size_z=0.2)
     feat = pose([0.3, -0.1, 0.0], [0, 0, 0.4])
     centre = np.array([0.3, -0.1, 0.1])
     r = 0.03
@@ -222,7 +221,7 @@ def test_geometric_loss_combines_terms_and_masks():
 
 
 def test_transform_object_points_matches_numpy_and_articulation():
-    laptop = O.get_object("laptop")
+    laptop = objlib.get_object("laptop")
     pts, nrm = laptop.sample_surface(512, seed=0)
     moving = laptop.part_of(pts)
     assert moving.any() and not moving.all()

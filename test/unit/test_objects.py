@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from hoigpt_ros.core import objects as O
+from hoigpt_ros.core import objects as objlib
 from hoigpt_ros.core import rotations as rot
 from hoigpt_ros.core.errors import UNKNOWN_OBJECT, HOIError, InvalidInput
 
@@ -59,12 +59,12 @@ def random_points(obj, n=3000, seed=0, margin=0.03, art=0.0):
 
 # ------------------------------------------------------------ registry
 def test_registry_lists_required_objects_and_articulation():
-    ids = O.list_objects()
+    ids = objlib.list_objects()
     assert len(ids) >= 12
     for oid in REQUIRED:
         assert oid in ids
     for oid in ids:
-        obj = O.get_object(oid)
+        obj = objlib.get_object(oid)
         assert obj.articulated == (oid in ARTICULATED)
         lo, hi = obj.articulation_range
         assert (hi > lo) == obj.articulated
@@ -72,8 +72,8 @@ def test_registry_lists_required_objects_and_articulation():
 
 
 def test_every_object_rests_on_the_table_centred():
-    for oid in O.list_objects():
-        lo, hi = O.get_object(oid).bounding_box(0.0)
+    for oid in objlib.list_objects():
+        lo, hi = objlib.get_object(oid).bounding_box(0.0)
         assert abs(lo[2]) < 1e-9, oid  # resting on z = 0
         assert np.all(hi - lo > 0.005) and np.all(hi - lo < 0.5), oid
         centre = (lo[:2] + hi[:2]) / 2
@@ -83,15 +83,15 @@ def test_every_object_rests_on_the_table_centred():
 def test_masses_are_plausible():
     expect = {"can": (0.2, 0.6), "ball": (0.03, 0.2), "mug": (0.15, 0.6),
               "laptop": (0.8, 2.5), "phone": (0.1, 0.3)}
-    for oid in O.list_objects():
-        mass = O.get_object(oid).mass
+    for oid in objlib.list_objects():
+        mass = objlib.get_object(oid).mass
         lo, hi = expect.get(oid, (0.01, 5.0))
         assert lo < mass < hi, (oid, mass)
 
 
 # ------------------------------------------------------------ analytic SDFs
 def test_sphere_sdf_exact():
-    ball = O.get_object("ball", radius=0.04)
+    ball = objlib.get_object("ball", radius=0.04)
     pts = random_points(ball, 4000)
     sd, closest, normal = ball.signed_distance(pts)
     centre = np.array([0, 0, 0.04])
@@ -103,7 +103,7 @@ def test_sphere_sdf_exact():
 
 
 def test_box_sdf_exact_inside_outside_edges_corners():
-    box = O.get_object("box", size_x=0.2, size_y=0.1, size_z=0.06)
+    box = objlib.get_object("box", size_x=0.2, size_y=0.1, size_z=0.06)
     h, c = np.array([0.1, 0.05, 0.03]), np.array([0, 0, 0.03])
     pts = random_points(box, 4000)
     np.testing.assert_allclose(box.signed_distance(pts)[0], ref_box(pts - c, h), atol=1e-5)
@@ -123,7 +123,7 @@ def test_box_sdf_exact_inside_outside_edges_corners():
 
 
 def test_cylinder_sdf_exact_including_rim():
-    can = O.get_object("can", radius=0.03, height=0.1)
+    can = objlib.get_object("can", radius=0.03, height=0.1)
     c = np.array([0, 0, 0.05])
     pts = random_points(can, 4000)
     np.testing.assert_allclose(can.signed_distance(pts)[0], ref_cylinder(pts - c, 0.03, 0.05),
@@ -140,18 +140,18 @@ def test_cylinder_sdf_exact_including_rim():
 def test_capsule_and_union_sdf_match_exported_primitives():
     """The union SDF is the min over the exported primitives' SDFs (mug = cylinder+capsules)."""
     for oid in ("mug", "banana", "hammer", "pan", "laptop", "waffle_iron"):
-        obj = O.get_object(oid)
+        obj = objlib.get_object(oid)
         art = 0.7 if obj.articulated else 0.0
         pts = random_points(obj, 2000, seed=3, art=art)
         prims = obj.primitives(art)
         expect = np.min([ref_primitive(pts, p) for p in prims], axis=0)
         np.testing.assert_allclose(obj.signed_distance(pts, art)[0], expect, atol=1e-5,
                                    err_msg=oid)
-    assert {"cylinder", "capsule"} <= {p["type"] for p in O.get_object("mug").primitives()}
+    assert {"cylinder", "capsule"} <= {p["type"] for p in objlib.get_object("mug").primitives()}
 
 
 def test_ellipsoid_sdf_closest_point_is_exact():
-    egg = O.get_object("egg", length=0.07, width=0.04)
+    egg = objlib.get_object("egg", length=0.07, width=0.04)
     e, c = np.array([0.035, 0.02, 0.02]), np.array([0, 0, 0.02])
     pts = random_points(egg, 3000, seed=5, margin=0.02)
     pts[:5] = c + np.array([[0, 0, 0], [0.01, 0, 0], [0, 0.005, 0], [0.03, 0, 0.0],
@@ -174,7 +174,7 @@ def test_ellipsoid_sdf_closest_point_is_exact():
 
 def test_sdf_normals_match_finite_difference_gradient():
     for oid in ("can", "ball", "box", "egg", "mug"):
-        obj = O.get_object(oid)
+        obj = objlib.get_object(oid)
         pts = random_points(obj, 500, seed=11)
         _, _, normal = obj.signed_distance(pts)
         h = 1e-7
@@ -186,20 +186,20 @@ def test_sdf_normals_match_finite_difference_gradient():
 
 
 def test_bad_points_and_articulation_raise_invalid_input():
-    can = O.get_object("can")
+    can = objlib.get_object("can")
     with pytest.raises(InvalidInput) as err:
         can.signed_distance(np.array([[0, 0, np.nan]]))
     assert err.value.field == "points"
     with pytest.raises(InvalidInput):
         can.signed_distance(np.zeros((4, 2)))
     with pytest.raises(InvalidInput) as err:
-        O.get_object("laptop").signed_distance(np.zeros((2, 3)), float("nan"))
+        objlib.get_object("laptop").signed_distance(np.zeros((2, 3)), float("nan"))
     assert err.value.field == "articulation"
 
 
 # ------------------------------------------------------------ articulation
 def test_box_lid_moves_with_angle():
-    box = O.get_object("box_lid", size_x=0.2, size_y=0.14, size_z=0.08, lid_thickness=0.01)
+    box = objlib.get_object("box_lid", size_x=0.2, size_y=0.14, size_z=0.08, lid_thickness=0.01)
     lid_spot = np.array([[0.0, -0.05, 0.075]])  # inside the closed lid, near the front
     above_hinge = np.array([[0.0, 0.075, 0.07 + 0.1]])  # where the open lid stands
     assert box.signed_distance(lid_spot, 0.0)[0][0] < 0
@@ -225,7 +225,7 @@ def test_box_lid_moves_with_angle():
 
 
 def test_laptop_opening_exposes_screen():
-    laptop = O.get_object("laptop")
+    laptop = objlib.get_object("laptop")
     closed = laptop.bounding_box(0.0)
     opened = laptop.bounding_box(math.pi / 2)
     assert opened[1][2] - closed[1][2] > 0.15
@@ -236,7 +236,7 @@ def test_laptop_opening_exposes_screen():
 # ------------------------------------------------------------ sampling
 @pytest.mark.parametrize("oid", ["mug", "bottle", "box_lid", "waffle_iron", "egg", "banana"])
 def test_sample_surface_on_surface_with_matching_normals(oid):
-    obj = O.get_object(oid)
+    obj = objlib.get_object(oid)
     art = 0.8 if obj.articulated else 0.0
     pts, nrm = obj.sample_surface(1024, articulation=art, seed=2)
     assert pts.shape == (1024, 3) and nrm.shape == (1024, 3)
@@ -252,7 +252,7 @@ def test_sample_surface_on_surface_with_matching_normals(oid):
 
 
 def test_sample_surface_deterministic_and_area_uniform():
-    box = O.get_object("box", size_x=0.2, size_y=0.1, size_z=0.05)
+    box = objlib.get_object("box", size_x=0.2, size_y=0.1, size_z=0.05)
     a, _ = box.sample_surface(4000, seed=7)
     b, _ = box.sample_surface(4000, seed=7)
     c, _ = box.sample_surface(4000, seed=8)
@@ -262,7 +262,7 @@ def test_sample_surface_deterministic_and_area_uniform():
     expect_top = areas[0] / (2 * areas.sum())
     assert abs(top - expect_top) < 0.03
     # Shared faces between the lid and the base of a closed box are not surface.
-    lid_box = O.get_object("box_lid")
+    lid_box = objlib.get_object("box_lid")
     pts, _ = lid_box.sample_surface(3000, seed=0)
     seam_z = lid_box.hinge["origin"][2]
     interior = (np.abs(pts[:, 2] - seam_z) < 1e-9) & (np.abs(pts[:, 0]) < 0.09) & (
@@ -272,15 +272,15 @@ def test_sample_surface_deterministic_and_area_uniform():
 
 def test_sample_surface_rejects_bad_n():
     with pytest.raises(InvalidInput) as err:
-        O.get_object("can").sample_surface(0)
+        objlib.get_object("can").sample_surface(0)
     assert err.value.field == "n"
 
 
 # ------------------------------------------------------------ params, scale, specs
 def test_scale_and_params():
-    can = O.get_object("can", radius=0.03, height=0.1)
-    big = O.get_object("can", scale=2.0, radius=0.03, height=0.1)
-    tall = O.get_object("can", scale=(1.0, 1.0, 1.5), radius=0.03, height=0.1)
+    can = objlib.get_object("can", radius=0.03, height=0.1)
+    big = objlib.get_object("can", scale=2.0, radius=0.03, height=0.1)
+    tall = objlib.get_object("can", scale=(1.0, 1.0, 1.5), radius=0.03, height=0.1)
     assert big.params == {"radius": 0.06, "height": 0.2}
     np.testing.assert_allclose(tall.bounding_box()[1], [0.03, 0.03, 0.15])
     np.testing.assert_allclose(can.bounding_box()[1], [0.03, 0.03, 0.1])
@@ -288,55 +288,55 @@ def test_scale_and_params():
 
 def test_bad_object_requests_name_the_field():
     with pytest.raises(HOIError) as err:
-        O.get_object("teapot")
+        objlib.get_object("teapot")
     assert err.value.code == UNKNOWN_OBJECT and err.value.field == "object_id"
     with pytest.raises(InvalidInput) as err:
-        O.get_object("can", radius=-1)
+        objlib.get_object("can", radius=-1)
     assert err.value.field == "params.radius"
     with pytest.raises(InvalidInput) as err:
-        O.get_object("can", diameter=0.1)
+        objlib.get_object("can", diameter=0.1)
     assert err.value.field == "params.diameter"
     with pytest.raises(InvalidInput) as err:
-        O.get_object("bottle", neck_ratio=3.0)
+        objlib.get_object("bottle", neck_ratio=3.0)
     assert err.value.field == "params.neck_ratio"
     with pytest.raises(InvalidInput) as err:
-        O.get_object("can", scale=(1, 2))
+        objlib.get_object("can", scale=(1, 2))
     assert err.value.field == "scale"
     with pytest.raises(InvalidInput) as err:
-        O.get_object("can", scale=100.0)
+        objlib.get_object("can", scale=100.0)
     assert err.value.field == "scale" and "--scale" in err.value.message
 
 
 def test_spec_round_trip_exact_for_random_objects():
     rng = np.random.default_rng(4)
-    for oid in O.list_objects():
-        obj = O.make_random_object(oid, rng)
+    for oid in objlib.list_objects():
+        obj = objlib.make_random_object(oid, rng)
         text = json.dumps(obj.spec())
-        again = O.object_from_spec(json.loads(text))
+        again = objlib.object_from_spec(json.loads(text))
         assert again.id == oid and again.params == obj.params
         art = 0.5 * obj.articulation_range[1]
         pts = random_points(obj, 300, seed=1, art=art)
         assert np.array_equal(obj.signed_distance(pts, art)[0],
                               again.signed_distance(pts, art)[0])
-    a = O.make_random_object("mug", np.random.default_rng(9))
-    b = O.make_random_object("mug", np.random.default_rng(9))
-    c = O.make_random_object("mug", np.random.default_rng(10))
+    a = objlib.make_random_object("mug", np.random.default_rng(9))
+    b = objlib.make_random_object("mug", np.random.default_rng(9))
+    c = objlib.make_random_object("mug", np.random.default_rng(10))
     assert a.params == b.params != c.params
-    for key, spec in O._REGISTRY["mug"].params.items():
+    for key, spec in objlib._REGISTRY["mug"].params.items():
         assert spec.lo <= a.params[key] <= spec.hi
     with pytest.raises(InvalidInput) as err:
-        O.object_from_spec({"kind": "cloud"})
+        objlib.object_from_spec({"kind": "cloud"})
     assert err.value.field == "spec.kind"
 
 
 # ------------------------------------------------------------ exports
 def test_primitives_mesh_and_grasps_are_consistent():
-    for oid in O.list_objects():
-        obj = O.get_object(oid)
+    for oid in objlib.list_objects():
+        obj = objlib.get_object(oid)
         art = 0.6 * obj.articulation_range[1]
         prims = obj.primitives(art)
-        assert prims and all(p["type"] in O.PRIMITIVE_TYPES for p in prims)
-        assert all(p["part"] in O.PARTS for p in prims)
+        assert prims and all(p["type"] in objlib.PRIMITIVE_TYPES for p in prims)
+        assert all(p["part"] in objlib.PARTS for p in prims)
         np.testing.assert_allclose([np.linalg.norm(p["quat"]) for p in prims], 1.0)
         lo, hi = obj.bounding_box(art)
         mesh = obj.mesh(art)
@@ -368,7 +368,7 @@ def test_mesh_object_sdf_matches_analytic_sphere(tmp_path):
     sphere = trimesh.creation.icosphere(subdivisions=4, radius=r)
     path = tmp_path / "sphere.obj"
     sphere.export(path)
-    obj = O.load_mesh_object(str(path), recenter=False)
+    obj = objlib.load_mesh_object(str(path), recenter=False)
     assert obj.id == "sphere" and not obj.articulated
     # Hausdorff gap between sphere and polyhedron: r minus the closest face plane.
     faceting = r - np.abs(np.sum(sphere.face_normals * sphere.triangles[:, 0], -1)).min()
@@ -383,12 +383,13 @@ def test_mesh_object_sdf_matches_analytic_sphere(tmp_path):
     sub = pts[:150]
     tri = obj.mesh().triangles  # the OBJ file rounds the coordinates
     rep = np.repeat(sub, len(tri), axis=0)
-    allc = O._closest_on_triangles(rep, *[np.tile(tri[:, i], (len(sub), 1)) for i in range(3)])
+    corners = [np.tile(tri[:, i], (len(sub), 1)) for i in range(3)]
+    allc = objlib._closest_on_triangles(rep, *corners)
     bf = np.linalg.norm(rep - allc, axis=-1).reshape(len(sub), -1).min(1)
     np.testing.assert_allclose(np.abs(sd[:150]), bf, atol=1e-9)
     samples, snormals = obj.sample_surface(500, seed=1)
     assert np.abs(obj.signed_distance(samples)[0]).max() < 1e-9
-    assert O.object_from_spec(obj.spec()).bounding_box()[1][0] == obj.bounding_box()[1][0]
+    assert objlib.object_from_spec(obj.spec()).bounding_box()[1][0] == obj.bounding_box()[1][0]
     prim = obj.primitives()
     assert len(prim) == 1 and prim[0]["type"] == "mesh" and prim[0]["faces"].shape[1] == 3
     assert abs(obj.volume() - 4 / 3 * math.pi * r ** 3) / (4 / 3 * math.pi * r ** 3) < 0.02
@@ -400,10 +401,10 @@ def test_mesh_object_recentres_and_scales(tmp_path):
     path = tmp_path / "box.stl"
     box.export(path)
     with pytest.raises(InvalidInput) as err:
-        O.load_mesh_object(str(path))
+        objlib.load_mesh_object(str(path))
     assert err.value.field == "scale" and "--scale" in err.value.message
     assert "100" in err.value.message
-    obj = O.load_mesh_object(str(path), scale=0.001)
+    obj = objlib.load_mesh_object(str(path), scale=0.001)
     lo, hi = obj.bounding_box()
     np.testing.assert_allclose(lo, [-0.05, -0.03, 0.0], atol=1e-12)
     np.testing.assert_allclose(hi, [0.05, 0.03, 0.04], atol=1e-12)
@@ -412,25 +413,25 @@ def test_mesh_object_recentres_and_scales(tmp_path):
 
 def test_mesh_loading_errors(tmp_path):
     with pytest.raises(InvalidInput) as err:
-        O.load_mesh_object(str(tmp_path / "missing.obj"))
+        objlib.load_mesh_object(str(tmp_path / "missing.obj"))
     assert err.value.field == "path"
     empty = tmp_path / "empty.obj"
     empty.write_text("# nothing here\n")
     with pytest.raises(InvalidInput) as err:
-        O.load_mesh_object(str(empty))
+        objlib.load_mesh_object(str(empty))
     assert err.value.field in ("mesh.faces", "path")
     degenerate = write_obj(tmp_path / "flat.obj", [[0, 0, 0], [0.1, 0, 0], [0.2, 0, 0]],
                            [[0, 1, 2], [0, 0, 1]])
     with pytest.raises(InvalidInput) as err:
-        O.load_mesh_object(degenerate)
+        objlib.load_mesh_object(degenerate)
     assert err.value.field == "mesh.faces" and "degenerate" in err.value.message
     nan = write_obj(tmp_path / "nan.obj", [[0, 0, 0], [0.1, 0, 0], [0, float("nan"), 0]],
                     [[0, 1, 2]])
     with pytest.raises(InvalidInput) as err:
-        O.load_mesh_object(nan)
+        objlib.load_mesh_object(nan)
     assert err.value.field == "mesh.vertices"
     tiny = trimesh.creation.box(extents=[0.001, 0.001, 0.001])
     tiny.export(tmp_path / "tiny.ply")
     with pytest.raises(InvalidInput) as err:
-        O.load_mesh_object(str(tmp_path / "tiny.ply"))
+        objlib.load_mesh_object(str(tmp_path / "tiny.ply"))
     assert err.value.field == "scale"

@@ -1,0 +1,126 @@
+"""ONNX export of the tokenizer, the onnxruntime/torch runtime and the codec CLI."""
+
+import json
+import os
+import shutil
+
+import numpy as np
+import pytest
+import torch
+
+from hoigpt_ros.core.errors import HOIError
+from hoigpt_ros.core.sequence import HOISequence
+from hoigpt_ros.models.checkpoint import load_model_dir
+from hoigpt_ros.models.export import export_model_dir
+from hoigpt_ros.models.runtime import FEATURE_INPUTS, TokenizerRuntime
+from hoigpt_ros.models.synthetic import synthetic_sequence
+from hoigpt_ros.models.trainer import train_tokenizer
+
+ort = pytest.importorskip("onnxruntime")
+onnx = pytest.importorskip("onnx")
+
+pytestmark = pytest.mark.unit
+
+TINY = dict(model=dict(width=32, code_dim=32, depth=2, hand_codes=64, object_codes=64,
+                       joint_codes=64, pointnet_dim=32, num_points=128),
+            loss=dict(geo_frames=2, geo_object_points=32, geo_hand_points=32),
+            train=dict(steps=4, batch_size=4, warmup_steps=1, val_every=0, ckpt_every=0),
+            data=dict(synthetic=dict(sequences=4, frames=64)))
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    """Tiny models: one thread avoids OpenMP oversubscription on a busy 2-core machine."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    torch.set_num_threads(1)
+    out = str(tmp_path_factory.mktemp("exported"))
+    train_tokenizer(TINY, out, progress=False)
+    export_model_dir(out)
+    return out
+
+
+@pytest.mark.parametrize("frames", [16, 100])
+def test_onnx_matches_torch_within_1e4(exported, frames):
+    model = load_model_dir(exported)[0]
+    gen = torch.Generator().manual_seed(frames)
+    feats = [torch.randn(1, frames, d, generator=gen) for d in (99, 99, 10)]
+    points = torch.randn(1, 128, 6, generator=gen)
+    enc = ort.InferenceSession(os.path.join(exported, "encoder.onnx"))
+    dec = ort.InferenceSession(os.path.join(exported, "decoder.onnx"))
+    inputs = dict(zip(FEATURE_INPUTS, (f.numpy() for f in feats)), points=points.numpy())
+    onnx_ids = enc.run(None, inputs)
+    torch_ids = model.encode_indices(*feats, points)
+    for key, ids in zip(model.token_keys, onnx_ids):
+        np.testing.assert_array_equal(ids, torch_ids[key].numpy())
+    dec_inputs = {k: torch_ids[k].numpy() for k in model.token_keys}
+    dec_inputs["points"] = points.numpy()
+    onnx_out = dec.run(None, dec_inputs)
+    torch_out = model.decode_indices(torch_ids, points)
+    for a, b in zip(onnx_out, torch_out):
+        assert a.shape == tuple(b.shape) == (1, frames, a.shape[-1])
+        np.testing.assert_allclose(a, b.numpy(), atol=1e-4, rtol=0)
+
+
+def test_onnx_opset_and_dynamic_time_axis(exported):
+    graph = onnx.load(os.path.join(exported, "encoder.onnx"))
+    assert max(o.version for o in graph.opset_import if o.domain in ("", "ai.onnx")) >= 17
+    dims = graph.graph.input[0].type.tensor_type.shape.dim
+    assert dims[1].dim_param == "frames"
+
+
+def test_runtime_backends_agree(exported):
+    seq = synthetic_sequence(9, 45)
+    rt_onnx = TokenizerRuntime(exported)
+    rt_torch = TokenizerRuntime(exported, backend="torch")
+    assert (rt_onnx.backend, rt_torch.backend) == ("onnxruntime", "torch")
+    a, b = rt_onnx.encode(seq), rt_torch.encode(seq)
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+    ra = rt_onnx.decode(a, seq.object_points, seq.object_normals, num_frames=45)
+    rb = rt_torch.decode(a, seq.object_points, seq.object_normals, num_frames=45)
+    np.testing.assert_allclose(ra.features(), rb.features(), atol=1e-4)
+
+
+def test_runtime_falls_back_to_torch_without_onnx_files(exported, tmp_path):
+    bare = str(tmp_path / "bare")
+    shutil.copytree(exported, bare)
+    for name in ("encoder.onnx", "decoder.onnx"):
+        os.remove(os.path.join(bare, name))
+    assert TokenizerRuntime(bare).backend == "torch"
+    with pytest.raises(HOIError, match="encoder.onnx"):
+        TokenizerRuntime(bare, backend="onnx")
+
+
+def test_tokenize_detokenize_cli_roundtrip(exported, tmp_path):
+    from hoigpt_ros.cli import main
+    seq = synthetic_sequence(4, 30)
+    seq_path = seq.save(str(tmp_path / "seq.npz"))
+    tokens_path = str(tmp_path / "tokens.json")
+    assert main(["tokenize", seq_path, "--model", exported, "--out", tokens_path]) == 0
+    doc = json.load(open(tokens_path))
+    steps = len(doc["tokens"]["hand_left"])
+    assert steps == 8 and doc["num_frames"] == 30
+    assert len(doc["lm_ids"]) == 3 * steps + 2  # <HOI> (L R O) x W </HOI>
+    out = str(tmp_path / "recon.npz")
+    assert main(["detokenize", tokens_path, "--model", exported, "--object-from", seq_path,
+                 "--out", out]) == 0
+    rec = HOISequence.load(out).validate()
+    assert rec.num_frames == 30 and rec.object_id == seq.object_id
+    direct = TokenizerRuntime(exported).reconstruct(seq)
+    np.testing.assert_allclose(rec.features(), direct.features(), atol=1e-5)
+
+
+def test_detokenize_rejects_a_bad_tokens_file(exported, tmp_path, capsys):
+    from hoigpt_ros.cli import main
+    seq_path = synthetic_sequence(4, 16).save(str(tmp_path / "seq.npz"))
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(dict(format="hoigpt-tokens", tokens=dict(hand_left=[1]))))
+    code = main(["detokenize", str(bad), "--model", exported, "--object-from", seq_path,
+                 "--out", str(tmp_path / "r.npz")])
+    assert code == 2 and "tokens.hand_right" in capsys.readouterr().err
