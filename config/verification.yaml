@@ -23,6 +23,9 @@ simulation:
   friction: 1.0                # sliding friction of table and object (hand uses 1.2x)
   weld_timeconst_s: 0.01       # time constant of the wrist-to-mocap weld (s)
   object_mass_kg: 0.0          # > 0 overrides the object library's mass (kg)
+  support_lift_m: 0.005        # object lowest point this far above the table needs a hand (m)
+  support_speed_mps: 0.03      # plan moves the object faster than this: needs a hand (m/s)
+  support_angular_speed_rps: 0.5  # ... or turns it / its hinge faster than this (rad/s)
 
 actuators:                     # finger position servos (all hands unless overridden)
   kp: 5.0                      # servo stiffness (N m / rad)
@@ -43,9 +46,14 @@ checks:                        # threshold per check; null disables it
   table_penetration_max: 0.01        # m, scripted: deepest hand-table penetration <= this
   self_penetration_max: 0.01         # m, scripted: deepest finger-finger penetration <= this
   contact_agreement: 0.6             # ratio, scripted: samples where sim contact == plan label
+  unsupported_object: 0.2            # s, scripted: longest stretch the object is up/moving untouched
   object_position_error_max: 0.05    # m, free: object position vs the plan's track <= this
   object_rotation_error_max: 30.0    # deg, free: object rotation vs the plan's track <= this
   articulation_error_max: 0.35       # rad, free: articulation angle vs the plan <= this
   object_drop: 0.05                  # m, free: fall below the plan while the plan says held
   joint_limit_violation: 0.01        # rad, plan: largest excursion beyond a joint limit
   joint_velocity_ratio: 1.0          # ratio, plan: largest |velocity| / velocity limit
+
+# Measured and reported with their thresholds, but never refuse a plan (see below).
+report_only: [object_position_error_max, object_rotation_error_max, articulation_error_max,
+              object_drop]

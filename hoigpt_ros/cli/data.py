@@ -98,6 +98,35 @@ def _export(args: argparse.Namespace) -> int:
     return 0
 
 
+TARGET_SECONDS_10K = 600.0  # the corpus goal: 10,000 sequences in 10 minutes on 2 cores
+
+
+def _bench(args: argparse.Namespace) -> int:
+    import tempfile
+    from ..data.procedural import synthesize_corpus
+    with tempfile.TemporaryDirectory() as tmp:
+        m = synthesize_corpus(os.path.join(tmp, "c"), args.num, seed=args.seed,
+                              workers=args.workers, progress=False)
+    seconds = float(m["generation_seconds"])
+    rate = args.num / seconds
+    print(f"{'measure':<34}{'this run':>14}{'target':>14}")
+    print(f"{'sequences / s':<34}{rate:>14.2f}{10000 / TARGET_SECONDS_10K:>14.2f}")
+    print(f"{'projected 10,000 sequences (s)':<34}{10000 / rate:>14.0f}"
+          f"{TARGET_SECONDS_10K:>14.0f}")
+    print(f"({args.num} sequences, {args.workers} workers, seed {args.seed}; the projection "
+          "ignores that grasp caches warm up, so it is pessimistic)")
+    return 0
+
+
+def register_bench(bench_subparsers: Any) -> None:
+    """Add ``hoigpt bench data-synth``."""
+    bench = bench_subparsers.add_parser("data-synth", help="procedural corpus speed")
+    bench.add_argument("--num", type=int, default=400)
+    bench.add_argument("--workers", type=int, default=2)
+    bench.add_argument("--seed", type=int, default=0)
+    bench.set_defaults(func=_bench)
+
+
 def register(subparsers: Any) -> None:
     """Add ``hoigpt data ...``."""
     data = subparsers.add_parser("data", help="procedural corpus: synthesise, stats, export")

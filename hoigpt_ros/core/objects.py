@@ -1190,14 +1190,15 @@ def _face_rings(tm, max_width: int = 32) -> np.ndarray:
 class MeshObject(ObjectModel):
     """An object backed by a user triangle mesh (rigid, canonical frame as loaded).
 
-    Signed distance: a KD-tree over dense surface samples finds the nearest samples; the
-    candidate triangles are the one-ring (faces sharing a vertex) of the nearest sample's
-    face plus the faces of the next nearest samples; the exact point-triangle distance
-    picks the closest, and the sign comes from that triangle's normal (among tied
-    triangles, the one facing the point most directly), which is exact for closed,
-    consistently wound meshes. The distance is exact whenever the true closest triangle
-    is among the candidates (almost always); otherwise the error is bounded by the
-    sample spacing.
+    Signed distance: a KD-tree over face centroids and surface samples finds the nearest
+    samples; the candidate triangles are the one-ring (faces sharing a vertex) of the
+    nearest sample's face plus the faces of the next nearest samples; the exact
+    point-triangle distance picks the closest, and the sign comes from that triangle's
+    normal (among tied triangles, the one facing the point most directly), which is
+    exact for closed, consistently wound meshes. The distance is exact whenever the true
+    closest triangle is among the candidates (almost always); otherwise the error is
+    bounded by the sample spacing. Throughput is a few 10^4 queries/s on 2 cores (see
+    bench/bench_geometry.py): use it for metrics, not in training loops.
 
     :meth:`primitives` returns one entry ``{type: 'mesh', vertices (V, 3), faces (F, 3),
     pos, quat, part: 'base'}`` (no convex decomposition: none ships with trimesh without
@@ -1216,7 +1217,9 @@ class MeshObject(ObjectModel):
         self.density = density
         self._k = 1 + extra_samples
         self._ring = _face_rings(tm)
-        count = int(np.clip(10 * len(tm.faces), 50000, 400000))
+        # Few samples (centroids + 2 per face): the one-ring supplies the neighbours, and a
+        # small tree keeps queries far from the surface (inside a shell) cheap.
+        count = int(np.clip(2 * len(tm.faces), 2000, 200000))
         pts, face = tm.sample(count, return_index=True, seed=0)
         self._sample_face = np.concatenate([face, np.arange(len(tm.faces))])
         self._tree = cKDTree(np.concatenate([pts, tm.triangles_center]))

@@ -54,7 +54,9 @@ _R_REST = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # fing
 _REST_XY = {"left": np.array([-0.24, 0.0]), "right": np.array([0.24, 0.0])}
 _REST_CURL = np.array([0.2, 0.22, 0.25, 0.24, 0.1])
 _OPEN_CURL = np.full(5, 0.05)
-_HAND_REACH_M = 0.22  # every hand surface point lies within this of the wrist
+# Every hand surface sample lies within this of one of the 21 keypoints (half the
+# longest capsule, a palm capsule of ~7 cm, plus the largest radius), with a margin.
+_KEYPOINT_SLACK_M = 0.06
 
 
 # ============================================================ small maths
@@ -304,8 +306,9 @@ def _find_grasps(plan: _Plan, sides: Sequence[str], part: Optional[str] = None,
     search runs, so only the few best are synthesised.
     """
     otype, variant, seed = plan.key
-    art = plan.obj_art[-1] if plan.obj_art else 0.0
-    art_key = int(round(art * 1000))
+    # Grasps are made on the closed object: a moving-part grasp follows the hinge, and
+    # one that collides at the current angle fails the sequence's penetration check.
+    art, art_key = 0.0, 0
     ranked = []
     for cand, c in enumerate(_candidates(plan.obj, art)):
         if part is not None and c["part"] != part:
@@ -543,9 +546,25 @@ def _choose_sides(plan: _Plan, verb: str) -> List[str]:
     return ["left"] if u < 0.45 else ["right"]
 
 
+def _verb_weight(plan: _Plan, verb: str) -> float:
+    """Favour the verbs that few states allow, so that every verb is well represented."""
+    if verb in ("open", "close"):
+        return 4.0 if plan.obj.hinge is not None else 0.0
+    if verb == "pour":
+        return 2.5 if plan.key[0] in _POUR_TYPES else 0.0
+    if verb == "pass":
+        return 2.5 if len(plan.holders()) == 1 else 0.0
+    if verb in ("shake", "inspect"):
+        return 1.5
+    return 1.0
+
+
 def _try_action(plan: _Plan) -> bool:
-    verbs = list(_candidate_verbs(plan))
-    for verb in plan.rng.permutation(verbs)[:6]:
+    verbs = [v for v in _candidate_verbs(plan) if _verb_weight(plan, v) > 0]
+    weights = np.array([_verb_weight(plan, v) for v in verbs])
+    order = plan.rng.choice(len(verbs), size=min(6, len(verbs)), replace=False,
+                            p=weights / weights.sum())
+    for verb in (verbs[i] for i in order):
         verb = str(verb)
         snap = _snapshot(plan)
         start = plan.t
@@ -599,9 +618,7 @@ def hand_object_queries(plan: _Plan) -> Tuple[np.ndarray, np.ndarray]:
     for col, side in enumerate(("left", "right")):
         r_rel, p_rel = _relative_frames(plan, side)
         curl = np.stack(plan.hands[side].curl)
-        gap = np.linalg.norm(np.maximum(0.0, np.maximum(sdf.lo - p_rel, p_rel - sdf.hi)),
-                             axis=1)
-        near = np.flatnonzero(gap < _HAND_REACH_M)
+        near = _frames_near_box(side, r_rel, p_rel, curl, sdf)
         if near.size == 0:
             continue
         keys = np.round(np.concatenate([r_rel[near].reshape(-1, 9), p_rel[near], curl[near],
@@ -616,6 +633,15 @@ def hand_object_queries(plan: _Plan) -> Tuple[np.ndarray, np.ndarray]:
         contact[near, col] = labels[inverse]
         penetration[near] = np.maximum(penetration[near], pen[inverse])
     return contact, penetration
+
+
+def _frames_near_box(side: str, r_rel: np.ndarray, p_rel: np.ndarray, curl: np.ndarray,
+                     sdf: grasping.CulledSDF) -> np.ndarray:
+    """Frames where some hand surface sample may lie inside the object's culling box."""
+    rotmats = hand.full_pose(r_rel, hand.grasp_rotmats(curl, side=side))
+    kp = np.asarray(hand.hand_fk(p_rel, rotmats, side).keypoints)  # (T, 21, 3)
+    gap = np.linalg.norm(np.maximum(0.0, np.maximum(sdf.lo - kp, kp - sdf.hi)), axis=2)
+    return np.flatnonzero(gap.min(axis=1) < _KEYPOINT_SLACK_M)
 
 
 def _query_frames(obj: objects.ObjectModel, sdf: grasping.CulledSDF, local: np.ndarray,

@@ -109,3 +109,39 @@ def load_model_dir(directory: str) -> Tuple[HOITokenizer, Normalizer, Dict[str, 
     model.load_state_dict({k: state[k].to(expected[k].dtype) for k in expected})
     model.eval()
     return model, Normalizer.load(directory), doc
+
+
+CARD_FILE = "MODEL_CARD.md"
+
+
+def write_model_card(directory: str, doc: Mapping[str, Any], params: int,
+                     windows: int) -> str:
+    """Write ``MODEL_CARD.md``: architecture, data, schedule and distance to the paper's."""
+    model, train, meta = doc.get("model", {}), doc.get("train", {}), doc.get("meta", {})
+    step, batch = int(meta.get("step", 0)), int(train.get("batch_size", 0))
+    epochs = step * batch / max(1, windows)
+    lines = [
+        "# HOI tokenizer (hand-object-decomposed VQ-VAE)", "",
+        f"- Config: `{doc.get('name', '?')}` — {doc.get('description', '')}",
+        f"- Architecture: {model.get('architecture')}, cross-conditioning "
+        f"{model.get('cross_condition')}, width {model.get('width')}, depth "
+        f"{model.get('depth')}, {2 ** int(model.get('down_t', 2))}x temporal down-sampling",
+        f"- Codebooks: hand {model.get('hand_codes')} x {model.get('code_dim')}, object "
+        f"{model.get('object_codes')} x {model.get('code_dim')} (EMA mu {model.get('ema_mu')},"
+        " dead-code reset); joint ablation: one codebook of "
+        f"{model.get('joint_codes')}",
+        f"- Trainable parameters: {params / 1e6:.2f} M; frozen PointNet with fixed random "
+        f"weights (seed {model.get('pointnet_seed')}): no pretrained PointNet is shipped",
+        f"- Data: {meta.get('data', '?')} ({windows} training windows of "
+        f"{train.get('window')} frames)",
+        f"- Trained: {step} of {train.get('steps')} steps, batch {batch} "
+        f"(about {epochs:.1f} epochs over the windows); status {meta.get('status', '?')}",
+        "- Paper schedule: 2000 epochs on ARCTIC + GRAB, width 512, 32 A100s; this model "
+        "is a small CPU-trained stand-in and is far from that schedule.",
+        "- Files: model.safetensors, config.yaml, normalization.json "
+        "(+ encoder.onnx/decoder.onnx after `hoigpt export tokenizer`); no pickle.",
+        "- Evaluate: `hoigpt eval tokenizer --runs DIR --data CORPUS --split test`.", ""]
+    path = os.path.join(directory, CARD_FILE)
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write("\n".join(lines))
+    return path

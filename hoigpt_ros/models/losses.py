@@ -3,15 +3,18 @@
 ``L_tok`` = smooth-L1 reconstruction of the normalised hand and object features
 (each averaged over its own dimensions, so the 10-d object is not drowned by the
 198 hand dimensions) + ``velocity`` x the same on frame differences + ``commit`` x
-the commitment losses of the hand and object codebooks.
+the commitment losses of the hand and object codebooks. Padded frames of short
+windows are left out.
 
-``L_geo`` = lambda L_pen + beta L_C + gamma L_R, computed on hand surface points and
-joints from the differentiable hand FK (:mod:`hoigpt_ros.core.hand`) of the
-*decoded* hands against the object's canonical points moved by the *decoded*
-object pose (:mod:`hoigpt_ros.core.geometry`). To keep a step affordable on a CPU
-it is evaluated on ``geo_frames`` random frames per window and ``geo_object_points``
-object points, in centimetres (so the squared-distance penetration term is not
-vanishingly small next to the feature losses).
+``L_geo`` = lambda L_pen + beta L_C + gamma L_R (:func:`hoigpt_ros.core.geometry.
+geometric_loss`), computed on hand surface samples (``hand_surface``) and the 21
+keypoints (joints + fingertips) of the differentiable hand FK of the *decoded* hands
+against the object's canonical points and normals moved by the *decoded* object pose
+(rigid part: the point clouds of the corpus carry no part labels, so articulation is
+not applied). To keep a CPU step affordable it runs on ``geo_frames`` random real
+frames per window, ``geo_hand_points`` hand samples and ``geo_object_points`` object
+points, in centimetres (the squared-distance penetration term would otherwise be
+vanishingly small next to the feature losses), from ``geo_start_step`` on.
 """
 
 from __future__ import annotations

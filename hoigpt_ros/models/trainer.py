@@ -30,7 +30,7 @@ import torch.distributed as dist
 import yaml
 
 from ..core.errors import HOIError, InvalidInput
-from .checkpoint import load_model_dir, save_model_dir
+from .checkpoint import load_model_dir, read_config, save_model_dir, write_model_card
 from .features import Normalizer
 from .losses import LossConfig, TokenizerObjective
 from .tokenizer import HOITokenizer, TokenizerConfig
@@ -331,9 +331,14 @@ class TokenizerTrainer:
     def save(self, status: str) -> None:
         """Write the model directory and the resume state (rank 0 only)."""
         if self.rank == 0:
+            for name in ("encoder.onnx", "decoder.onnx"):  # never leave stale graphs behind
+                if os.path.exists(os.path.join(self.out_dir, name)):
+                    os.remove(os.path.join(self.out_dir, name))
             meta = dict(step=self.step, status=status, world_size=self.world,
                         data=self.data_dir or "synthetic")
             save_model_dir(self.out_dir, self.model, self.normalizer, self.doc, meta)
+            params = sum(p.numel() for p in self.model.parameters() if p.requires_grad)
+            write_model_card(self.out_dir, read_config(self.out_dir), params, len(self.train))
             state = dict(step=self.step, optimizer=self.optimizer.state_dict(),
                          torch_rng=torch.random.get_rng_state())
             tmp = os.path.join(self.out_dir, STATE_FILE + ".tmp")
@@ -341,6 +346,18 @@ class TokenizerTrainer:
             os.replace(tmp, os.path.join(self.out_dir, STATE_FILE))
         if self.world > 1:
             dist.barrier()
+
+    def _export(self) -> None:
+        """ONNX graphs of the final weights, so the run directory serves the runtime."""
+        if self.rank != 0:
+            return
+        from .export import export_onnx
+        try:
+            export_onnx(self.model.eval(), self.out_dir)
+        except Exception as exc:  # the weights are saved; a failed export must not lose them
+            LOGGER.warning("ONNX export failed (run `hoigpt export tokenizer`): %s", exc)
+        finally:
+            self.model.train()
 
     def _log_metrics(self, record: Dict[str, Any]) -> None:
         if self.rank != 0:
@@ -385,6 +402,7 @@ class TokenizerTrainer:
         if self.step < cfg.steps and status == "complete":
             status = "paused"
         self.save(status)
+        self._export()
         seconds = time.time() - t0
         LOGGER.info("%s at step %d after %.1f s", status, self.step, seconds)
         return dict(step=self.step, status=status, seconds=seconds, last=parts,

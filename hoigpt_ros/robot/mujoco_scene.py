@@ -614,3 +614,19 @@ def object_state(scene: HandScene, data: Any) -> tuple:
         return np.zeros(3), np.array([1.0, 0, 0, 0]), 0.0
     art = float(data.qpos[ob.hinge_qpos]) if ob.hinge_qpos >= 0 else 0.0
     return data.xpos[ob.base_body].copy(), data.xquat[ob.base_body].copy(), art
+
+
+def object_lowest_z(scene: HandScene, data: Any) -> float:
+    """Lowest world z of the object's collision geoms (their bounding boxes; inf if none).
+
+    Exact for boxes and spheres, a little low for tilted capsules/cylinders (their box
+    corners) - a bound that only ever calls a resting object resting.
+    """
+    geoms = np.flatnonzero(scene.geom_category == CAT_OBJECT)
+    if geoms.size == 0:
+        return float("inf")
+    aabb = scene.model.geom_aabb[geoms]  # (G, 6): centre, half sizes in the geom frame
+    rot = data.geom_xmat[geoms].reshape(-1, 3, 3)
+    centre_z = data.geom_xpos[geoms, 2] + np.einsum("gj,gj->g", rot[:, 2], aabb[:, :3])
+    extent_z = np.einsum("gj,gj->g", np.abs(rot[:, 2]), aabb[:, 3:])
+    return float(np.min(centre_z - extent_z))

@@ -21,9 +21,11 @@ speed and fingertip error in the same run (``hoigpt bench retarget``).
 
 from __future__ import annotations
 
+import functools
 import os
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
-from typing import Any, Dict, List, Optional, Union
+from typing import Any, Dict, List, Optional, Tuple, Union
 
 import numpy as np
 import yaml
@@ -31,6 +33,7 @@ from scipy.signal import lfilter
 from scipy.spatial.transform import Rotation, Slerp
 
 from ..core.errors import InvalidInput
+from ..core.geometry import signed_distance_world
 from ..core.hand import KEYPOINT_NAMES, NUM_KEYPOINTS, hand_fk_from_feature
 from ..core.sequence import HOISequence
 from .hands import RobotHand, load_hand
@@ -40,6 +43,9 @@ METHODS = ("dls",) + tuple(DEX_TYPES)
 DEFAULT_METHOD = "dls"
 SIDE_CHOICES = ("right", "left", "both")
 RESULT_FORMAT = 1
+# The velocity bound sits below the limit so that resampling and the central differences
+# of the reported velocities cannot land on (or over) the limit the gate checks.
+VELOCITY_MARGIN = 0.9
 
 
 # ---------------------------------------------------------------------------- result
@@ -163,11 +169,15 @@ def wrist_poses_from_transforms(wrist_transforms: np.ndarray) -> np.ndarray:
     return np.concatenate([wrist_transforms[:, :3, 3], quat], axis=1)
 
 
+def _sequence_fk(seq: HOISequence, side: str) -> Any:
+    index = 0 if side == "left" else 1
+    return hand_fk_from_feature(np.asarray(seq.hand(side), dtype=np.float64), side,
+                                float(seq.hand_scale[index]))
+
+
 def sequence_keypoints(seq: HOISequence, side: str):
     """Wrist-frame keypoints (T, 21, 3) and world wrist poses (T, 7) of one side of ``seq``."""
-    index = 0 if side == "left" else 1
-    fk = hand_fk_from_feature(np.asarray(seq.hand(side), dtype=np.float64), side,
-                              float(seq.hand_scale[index]))
+    fk = _sequence_fk(seq, side)
     transforms = np.asarray(fk.transforms)[:, 0]
     return (wrist_frame_keypoints(np.asarray(fk.keypoints), transforms),
             wrist_poses_from_transforms(transforms))
@@ -264,7 +274,11 @@ def zero_phase_lowpass(q: np.ndarray, alpha: float) -> np.ndarray:
 
 
 def bound_velocity(q: np.ndarray, max_velocity: np.ndarray, dt: float) -> np.ndarray:
-    """Limit each step to ``max_velocity * dt`` (forward pass; keeps values within limits)."""
+    """Limit each step to ``max_velocity * dt`` (forward pass; keeps values within limits).
+
+    Callers pass :data:`VELOCITY_MARGIN` times the limit: the gate's velocity check then has
+    headroom for the later resampling and central-difference velocities.
+    """
     out = q.copy()
     bound = np.asarray(max_velocity) * dt
     for t in range(1, out.shape[0]):
@@ -296,6 +310,324 @@ def fingertip_errors(hand: RobotHand, q: np.ndarray, keypoints: np.ndarray) -> n
     return np.linalg.norm(tips - hand.targets(keypoints)[:, idx], axis=-1).mean(axis=1)
 
 
+# ---------------------------------------------------------------------------- world fit
+# A robot hand is larger than a human one (Allegro ~1.4x) but the object is not, so with
+# its base at the human wrist the scaled fingers reach through the object. The world fit
+# therefore solves, per frame, the joints *and* a base offset d (wrist frame) so that the
+# robot fingertips land where the human fingertips are in the world (moved out of the
+# object, and spread where robot fingers are too thick to sit as close as human ones); a
+# finger-finger clearance term keeps the thicker robot fingers apart, and a collision
+# proxy read from the URDF then pushes the base out of any remaining object/table
+# penetration.
+@dataclass
+class WorldFitOptions:
+    """Knobs of the object-aware world-space fit (lengths in m)."""
+
+    iterations: int = 10
+    offset_damping: float = 1e-3  # Levenberg term on the base offset d
+    offset_smoothness: float = 1.0  # weight of (d_t - mean(d_t-1, d_t+1)), Jacobi-style
+    posture_weight: float = 1e-4  # pull toward the shape-preserving (scaled) solution
+    max_step: float = 0.3  # rad per iteration and joint
+    max_offset_step: float = 0.05  # m per iteration
+    contact_band_m: float = 0.02  # human tips closer than this to the object are contacts
+    fade_band_m: float = 0.02  # the fingertip-radius shift fades out over this much more
+    push_iterations: int = 3  # collision push-out passes
+    push_margin_m: float = 0.002  # clearance added to each push (m)
+    tolerated_depth_m: float = 0.004  # proxy penetration left alone (m)
+    tip_surface_offset_m: float = 0.0  # extra clearance of contact tips off the surface (m)
+    tip_gap_m: float = 0.003  # clearance between neighbouring robot fingertip spheres (m)
+    separation_passes: int = 3  # spread-then-unpenetrate passes over the tip targets
+    clearance_weight: float = 3.0  # finger-finger clearance residuals vs fingertip ones
+
+
+@dataclass
+class CollisionProxy:
+    """Spheres standing in for a hand's URDF collision geometry: link, centre, radius."""
+
+    links: List[str]
+    centers: np.ndarray  # (P, 3) in each link's frame
+    radii: np.ndarray  # (P,)
+
+
+def _collision_points(geom: ET.Element, origin: np.ndarray) -> List[Tuple[np.ndarray, float]]:
+    """Sphere centres/radii covering one URDF collision primitive (in the link frame)."""
+    def place(local: np.ndarray) -> np.ndarray:
+        return origin[:3, :3] @ local + origin[:3, 3]
+
+    sphere, cyl, box = geom.find("sphere"), geom.find("cylinder"), geom.find("box")
+    if sphere is not None:
+        return [(place(np.zeros(3)), float(sphere.get("radius", "0")))]
+    if cyl is not None:
+        radius, length = float(cyl.get("radius", "0")), float(cyl.get("length", "0"))
+        count = max(2, int(np.ceil(length / max(radius, 1e-3))) + 1)
+        return [(place(np.array([0.0, 0.0, z])), radius)
+                for z in np.linspace(-length / 2, length / 2, count)]
+    if box is not None:  # a grid on each face, zero radius
+        size = np.array([float(v) for v in box.get("size", "0 0 0").split()])
+        grid = np.stack(np.meshgrid(*[np.linspace(-0.5, 0.5, 5)] * 3, indexing="ij"),
+                        -1).reshape(-1, 3)
+        surface = grid[np.abs(grid).max(axis=1) >= 0.5 - 1e-9] * size
+        return [(place(p), 0.0) for p in surface]
+    return []
+
+
+@functools.lru_cache(maxsize=16)
+def collision_proxy(urdf_path: str) -> CollisionProxy:
+    """Sphere proxy of every ``<collision>`` sphere/cylinder/box in the URDF."""
+    from .retarget_kinematics import _origin
+    try:
+        root = ET.parse(urdf_path).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise InvalidInput(f"cannot parse URDF {urdf_path}: {exc}", "urdf") from None
+    links, centers, radii = [], [], []
+    for link in root.findall("link"):
+        for coll in link.findall("collision"):
+            geom = coll.find("geometry")
+            if geom is None:
+                continue
+            for center, radius in _collision_points(geom, _origin(coll, "collision")):
+                links.append(link.get("name", ""))
+                centers.append(center)
+                radii.append(radius)
+    return CollisionProxy(links, np.reshape(centers, (-1, 3)), np.asarray(radii))
+
+
+def proxy_points(hand: RobotHand, q: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Proxy sphere centres (T, P, 3) in the base frame for joints (T, J), and radii (P,)."""
+    proxy = collision_proxy(hand.urdf_path)
+    frames = hand.kinematics.forward(q)
+    rot = np.stack([frames[n][:, :3, :3] for n in proxy.links], axis=1)
+    trans = np.stack([frames[n][:, :3, 3] for n in proxy.links], axis=1)
+    return np.einsum("tpij,pj->tpi", rot, proxy.centers) + trans, proxy.radii
+
+
+@functools.lru_cache(maxsize=32)
+def _finger_radius_cached(urdf_path: str, yaml_path: str, side: str) -> float:
+    hand = load_hand(yaml_path, side)
+    proxy = collision_proxy(urdf_path)
+    tips = hand.fingertip_positions(hand.neutral()[None])[0]
+    centers, _ = proxy_points(hand, hand.neutral()[None])
+    gap = np.abs(np.linalg.norm(centers[0][:, None] - tips[None], axis=-1)
+                 - proxy.radii[:, None])  # ~0 for a sphere whose surface holds the tip
+    best = np.argmin(np.where(proxy.radii[:, None] > 0, gap, np.inf), axis=0)
+    return float(np.max(proxy.radii[best])) if proxy.radii.max(initial=0) > 0 else 0.0
+
+
+def finger_radius(hand: RobotHand) -> float:
+    """Radius (m) of the robot fingertip spheres (the proxy sphere at each fingertip)."""
+    return _finger_radius_cached(hand.urdf_path, hand.yaml_path, hand.side)
+
+
+def sequence_object(seq: HOISequence) -> Optional[Any]:
+    """The ``core.objects`` model of ``seq`` (``meta['object_spec']`` or ``object_id``)."""
+    from ..core import objects
+    spec = (seq.meta or {}).get("object_spec")
+    if spec:
+        return objects.object_from_spec(spec)
+    if seq.object_id:
+        try:
+            return objects.get_object(seq.object_id)
+        except (InvalidInput, KeyError):
+            return None
+    return None
+
+
+def contact_aware_tips(tips_world: np.ndarray, radius: float, obj: Any,
+                       obj_feats: Optional[np.ndarray],
+                       opts: WorldFitOptions) -> np.ndarray:
+    """Robot fingertip targets (T, F, 3) in the world from human fingertips.
+
+    Both fingertip points are the ends of the fingers, so a target is the human tip,
+    moved out of the object when the human tip is inside it and, near the object, a
+    further ``opts.tip_surface_offset_m`` along the normal; tips closer together than two
+    robot finger radii (``radius``) are spread apart; none goes below the table.
+    """
+    offset = opts.tip_surface_offset_m
+    out = tips_world.copy()
+    has_object = obj is not None and obj_feats is not None
+    if has_object:
+        sd, _, normal = signed_distance_world(obj, tips_world, obj_feats)
+        sd = np.asarray(sd)
+        fade = np.clip((opts.contact_band_m + opts.fade_band_m - sd) / opts.fade_band_m,
+                       0.0, 1.0)
+        out = out + np.asarray(normal) * (offset * fade + np.clip(-sd, 0.0, None))[..., None]
+    # Human fingertips sit closer together than robot fingertip spheres can: spread them
+    # to one robot tip diameter apart (else the robot fingers collide), then back out of
+    # the object where spreading pushed a tip in.
+    for _ in range(opts.separation_passes):
+        out = separate_points(out, 2.0 * radius + opts.tip_gap_m)
+        if has_object:
+            sd, _, normal = signed_distance_world(obj, out, obj_feats)
+            out = out + np.asarray(normal) * np.clip(-np.asarray(sd), 0.0, None)[..., None]
+    out[..., 2] = np.maximum(out[..., 2], offset)
+    return out
+
+
+def separate_points(points: np.ndarray, min_distance: float) -> np.ndarray:
+    """Push every pair of (T, F, 3) points closer than ``min_distance`` apart, half each."""
+    diff = points[:, :, None] - points[:, None, :]  # (T, F, F, 3)
+    dist = np.linalg.norm(diff, axis=-1)
+    deficit = np.where(dist > 1e-9, np.clip(min_distance - dist, 0.0, None), 0.0)
+    direction = diff / np.maximum(dist, 1e-9)[..., None]
+    return points + 0.5 * np.einsum("tfg,tfgi->tfi", deficit, direction)
+
+
+def finger_chains(hand: RobotHand, depth: int = 3) -> List[List[str]]:
+    """Per fingertip: the tip link and its ``depth`` parent links (tip first)."""
+    parent = {j.child: j.parent for j in hand.kinematics.model.joints}
+    chains = []
+    for tip in hand.fingertip_links:
+        chain = [tip]
+        while len(chain) <= depth and chain[-1] in parent \
+                and parent[chain[-1]] != hand.kinematics.model.root:
+            chain.append(parent[chain[-1]])
+        chains.append(chain)
+    return chains
+
+
+def _finger_samples(hand: RobotHand, q: np.ndarray, chains: List[List[str]]
+                    ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points along each finger's bones (T, S, 3), their Jacobians and finger index (S,)."""
+    links = [n for chain in chains for n in chain]
+    pos, jac = hand.kinematics.positions_and_jacobian(q, links)
+    points, jacs, finger = [], [], []
+    k = 0
+    for f, chain in enumerate(chains):
+        for i in range(len(chain)):
+            for w in ((0.0, 1 / 3, 2 / 3) if i + 1 < len(chain) else (0.0,)):
+                a, b = k + i, k + min(i + 1, len(chain) - 1)
+                points.append((1 - w) * pos[:, a] + w * pos[:, b])
+                jacs.append((1 - w) * jac[:, a] + w * jac[:, b])
+                finger.append(f)
+        k += len(chain)
+    return np.stack(points, 1), np.stack(jacs, 1), np.array(finger)
+
+
+def _finger_clearance_terms(hand: RobotHand, q: np.ndarray, chains: List[List[str]],
+                            min_distance: float, weight: float
+                            ) -> Tuple[np.ndarray, np.ndarray]:
+    """Gauss-Newton (hessian (T, J, J), gradient (T, J)) pushing fingers apart.
+
+    Residual per pair of bone points on different fingers: ``min_distance - |pa - pb|``
+    where positive (robot fingers are thicker than human ones and would collide).
+    """
+    pts, jac, finger = _finger_samples(hand, q, chains)
+    ia, ib = np.triu_indices(len(finger), 1)
+    keep = finger[ia] != finger[ib]
+    ia, ib = ia[keep], ib[keep]
+    diff = pts[:, ia] - pts[:, ib]  # (T, P, 3)
+    dist = np.linalg.norm(diff, axis=-1)
+    res = np.clip(min_distance - dist, 0.0, None) * weight
+    unit = diff / np.maximum(dist, 1e-9)[..., None]
+    grad_d = np.einsum("tpi,tpij->tpj", unit, jac[:, ia] - jac[:, ib]) * weight
+    grad_d = grad_d * (res > 0)[..., None]
+    return np.einsum("tpi,tpj->tij", grad_d, grad_d), np.einsum("tpj,tp->tj", grad_d, res)
+
+
+def solve_world_fit(hand: RobotHand, q_shape: np.ndarray, tip_targets: np.ndarray,
+                    options: Optional[WorldFitOptions] = None
+                    ) -> Tuple[np.ndarray, np.ndarray]:
+    """Joints (T, J) and base offsets (T, 3) putting the fingertips on ``tip_targets``.
+
+    ``tip_targets`` (T, F, 3) are in the (unshifted) base frame; ``q_shape`` is the
+    shape-preserving solution, used as start and as a weak posture prior. Damped
+    Gauss-Newton on ``[q, d]`` with the offset smoothed over neighbouring frames.
+    """
+    opts = options or WorldFitOptions()
+    count, joints = q_shape.shape
+    tips = len(hand.fingertip_links)
+    free = np.array([n not in hand.hold_joints for n in hand.joint_names], dtype=float)
+    q = q_shape.copy()
+    chains = finger_chains(hand)
+    clearance = 2.0 * finger_radius(hand) + opts.tip_gap_m
+    d = (tip_targets - hand.fingertip_positions(q)).mean(axis=1)
+    jac_d = np.broadcast_to(np.tile(np.eye(3), (tips, 1)), (count, 3 * tips, 3))
+    reg = np.diag(np.r_[np.full(joints, 1e-6 + opts.posture_weight),
+                        np.full(3, opts.offset_damping + opts.offset_smoothness)])
+    for _ in range(opts.iterations):
+        pos, jac = hand.kinematics.positions_and_jacobian(q, hand.fingertip_links)
+        res = (tip_targets - pos - d[:, None]).reshape(count, -1)
+        full = np.concatenate([jac.reshape(count, -1, joints) * free, jac_d], axis=2)
+        hess = np.einsum("tki,tkj->tij", full, full) + reg
+        grad = np.einsum("tki,tk->ti", full, res)
+        neighbours = d.copy()
+        if count > 2:
+            neighbours[1:-1] = 0.5 * (d[:-2] + d[2:])
+        grad[:, :joints] += opts.posture_weight * (q_shape - q)
+        c_hess, c_grad = _finger_clearance_terms(hand, q, chains, clearance,
+                                                 opts.clearance_weight)
+        hess[:, :joints, :joints] += c_hess * np.outer(free, free)
+        grad[:, :joints] += c_grad * free
+        grad[:, joints:] += opts.offset_smoothness * (neighbours - d)
+        step = np.linalg.solve(hess, grad[..., None])[..., 0]
+        q = hand.clip(q + np.clip(step[:, :joints] * free, -opts.max_step, opts.max_step))
+        d = d + np.clip(step[:, joints:], -opts.max_offset_step, opts.max_offset_step)
+    return q, d
+
+
+def _penetration_push(hand: RobotHand, q: np.ndarray, rot_w: np.ndarray, pos_w: np.ndarray,
+                      obj: Any, obj_feats: Optional[np.ndarray],
+                      opts: WorldFitOptions) -> np.ndarray:
+    """World translation (T, 3) that lifts the proxy out of its deepest penetration."""
+    centers, radii = proxy_points(hand, q)
+    world = np.einsum("tij,tpj->tpi", rot_w, centers) + pos_w[:, None]
+    push = np.zeros((q.shape[0], 3))
+    table = radii - world[..., 2]  # (T, P) depth below the table plane
+    if obj is not None and obj_feats is not None:
+        sd, _, normal = signed_distance_world(obj, world, obj_feats)
+        depth = radii - np.asarray(sd)
+        worst = np.argmax(depth, axis=1)
+        rows = np.arange(q.shape[0])
+        amount = depth[rows, worst] - opts.tolerated_depth_m
+        on = amount > 0
+        push[on] = np.asarray(normal)[rows, worst][on] * (amount[on, None]
+                                                          + opts.push_margin_m)
+    lift = table.max(axis=1) - opts.tolerated_depth_m
+    push[:, 2] = np.maximum(push[:, 2], np.where(lift > 0, lift + opts.push_margin_m, 0.0))
+    return push
+
+
+def fit_in_world(hand: RobotHand, q_shape: np.ndarray, keypoints_world: np.ndarray,
+                 wrist_transforms: np.ndarray, obj: Any = None,
+                 obj_feats: Optional[np.ndarray] = None,
+                 options: Optional[WorldFitOptions] = None) -> Dict[str, np.ndarray]:
+    """Object-aware joints and robot base poses for one hand (see the section comment).
+
+    Returns ``q`` (T, J), ``base_offset`` (T, 3, wrist frame), ``tip_targets`` (T, F, 3,
+    world), ``base_transforms`` (T, 4, 4, world) and ``push`` (T, 3, world; the part of the
+    offset that removed proxy penetration).
+    """
+    opts = options or WorldFitOptions()
+    rot_w, pos_w = wrist_transforms[:, :3, :3], wrist_transforms[:, :3, 3]
+    tip_idx = [KEYPOINT_NAMES.index(k) for k in hand.fingertip_keypoints]
+    targets = contact_aware_tips(keypoints_world[:, tip_idx], finger_radius(hand), obj,
+                                 obj_feats, opts)
+    local = np.einsum("tji,tkj->tki", rot_w, targets - pos_w[:, None])
+    q, d = solve_world_fit(hand, q_shape, local, opts)
+    d = zero_phase_lowpass(d, hand.low_pass_alpha)
+    push_total = np.zeros_like(d)
+    for _ in range(opts.push_iterations):
+        push = _penetration_push(hand, q, rot_w, pos_w + np.einsum("tij,tj->ti", rot_w, d),
+                                 obj, obj_feats, opts)
+        if not np.any(push):
+            break
+        push_total += push
+        d = d + np.einsum("tji,tj->ti", rot_w, push)
+    base = wrist_transforms.copy()
+    base[:, :3, 3] = pos_w + np.einsum("tij,tj->ti", rot_w, d)
+    return {"q": q, "base_offset": d, "tip_targets": targets, "base_transforms": base,
+            "push": push_total}
+
+
+def world_fingertip_errors(hand: RobotHand, q: np.ndarray, base_transforms: np.ndarray,
+                           tip_targets: np.ndarray) -> np.ndarray:
+    """(T,) mean distance (m) between the robot fingertips and their world targets."""
+    tips = hand.fingertip_positions(q)
+    world = (np.einsum("tij,tkj->tki", base_transforms[:, :3, :3], tips)
+             + base_transforms[:, None, :3, 3])
+    return np.linalg.norm(world - tip_targets, axis=-1).mean(axis=1)
+
+
 # ---------------------------------------------------------------------------- entry points
 def _check_method(method: Optional[str]) -> str:
     method = method or DEFAULT_METHOD
@@ -321,33 +653,52 @@ def retarget_keypoints(keypoints: Any, hand: RobotHand, method: Optional[str] = 
                        init: Optional[np.ndarray] = None) -> RetargetResult:
     """Retarget wrist-frame human keypoints (T, 21, 3, MANO order) onto ``hand``.
 
+    Shape-preserving only (scaled keypoints, robot base at the human wrist): no object.
     ``wrist_poses`` (T, 7) world wrist poses (identity if omitted); ``rate_hz`` resamples the
     output (default: ``fps``); ``init`` (J,) seeds the solver (e.g. the last pose of the
     previous chunk).
     """
     method = _check_method(method)
     kp = _check_keypoints(keypoints)
-    if not np.isfinite(fps) or fps <= 0:
-        raise InvalidInput(f"must be > 0, got {fps}", "fps")
-    count = kp.shape[0]
-    poses = _wrist_poses(wrist_poses, count)
-    raw = solve(hand, kp, method, init)
-    q = hand.clip(zero_phase_lowpass(raw, hand.low_pass_alpha))
-    q = bound_velocity(q, hand.velocity_limit, 1.0 / fps)
-    times = np.arange(count) / float(fps)
-    rate = float(rate_hz) if rate_hz is not None else float(fps)
+    fps = _check_rate(fps, "fps")
+    poses = _wrist_poses(wrist_poses, kp.shape[0])
+    q = _filtered(hand, solve(hand, kp, method, init), fps)
+    return _finish(hand, method, q, fps, poses, fingertip_errors(hand, q, kp), rate_hz,
+                   {"frame": "wrist"})
+
+
+def _check_rate(value: Any, name: str) -> float:
+    try:
+        rate = float(value)
+    except (TypeError, ValueError):
+        raise InvalidInput(f"must be a number > 0, got {value!r}", name) from None
     if not np.isfinite(rate) or rate <= 0:
-        raise InvalidInput(f"must be > 0, got {rate_hz}", "rate_hz")
+        raise InvalidInput(f"must be > 0, got {value}", name)
+    return rate
+
+
+def _filtered(hand: RobotHand, raw: np.ndarray, fps: float) -> np.ndarray:
+    """Zero-phase low-pass, limits, then the velocity bound (below the limit)."""
+    q = hand.clip(zero_phase_lowpass(raw, hand.low_pass_alpha))
+    return bound_velocity(q, VELOCITY_MARGIN * hand.velocity_limit, 1.0 / fps)
+
+
+def _finish(hand: RobotHand, method: str, q: np.ndarray, fps: float, poses: np.ndarray,
+            errors: np.ndarray, rate_hz: Optional[float],
+            meta: Dict[str, Any]) -> RetargetResult:
+    """Resample to ``rate_hz`` (default ``fps``), add velocities, build the result."""
+    count = q.shape[0]
+    times = np.arange(count) / fps
+    rate = _check_rate(rate_hz, "rate_hz") if rate_hz is not None else fps
     if rate != fps and count > 1:
         new_times = np.arange(0.0, times[-1] + 1e-9, 1.0 / rate)
-        q, kp = resample(times, q, new_times), resample(times, kp, new_times)
+        q, errors = resample(times, q, new_times), np.interp(new_times, times, errors)
         poses, times = resample_poses(times, poses, new_times), new_times
     velocities = np.gradient(q, times, axis=0) if len(times) > 1 else np.zeros_like(q)
     return RetargetResult(hand.name, hand.side, method, list(hand.joint_names), q, velocities,
-                          times, poses, fingertip_errors(hand, q, kp),
-                          meta={"fps_in": float(fps), "rate_hz": rate,
-                                "scaling": hand.scaling, "urdf": os.path.basename(
-                                    hand.urdf_path)})
+                          times, poses, errors,
+                          meta=dict(meta, fps_in=fps, rate_hz=rate, scaling=hand.scaling,
+                                    urdf=os.path.basename(hand.urdf_path)))
 
 
 def _wrist_poses(wrist_poses: Optional[np.ndarray], count: int) -> np.ndarray:
@@ -366,19 +717,45 @@ def _hand_for_side(hand: Union[str, RobotHand], side: str) -> RobotHand:
 
 
 def retarget_sequence(seq: HOISequence, hand: Union[str, RobotHand], side: str = "right",
-                      method: Optional[str] = None,
-                      rate_hz: Optional[float] = None) -> Dict[str, RetargetResult]:
+                      method: Optional[str] = None, rate_hz: Optional[float] = None,
+                      world_fit: bool = True,
+                      options: Optional[WorldFitOptions] = None) -> Dict[str, RetargetResult]:
     """Retarget one or both hands of ``seq``; returns ``{side: RetargetResult}``.
 
     ``hand`` is a shipped hand name, a hand YAML path, or a loaded :class:`RobotHand`.
+    With ``world_fit`` (default) the result is object-aware (:func:`fit_in_world`): its
+    ``wrist_poses`` are the robot *base* poses (the human wrist rotation, translated so the
+    robot fingertips meet the human fingertips in the world) and ``fingertip_error_m`` is
+    measured in the world against those targets; ``meta['base_offset_mean_m']`` says how
+    far the base moved. Without it, the base is the human wrist and the error is measured
+    against the scaled keypoints (:func:`retarget_keypoints`).
     """
     if side not in SIDE_CHOICES:
         raise InvalidInput(f"must be one of {', '.join(SIDE_CHOICES)}, got {side!r}", "side")
     if not isinstance(seq, HOISequence) or seq.num_frames < 1:
         raise InvalidInput("expected an HOISequence with at least one frame", "seq")
+    method = _check_method(method)
+    fps = _check_rate(seq.fps, "seq.fps")
+    obj = sequence_object(seq) if world_fit else None
     out = {}
     for one in (("right", "left") if side == "both" else (side,)):
-        keypoints, poses = sequence_keypoints(seq, one)
-        out[one] = retarget_keypoints(keypoints, _hand_for_side(hand, one), method,
-                                      float(seq.fps), poses, rate_hz)
+        robot = _hand_for_side(hand, one)
+        fk = _sequence_fk(seq, one)
+        transforms = np.asarray(fk.transforms)[:, 0]
+        keypoints = wrist_frame_keypoints(np.asarray(fk.keypoints), transforms)
+        if not world_fit:
+            out[one] = retarget_keypoints(keypoints, robot, method, fps,
+                                          wrist_poses_from_transforms(transforms), rate_hz)
+            continue
+        q_shape = _filtered(robot, solve(robot, keypoints, method), fps)
+        fit = fit_in_world(robot, q_shape, np.asarray(fk.keypoints), transforms, obj,
+                           np.asarray(seq.object, dtype=np.float64), options)
+        q = _filtered(robot, fit["q"], fps)
+        errors = world_fingertip_errors(robot, q, fit["base_transforms"], fit["tip_targets"])
+        meta = {"frame": "world_fit", "object_aware": obj is not None,
+                "base_offset_mean_m": float(np.linalg.norm(fit["base_offset"], axis=1).mean()),
+                "penetration_push_max_m": float(np.linalg.norm(fit["push"], axis=1).max())}
+        out[one] = _finish(robot, method, q, fps,
+                           wrist_poses_from_transforms(fit["base_transforms"]), errors,
+                           rate_hz, meta)
     return out

@@ -7,9 +7,17 @@ A plan (``dict side -> RetargetResult``) is checked three ways (config/verificat
   detected but exert no force, so contact distances measure the plan: hand-object and
   hand-table penetration (``-min contact.dist``), self-collision, and agreement of the
   simulated contact frames with the plan's contact labels (``seq.contact``).
+  The same replay checks that the object is never left unsupported: whenever the plan's
+  object is off the table or moving, some hand must be in simulated contact with it
+  (``unsupported_object``, the longest such stretch without contact, in seconds).
 * ``free`` replay: the object is dynamic and only the hand moves it, so its drift from
   the plan's object track measures the grasp: position/rotation/articulation error and
   drops (the object falls while the plan says it is held).
+
+Checks named in the config's ``report_only`` list are measured and reported with their
+thresholds but never refuse a plan (``Check.gating`` False): the free-replay tracking
+checks are there because primitive simulated fingers do not hold objects reliably enough
+for a good plan to pass them (see config/verification.yaml).
 
 :func:`gate` is the only path by which a trajectory is released.
 """
@@ -42,6 +50,7 @@ CHECKS: Dict[str, Tuple[str, str, str]] = {
     "table_penetration_max": ("m", "max", "scripted"),
     "self_penetration_max": ("m", "max", "scripted"),
     "contact_agreement": ("ratio", "min", "scripted"),
+    "unsupported_object": ("s", "max", "scripted"),
     "object_position_error_max": ("m", "max", "free"),
     "object_rotation_error_max": ("deg", "max", "free"),
     "articulation_error_max": ("rad", "max", "free"),
@@ -66,6 +75,9 @@ class SimulationConfig:
     friction: float = 1.0
     weld_timeconst_s: float = 0.01
     object_mass_kg: float = 0.0
+    support_lift_m: float = 0.005
+    support_speed_mps: float = 0.03
+    support_angular_speed_rps: float = 0.5
 
 
 @dataclass
@@ -76,6 +88,7 @@ class VerificationConfig:
     actuators: ms.ActuatorSettings = field(default_factory=ms.ActuatorSettings)
     hands: Dict[str, ms.ActuatorSettings] = field(default_factory=dict)
     checks: Dict[str, Optional[float]] = field(default_factory=dict)
+    report_only: Tuple[str, ...] = ()
 
     def actuators_for(self, hand_name: str) -> ms.ActuatorSettings:
         """Servo settings of ``hand_name`` (per-hand override or the common ones)."""
@@ -117,7 +130,7 @@ def config_from_dict(raw: Mapping[str, Any]) -> VerificationConfig:
     """Validate a parsed config mapping; unknown keys or wrong types raise InvalidInput."""
     if not isinstance(raw, Mapping):
         raise InvalidInput(f"must be a mapping, got {type(raw).__name__}", "config")
-    known = ("simulation", "actuators", "hands", "checks")
+    known = ("simulation", "actuators", "hands", "checks", "report_only")
     for key in raw:
         if key not in known:
             raise InvalidInput(f"unknown key (known: {list(known)})", str(key))
@@ -128,7 +141,19 @@ def config_from_dict(raw: Mapping[str, Any]) -> VerificationConfig:
         raise InvalidInput("must be a mapping of hand name -> actuator keys", "hands")
     hands = {str(n): _section(ms.ActuatorSettings, v or {}, f"hands.{n}", act)
              for n, v in hands_raw.items()}
-    return VerificationConfig(sim, act, hands, _checks(raw.get("checks") or {}))
+    return VerificationConfig(sim, act, hands, _checks(raw.get("checks") or {}),
+                              _report_only(raw.get("report_only") or []))
+
+
+def _report_only(raw: Any) -> Tuple[str, ...]:
+    if isinstance(raw, str) or not isinstance(raw, (list, tuple)):
+        raise InvalidInput(f"must be a list of check names, got {type(raw).__name__}",
+                           "report_only")
+    for name in raw:
+        if name not in CHECKS:
+            raise InvalidInput(f"unknown check {name!r} (known: {sorted(CHECKS)})",
+                               "report_only")
+    return tuple(str(n) for n in raw)
 
 
 def _checks(raw: Any) -> Dict[str, Optional[float]]:
@@ -187,12 +212,14 @@ class Check:
     passed: bool
     side: str = ""  # "left"/"right", or "" for per-sequence checks
     mode: str = ""  # plan | scripted | free
+    gating: bool = True  # False: reported only (config ``report_only``), never refuses
 
     def describe(self) -> str:
         """Return a one-line human-readable summary."""
         op = ">=" if CHECKS.get(self.name, ("", "max"))[1] == "min" else "<="
         where = f"[{self.side}] " if self.side else ""
-        verdict = "ok  " if self.passed else "FAIL"
+        verdict = ("ok  " if self.passed else "FAIL") if self.gating else \
+            ("info" if self.passed else "over")
         return (f"{verdict} {where}{self.name} = {self.value:.4g} {self.unit} "
                 f"(needs {op} {self.threshold:.4g})")
 
@@ -211,8 +238,8 @@ class VerificationReport:
 
     @property
     def failures(self) -> List[Check]:
-        """The checks that failed."""
-        return [c for c in self.checks if not c.passed]
+        """The gating checks that failed (the reasons the plan was refused)."""
+        return [c for c in self.checks if c.gating and not c.passed]
 
     def reason(self) -> str:
         """Why the plan was refused ("" when it passed): every failed check with its numbers."""
@@ -456,6 +483,7 @@ class ReplayRecord:
     obj_pos: np.ndarray  # (S, 3) simulated
     obj_quat: np.ndarray  # (S, 4)
     obj_art: np.ndarray  # (S,)
+    obj_low: np.ndarray  # (S,) lowest world z of the object's geoms
     wall_time_s: float = 0.0
 
 
@@ -547,7 +575,7 @@ def _empty_record(scene: ms.HandScene, mode: str, steps: np.ndarray,
 
     return ReplayRecord(mode, steps, tl.in_plan[steps], per_side(np.inf), per_side(np.inf),
                         per_side(np.inf), per_side(0.0), np.zeros((s, 3)), np.zeros((s, 4)),
-                        np.zeros(s))
+                        np.zeros(s), np.full(s, np.inf))
 
 
 def _record(scene: ms.HandScene, data: Any, tl: Timeline, rec: ReplayRecord, k: int,
@@ -561,6 +589,7 @@ def _record(scene: ms.HandScene, data: Any, tl: Timeline, rec: ReplayRecord, k: 
             data.qpos[hb.qpos_adr] - tl.hands[side].joints[step]), initial=0.0))
     pos, quat, art = ms.object_state(scene, data)
     rec.obj_pos[k], rec.obj_quat[k], rec.obj_art[k] = pos, quat, art
+    rec.obj_low[k] = ms.object_lowest_z(scene, data)
 
 
 # --------------------------------------------------------------------------- metrics
@@ -602,6 +631,48 @@ def scripted_metrics(rec: ReplayRecord, tl: Timeline, side: str,
         joint_tracking_error_max=float(rec.joint_error[side][m].max(initial=0.0)))
 
 
+def _longest_run(mask: np.ndarray) -> int:
+    """Length of the longest run of True in a 1-D bool array."""
+    best = run = 0
+    for value in mask:
+        run = run + 1 if value else 0
+        best = max(best, run)
+    return best
+
+
+def support_metrics(rec: ReplayRecord, tl: Timeline, sim: SimulationConfig,
+                    table_z: float = 0.0) -> Dict[str, float]:
+    """Whether the object is ever off the table or moving with no hand touching it.
+
+    Scripted replay: the object follows the plan, so a sample "needs support" when the
+    object's lowest point is more than ``support_lift_m`` above the table or the plan moves
+    it faster than ``support_speed_mps`` / ``support_angular_speed_rps`` (or turns its
+    hinge that fast); it is "supported" when some hand is within ``contact_distance_m``.
+    ``unsupported_object`` is the longest stretch (s) that needs support and has none.
+    """
+    m = rec.in_plan
+    steps = rec.steps[m]
+    if steps.size < 2 or not np.isfinite(rec.obj_low).any():
+        return dict(unsupported_object=0.0, unsupported_fraction=0.0, needs_support_fraction=0.0)
+    dt = np.diff(tl.step_time[steps]).clip(min=1e-9)
+    speed = np.r_[0.0, np.linalg.norm(np.diff(tl.obj_pos[steps], axis=0), axis=1) / dt]
+    mats = rot.quaternion_to_matrix(tl.obj_quat[steps][:, [1, 2, 3, 0]])
+    turn = np.r_[0.0, rot.geodesic_angle(mats[1:], mats[:-1]) / dt]
+    hinge = np.r_[0.0, np.abs(np.diff(tl.obj_art[steps])) / dt]
+    lifted = rec.obj_low[m] - table_z > sim.support_lift_m
+    moving = (speed > sim.support_speed_mps) | (np.maximum(turn, hinge)
+                                                > sim.support_angular_speed_rps)
+    touched = np.zeros(steps.size, dtype=bool)
+    for dist in rec.object_dist.values():
+        touched |= dist[m] < sim.contact_distance_m
+    needs = lifted | moving
+    unsupported = needs & ~touched
+    sample_dt = float(np.median(dt))
+    return dict(unsupported_object=_longest_run(unsupported) * sample_dt,
+                unsupported_fraction=float(unsupported.mean()),
+                needs_support_fraction=float(needs.mean()))
+
+
 def free_metrics(rec: ReplayRecord, tl: Timeline) -> Dict[str, float]:
     """Object tracking error and drop of the free replay, against the plan's object track."""
     m = rec.in_plan
@@ -621,13 +692,15 @@ def free_metrics(rec: ReplayRecord, tl: Timeline) -> Dict[str, float]:
                 held_fraction=float(held.mean()) if held.size else 0.0)
 
 
-def _make_check(name: str, value: float, threshold: Optional[float], side: str = "") -> \
+def _make_check(name: str, value: float, cfg: VerificationConfig, side: str = "") -> \
         Optional[Check]:
+    threshold = cfg.checks.get(name)
     if threshold is None:
         return None
     unit, direction, mode = CHECKS[name]
     ok = value >= threshold if direction == "min" else value <= threshold
-    return Check(name, float(value), float(threshold), unit, bool(ok), side, mode)
+    return Check(name, float(value), float(threshold), unit, bool(ok), side, mode,
+                 gating=name not in cfg.report_only)
 
 
 # --------------------------------------------------------------------------- entry points
@@ -689,12 +762,16 @@ def verify_plan(results: Mapping[str, Any], seq: Any, hand_name: Any,
                               **scripted_metrics(rec, tl, side, cfg.simulation))
                 metrics["sides"][side] = values
                 checks += _side_checks(values, cfg, side)
+            support = support_metrics(rec, tl, cfg.simulation)
+            metrics["support"] = support
+            checks += [c for c in [_make_check("unsupported_object",
+                                               support["unsupported_object"], cfg)] if c]
         else:
             values = free_metrics(rec, tl)
             metrics["object"] = values
-            checks += [c for c in (_make_check(n, values[n], cfg.checks.get(n))
+            checks += [c for c in (_make_check(n, values[n], cfg)
                                    for n, (_, _, m) in CHECKS.items() if m == "free") if c]
-    return VerificationReport(passed=all(c.passed for c in checks), checks=checks,
+    return VerificationReport(passed=all(c.passed for c in checks if c.gating), checks=checks,
                               metrics=metrics, timestep=cfg.simulation.timestep_s,
                               sim_time_s=sim_time, wall_time_s=time.perf_counter() - wall,
                               hand=name)
@@ -703,8 +780,8 @@ def verify_plan(results: Mapping[str, Any], seq: Any, hand_name: Any,
 def _side_checks(values: Dict[str, float], cfg: VerificationConfig, side: str) -> List[Check]:
     out = []
     for n, (_, _, mode) in CHECKS.items():
-        if mode in ("plan", "scripted"):
-            check = _make_check(n, values[n], cfg.checks.get(n), side)
+        if mode in ("plan", "scripted") and n in values:
+            check = _make_check(n, values[n], cfg, side)
             if check is not None:
                 out.append(check)
     return out

@@ -42,6 +42,7 @@ def exported(tmp_path_factory):
     torch.set_num_threads(1)
     out = str(tmp_path_factory.mktemp("exported"))
     train_tokenizer(TINY, out, progress=False)
+    assert TokenizerRuntime(out).backend == "onnxruntime"  # training exports at the end
     export_model_dir(out)
     return out
 
