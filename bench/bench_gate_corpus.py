@@ -27,13 +27,16 @@ import time
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from hoigpt_ros.core.geometry import signed_distance_world  # noqa: E402
 from hoigpt_ros.core.sequence import HOISequence  # noqa: E402
 from hoigpt_ros.robot import verification as ver  # noqa: E402
 from hoigpt_ros.robot.hands import load_hand  # noqa: E402
-from hoigpt_ros.robot.retarget import RetargetResult, retarget_sequence  # noqa: E402
+from hoigpt_ros.robot.retarget import (RetargetResult, retarget_sequence,  # noqa: E402
+                                       sequence_object)
 
 PASS_TARGET, DETECT_TARGET = 0.9, 1.0
 Plan = Dict[str, RetargetResult]
@@ -45,7 +48,7 @@ EXPECTED = {"through_object": PENETRATION, "released_mid_air": ("unsupported_obj
 
 # --------------------------------------------------------------------------- corpus
 def corpus_sequences(corpus: Optional[str], num: int, seed: int) -> List[HOISequence]:
-    """The first ``num`` sequences of ``corpus`` (all splits), or of a fresh one."""
+    """Return the first ``num`` sequences of ``corpus`` (all splits), or of a fresh one."""
     from hoigpt_ros.data.corpus_io import CorpusReader
     if corpus is None:
         from hoigpt_ros.data.procedural import synthesize_corpus
@@ -88,7 +91,12 @@ def _labels(seq: HOISequence, side: str, count: int) -> np.ndarray:
 
 
 def through_object(plan: Plan, seq: HOISequence) -> Optional[Tuple[Plan, HOISequence]]:
-    """Drive each touching hand's base 4 cm towards the object centre while in contact."""
+    """Drive each touching hand's base 4 cm into the object while in contact.
+
+    The direction is from the palm centre to the object surface point nearest to it (the
+    object's signed distance), so long objects held at one end are entered too.
+    """
+    obj = sequence_object(seq)
     out = {}
     for side, res in plan.items():
         labels = _labels(seq, side, res.num_frames)
@@ -97,7 +105,10 @@ def through_object(plan: Plan, seq: HOISequence) -> Optional[Tuple[Plan, HOISequ
             continue
         idx = np.clip(np.round(res.time_from_start * seq.fps).astype(int), 0,
                       seq.num_frames - 1)
-        toward = seq.object[idx, :3] - res.wrist_poses[:, :3]
+        palm = res.wrist_poses[:, :3] + Rotation.from_quat(res.wrist_poses[:, 3:]).apply(
+            [0.05, 0.0, 0.0])  # about the palm centre, 5 cm along the base x axis
+        _, closest, _ = signed_distance_world(obj, palm[:, None], seq.object[idx])
+        toward = np.asarray(closest)[:, 0] - palm
         toward /= np.linalg.norm(toward, axis=1, keepdims=True).clip(min=1e-9)
         weight = np.convolve(labels.astype(float), np.ones(5) / 5, mode="same")
         wrist = res.wrist_poses.copy()
@@ -137,8 +148,9 @@ def joint_limits(plan: Plan, seq: HOISequence) -> Optional[Tuple[Plan, HOISequen
     res = plan[side]
     hand = load_hand(res.hand, side)
     count = res.num_frames
-    bump = _ramp(count, count // 3, count // 6) * (1 - _ramp(count, 2 * count // 3 - count // 6,
-                                                               count // 6))
+    rise = _ramp(count, count // 3, count // 6)
+    fall = _ramp(count, 2 * count // 3 - count // 6, count // 6)
+    bump = rise * (1 - fall)
     q = res.positions.copy()
     q[:, 1] = (1 - bump) * q[:, 1] + bump * (hand.upper[1] + 0.3)
     return dict(plan, **{side: _with(res, positions=q)}), seq

@@ -39,21 +39,49 @@ hands:                         # per-hand overrides of any 'actuators' key
   shadow: {kp: 5.0}
   inspire: {kp: 5.0}
 
-checks:                        # threshold per check; null disables it
-  object_penetration_max: 0.015      # m, scripted: deepest hand-object penetration <= this
-  object_penetration_mean: 0.006     # m, scripted: mean depth over penetrating samples <= this
-  penetration_frame_fraction: 0.3    # ratio, scripted: samples deeper than penetration_depth_m
-  table_penetration_max: 0.01        # m, scripted: deepest hand-table penetration <= this
-  self_penetration_max: 0.01         # m, scripted: deepest finger-finger penetration <= this
-  contact_agreement: 0.6             # ratio, scripted: samples where sim contact == plan label
-  unsupported_object: 0.2            # s, scripted: longest stretch the object is up/moving untouched
-  object_position_error_max: 0.05    # m, free: object position vs the plan's track <= this
-  object_rotation_error_max: 30.0    # deg, free: object rotation vs the plan's track <= this
-  articulation_error_max: 0.35       # rad, free: articulation angle vs the plan <= this
-  object_drop: 0.05                  # m, free: fall below the plan while the plan says held
-  joint_limit_violation: 0.01        # rad, plan: largest excursion beyond a joint limit
-  joint_velocity_ratio: 1.0          # ratio, plan: largest |velocity| / velocity limit
+# Threshold per check; null disables it. Each line: unit, mode, what passes - and why.
+checks:
+  # m, scripted: deepest hand-object penetration; 15 mm is about one robot finger radius
+  # (12 mm) plus contact slack - a finger driven through an object goes deeper.
+  object_penetration_max: 0.015
+  # m, scripted: mean depth over penetrating samples; firm contacts press a few mm, a
+  # hand inside the object averages far more.
+  object_penetration_mean: 0.006
+  # ratio, scripted: share of samples deeper than penetration_depth_m; brief deep touches
+  # at grasp onset are tolerated, sustained ones are not.
+  penetration_frame_fraction: 0.3
+  # m, scripted: deepest hand-table penetration; a real table stops the hand, 1 cm allows
+  # for the fingertip pads pressing on a flat object lying on it.
+  table_penetration_max: 0.01
+  # m, scripted: deepest finger-finger penetration (rest-pose overlaps excluded); robot
+  # fingers cannot pass through each other.
+  self_penetration_max: 0.01
+  # ratio, scripted: samples where simulated contact (< contact_distance_m) equals the
+  # plan's label; a robot hand that never touches a held object fails.
+  contact_agreement: 0.6
+  # s, scripted: longest stretch with the object off the table or moving and no hand
+  # within contact_distance_m; 0.2 s covers contact switching at hand-overs, a release
+  # mid-air (the object left hanging) lasts until the end.
+  unsupported_object: 0.2
+  # m, free: object position vs the plan's track; REPORT-ONLY: primitive servo fingers do
+  # not hold objects reliably (median 0.18 m on good corpus plans, bench_gate_corpus.py).
+  object_position_error_max: 0.05
+  # deg, free: object rotation vs the plan's track; REPORT-ONLY for the same reason.
+  object_rotation_error_max: 30.0
+  # rad, free: articulation angle vs the plan; REPORT-ONLY for the same reason.
+  articulation_error_max: 0.35
+  # m, free: fall below the plan while the plan says held; REPORT-ONLY (the free replay
+  # drops most good grasps: median 0.15 m); mid-air releases are caught by
+  # unsupported_object in the scripted replay instead.
+  object_drop: 0.05
+  # rad, plan: largest excursion beyond a joint limit; 0.01 rad absorbs rounding, a plan
+  # outside its limits is physically impossible.
+  joint_limit_violation: 0.01
+  # ratio, plan: largest |velocity| / velocity limit; the retargeter bounds velocities at
+  # 0.9 of the limit (retarget.VELOCITY_MARGIN), so 1.0 is the true limit with headroom.
+  joint_velocity_ratio: 1.0
 
-# Measured and reported with their thresholds, but never refuse a plan (see below).
+# Measured and reported with their thresholds (marked "info"/"over"), never refusing a
+# plan: the free-replay tracking checks, unreliable on good plans (see above).
 report_only: [object_position_error_max, object_rotation_error_max, articulation_error_max,
               object_drop]

@@ -51,6 +51,7 @@ src_hash="$(hash_of hoigpt_msgs/CMakeLists.txt hoigpt_msgs/package.xml hoigpt_ms
   2>/dev/null | sort | xargs -r sha256sum | sha256sum)"
 if [ "$(cat install/.hoigpt-build 2>/dev/null)" != "$src_hash" ]; then
   echo "setup: colcon build (hoigpt_msgs, hoigpt_ros)"
+  mkdir -p log
   (
     export PATH="$VENV/bin:$PATH" VIRTUAL_ENV="$VENV"
     export AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV"

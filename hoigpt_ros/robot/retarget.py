@@ -5,8 +5,15 @@ expressed in the human wrist frame, scaled by the hand's ``scaling`` and mapped 
 robot links named in its YAML (the robot base frame is the wrist frame); a solver turns
 them into actuated joint values; then a zero-phase low-pass (the one-pole filter with the
 hand's ``low_pass_alpha`` run forward and backward, so it adds no lag), a per-joint velocity
-bound and an optional resampling to ``rate_hz``. The wrist's 6-DoF world pose is a separate
-output (the robot hand's base is meant to be placed there by an arm or a mocap body).
+bound (at :data:`VELOCITY_MARGIN` of the limit) and an optional resampling to ``rate_hz``.
+
+:func:`retarget_sequence` then (``world_fit``, the default) makes the result object-aware in
+the world (:func:`fit_in_world`): the robot is larger than the human hand but the object is
+not, so it solves joints *and* a per-frame base offset that put the robot fingertips where
+the human fingertips are in the world (fingertip spheres onto the object where the human
+touches it), keeps the thicker robot fingers apart, and pushes the base out of any
+remaining object/table penetration. ``wrist_poses`` is then the robot *base* pose (the human
+wrist rotation, translated): where an arm or a mocap body must put the hand's root link.
 
 Methods
     ``dls``: this project's batched whole-trajectory solver — damped Gauss-Newton on the
@@ -32,7 +39,7 @@ import yaml
 from scipy.signal import lfilter
 from scipy.spatial.transform import Rotation, Slerp
 
-from ..core.errors import InvalidInput
+from ..core.errors import HOIError, InvalidInput
 from ..core.geometry import signed_distance_world
 from ..core.hand import KEYPOINT_NAMES, NUM_KEYPOINTS, hand_fk_from_feature
 from ..core.sequence import HOISequence
@@ -335,7 +342,9 @@ class WorldFitOptions:
     push_margin_m: float = 0.002  # clearance added to each push (m)
     tolerated_depth_m: float = 0.004  # proxy penetration left alone (m)
     tip_surface_offset_m: float = 0.0  # extra clearance of contact tips off the surface (m)
+    contact_squeeze_m: float = 0.001  # contact spheres sit this far into the surface (m)
     tip_gap_m: float = 0.003  # clearance between neighbouring robot fingertip spheres (m)
+    pull_band_m: float = 0.015  # gaps to the object closed where the labels say contact (m)
     separation_passes: int = 3  # spread-then-unpenetrate passes over the tip targets
     clearance_weight: float = 3.0  # finger-finger clearance residuals vs fingertip ones
 
@@ -419,7 +428,7 @@ def finger_radius(hand: RobotHand) -> float:
 
 
 def sequence_object(seq: HOISequence) -> Optional[Any]:
-    """The ``core.objects`` model of ``seq`` (``meta['object_spec']`` or ``object_id``)."""
+    """Return the ``core.objects`` model of ``seq`` (``meta['object_spec']``/``object_id``)."""
     from ..core import objects
     spec = (seq.meta or {}).get("object_spec")
     if spec:
@@ -427,7 +436,7 @@ def sequence_object(seq: HOISequence) -> Optional[Any]:
     if seq.object_id:
         try:
             return objects.get_object(seq.object_id)
-        except (InvalidInput, KeyError):
+        except (HOIError, KeyError):  # not a library object: fit without object awareness
             return None
     return None
 
@@ -463,6 +472,24 @@ def contact_aware_tips(tips_world: np.ndarray, radius: float, obj: Any,
     return out
 
 
+def pad_contact_targets(tips_world: np.ndarray, radius: float, obj: Any,
+                        obj_feats: Optional[np.ndarray], opts: WorldFitOptions
+                        ) -> Tuple[np.ndarray, np.ndarray]:
+    """Fingertip-sphere centre targets (T, F, 3, world) and their weights (T, F) in [0, 1].
+
+    Where a human fingertip touches the object (within ``contact_band_m``, fading out over
+    ``fade_band_m``) the robot fingertip sphere should touch it too: its centre goes to the
+    surface point nearest the human tip, ``radius - contact_squeeze_m`` out along the normal.
+    """
+    if obj is None or obj_feats is None or radius <= 0:
+        return tips_world.copy(), np.zeros(tips_world.shape[:2])
+    sd, _, normal = signed_distance_world(obj, tips_world, obj_feats)
+    sd, normal = np.asarray(sd), np.asarray(normal)
+    weight = np.clip((opts.contact_band_m + opts.fade_band_m - sd) / opts.fade_band_m, 0, 1)
+    centers = tips_world + normal * (radius - opts.contact_squeeze_m - sd)[..., None]
+    return centers, weight
+
+
 def separate_points(points: np.ndarray, min_distance: float) -> np.ndarray:
     """Push every pair of (T, F, 3) points closer than ``min_distance`` apart, half each."""
     diff = points[:, :, None] - points[:, None, :]  # (T, F, F, 3)
@@ -485,11 +512,12 @@ def finger_chains(hand: RobotHand, depth: int = 3) -> List[List[str]]:
     return chains
 
 
-def _finger_samples(hand: RobotHand, q: np.ndarray, chains: List[List[str]]
+def _finger_samples(pos: np.ndarray, jac: np.ndarray, chains: List[List[str]]
                     ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Points along each finger's bones (T, S, 3), their Jacobians and finger index (S,)."""
-    links = [n for chain in chains for n in chain]
-    pos, jac = hand.kinematics.positions_and_jacobian(q, links)
+    """Points along each finger's bones (T, S, 3), their Jacobians and finger index (S,).
+
+    ``pos``/``jac`` are the positions/Jacobians of the chains' links, concatenated.
+    """
     points, jacs, finger = [], [], []
     k = 0
     for f, chain in enumerate(chains):
@@ -503,7 +531,7 @@ def _finger_samples(hand: RobotHand, q: np.ndarray, chains: List[List[str]]
     return np.stack(points, 1), np.stack(jacs, 1), np.array(finger)
 
 
-def _finger_clearance_terms(hand: RobotHand, q: np.ndarray, chains: List[List[str]],
+def _finger_clearance_terms(pos: np.ndarray, jac: np.ndarray, chains: List[List[str]],
                             min_distance: float, weight: float
                             ) -> Tuple[np.ndarray, np.ndarray]:
     """Gauss-Newton (hessian (T, J, J), gradient (T, J)) pushing fingers apart.
@@ -511,27 +539,37 @@ def _finger_clearance_terms(hand: RobotHand, q: np.ndarray, chains: List[List[st
     Residual per pair of bone points on different fingers: ``min_distance - |pa - pb|``
     where positive (robot fingers are thicker than human ones and would collide).
     """
-    pts, jac, finger = _finger_samples(hand, q, chains)
+    pts, jac, finger = _finger_samples(pos, jac, chains)
     ia, ib = np.triu_indices(len(finger), 1)
     keep = finger[ia] != finger[ib]
     ia, ib = ia[keep], ib[keep]
     diff = pts[:, ia] - pts[:, ib]  # (T, P, 3)
     dist = np.linalg.norm(diff, axis=-1)
-    res = np.clip(min_distance - dist, 0.0, None) * weight
-    unit = diff / np.maximum(dist, 1e-9)[..., None]
-    grad_d = np.einsum("tpi,tpij->tpj", unit, jac[:, ia] - jac[:, ib]) * weight
-    grad_d = grad_d * (res > 0)[..., None]
-    return np.einsum("tpi,tpj->tij", grad_d, grad_d), np.einsum("tpj,tp->tj", grad_d, res)
+    count, joints = pos.shape[0], jac.shape[-1]
+    hess, grad = np.zeros((count, joints, joints)), np.zeros((count, joints))
+    t, p = np.nonzero(dist < min_distance)  # only the violated pairs cost anything
+    if t.size == 0:
+        return hess, grad
+    res = (min_distance - dist[t, p]) * weight
+    unit = diff[t, p] / np.maximum(dist[t, p], 1e-9)[:, None]
+    row = np.einsum("ki,kij->kj", unit, jac[t, ia[p]] - jac[t, ib[p]]) * weight
+    np.add.at(hess, t, np.einsum("ki,kj->kij", row, row))
+    np.add.at(grad, t, row * res[:, None])
+    return hess, grad
 
 
 def solve_world_fit(hand: RobotHand, q_shape: np.ndarray, tip_targets: np.ndarray,
-                    options: Optional[WorldFitOptions] = None
+                    options: Optional[WorldFitOptions] = None,
+                    pad_targets: Optional[np.ndarray] = None,
+                    pad_weight: Optional[np.ndarray] = None
                     ) -> Tuple[np.ndarray, np.ndarray]:
     """Joints (T, J) and base offsets (T, 3) putting the fingertips on ``tip_targets``.
 
     ``tip_targets`` (T, F, 3) are in the (unshifted) base frame; ``q_shape`` is the
     shape-preserving solution, used as start and as a weak posture prior. Damped
     Gauss-Newton on ``[q, d]`` with the offset smoothed over neighbouring frames.
+    ``pad_targets`` (T, F, 3, same frame) are targets of the fingertip sphere centres,
+    blended in with ``pad_weight`` (T, F) (the fingertip point keeps ``1 - pad_weight``).
     """
     opts = options or WorldFitOptions()
     count, joints = q_shape.shape
@@ -539,14 +577,28 @@ def solve_world_fit(hand: RobotHand, q_shape: np.ndarray, tip_targets: np.ndarra
     free = np.array([n not in hand.hold_joints for n in hand.joint_names], dtype=float)
     q = q_shape.copy()
     chains = finger_chains(hand)
+    links = [n for chain in chains for n in chain]
+    tip_rows = np.cumsum([0] + [len(c) for c in chains[:-1]])  # each chain starts at its tip
+    radius = finger_radius(hand)
+    rest = hand.kinematics.link_positions(hand.neutral()[None], links)[0]
+    pad_frac = radius / np.linalg.norm(rest[tip_rows] - rest[tip_rows + 1], axis=1).clip(1e-6)
+    w_pad = np.zeros((count, tips)) if pad_weight is None else np.asarray(pad_weight)
+    pad_targets = tip_targets if pad_targets is None else pad_targets
+    w_rows = np.sqrt(np.concatenate([1.0 - w_pad, w_pad], axis=1))[..., None]  # (T, 2F, 1)
+    targets2 = np.concatenate([tip_targets, pad_targets], axis=1)
     clearance = 2.0 * finger_radius(hand) + opts.tip_gap_m
     d = (tip_targets - hand.fingertip_positions(q)).mean(axis=1)
-    jac_d = np.broadcast_to(np.tile(np.eye(3), (tips, 1)), (count, 3 * tips, 3))
+    jac_d = np.tile(np.eye(3), (2 * tips, 1))[None] * np.repeat(w_rows, 3, axis=1)
     reg = np.diag(np.r_[np.full(joints, 1e-6 + opts.posture_weight),
                         np.full(3, opts.offset_damping + opts.offset_smoothness)])
     for _ in range(opts.iterations):
-        pos, jac = hand.kinematics.positions_and_jacobian(q, hand.fingertip_links)
-        res = (tip_targets - pos - d[:, None]).reshape(count, -1)
+        pos_all, jac_all = hand.kinematics.positions_and_jacobian(q, links)
+        frac = pad_frac[None, :, None]
+        pos = np.concatenate([pos_all[:, tip_rows], pos_all[:, tip_rows] + frac * (
+            pos_all[:, tip_rows + 1] - pos_all[:, tip_rows])], axis=1)
+        jac = np.concatenate([jac_all[:, tip_rows], jac_all[:, tip_rows] + frac[..., None] * (
+            jac_all[:, tip_rows + 1] - jac_all[:, tip_rows])], axis=1) * w_rows[..., None]
+        res = ((targets2 - pos - d[:, None]) * w_rows).reshape(count, -1)
         full = np.concatenate([jac.reshape(count, -1, joints) * free, jac_d], axis=2)
         hess = np.einsum("tki,tkj->tij", full, full) + reg
         grad = np.einsum("tki,tk->ti", full, res)
@@ -554,7 +606,7 @@ def solve_world_fit(hand: RobotHand, q_shape: np.ndarray, tip_targets: np.ndarra
         if count > 2:
             neighbours[1:-1] = 0.5 * (d[:-2] + d[2:])
         grad[:, :joints] += opts.posture_weight * (q_shape - q)
-        c_hess, c_grad = _finger_clearance_terms(hand, q, chains, clearance,
+        c_hess, c_grad = _finger_clearance_terms(pos_all, jac_all, chains, clearance,
                                                  opts.clearance_weight)
         hess[:, :joints, :joints] += c_hess * np.outer(free, free)
         grad[:, :joints] += c_grad * free
@@ -587,10 +639,36 @@ def _penetration_push(hand: RobotHand, q: np.ndarray, rot_w: np.ndarray, pos_w: 
     return push
 
 
+def _contact_pull(hand: RobotHand, q: np.ndarray, rot_w: np.ndarray, pos_w: np.ndarray,
+                  obj: Any, obj_feats: Optional[np.ndarray], contact: np.ndarray,
+                  opts: WorldFitOptions) -> np.ndarray:
+    """World translation (T, 3) closing a small gap to the object where the human touches it.
+
+    Humans often hold with finger sides or the palm, which the fingertip targets do not
+    place; where the labels say contact and the nearest proxy sphere is within
+    ``pull_band_m`` of the surface, the base moves that gap (less ``contact_squeeze_m``)
+    towards it.
+    """
+    pull = np.zeros((q.shape[0], 3))
+    if obj is None or obj_feats is None or not contact.any():
+        return pull
+    centers, radii = proxy_points(hand, q)
+    world = np.einsum("tij,tpj->tpi", rot_w, centers) + pos_w[:, None]
+    sd, _, normal = signed_distance_world(obj, world, obj_feats)
+    gap = np.asarray(sd) - radii
+    rows = np.arange(q.shape[0])
+    nearest = np.argmin(gap, axis=1)
+    amount = gap[rows, nearest] + opts.contact_squeeze_m
+    on = contact & (amount > 0) & (amount < opts.pull_band_m)
+    pull[on] = -np.asarray(normal)[rows, nearest][on] * amount[on, None]
+    return pull
+
+
 def fit_in_world(hand: RobotHand, q_shape: np.ndarray, keypoints_world: np.ndarray,
                  wrist_transforms: np.ndarray, obj: Any = None,
                  obj_feats: Optional[np.ndarray] = None,
-                 options: Optional[WorldFitOptions] = None) -> Dict[str, np.ndarray]:
+                 options: Optional[WorldFitOptions] = None,
+                 contact: Optional[np.ndarray] = None) -> Dict[str, np.ndarray]:
     """Object-aware joints and robot base poses for one hand (see the section comment).
 
     Returns ``q`` (T, J), ``base_offset`` (T, 3, wrist frame), ``tip_targets`` (T, F, 3,
@@ -603,8 +681,15 @@ def fit_in_world(hand: RobotHand, q_shape: np.ndarray, keypoints_world: np.ndarr
     targets = contact_aware_tips(keypoints_world[:, tip_idx], finger_radius(hand), obj,
                                  obj_feats, opts)
     local = np.einsum("tji,tkj->tki", rot_w, targets - pos_w[:, None])
-    q, d = solve_world_fit(hand, q_shape, local, opts)
+    pads, pad_weight = pad_contact_targets(keypoints_world[:, tip_idx], finger_radius(hand),
+                                           obj, obj_feats, opts)
+    pads_local = np.einsum("tji,tkj->tki", rot_w, pads - pos_w[:, None])
+    q, d = solve_world_fit(hand, q_shape, local, opts, pads_local, pad_weight)
     d = zero_phase_lowpass(d, hand.low_pass_alpha)
+    if contact is not None:
+        pull = _contact_pull(hand, q, rot_w, pos_w + np.einsum("tij,tj->ti", rot_w, d), obj,
+                             obj_feats, np.asarray(contact, dtype=bool), opts)
+        d = d + zero_phase_lowpass(np.einsum("tji,tj->ti", rot_w, pull), hand.low_pass_alpha)
     push_total = np.zeros_like(d)
     for _ in range(opts.push_iterations):
         push = _penetration_push(hand, q, rot_w, pos_w + np.einsum("tij,tj->ti", rot_w, d),
@@ -749,7 +834,8 @@ def retarget_sequence(seq: HOISequence, hand: Union[str, RobotHand], side: str =
             continue
         q_shape = _filtered(robot, solve(robot, keypoints, method), fps)
         fit = fit_in_world(robot, q_shape, np.asarray(fk.keypoints), transforms, obj,
-                           np.asarray(seq.object, dtype=np.float64), options)
+                           np.asarray(seq.object, dtype=np.float64), options,
+                           np.asarray(seq.contact, dtype=bool)[:, 0 if one == "left" else 1])
         q = _filtered(robot, fit["q"], fps)
         errors = world_fingertip_errors(robot, q, fit["base_transforms"], fit["tip_targets"])
         meta = {"frame": "world_fit", "object_aware": obj is not None,

@@ -7,9 +7,13 @@ from hoigpt_ros.cli import main
 from hoigpt_ros.core.errors import InvalidInput
 from hoigpt_ros.core.hand import KEYPOINT_NAMES
 from hoigpt_ros.robot.hands import load_hand
-from hoigpt_ros.robot.retarget import (DEFAULT_METHOD, METHODS, RetargetResult,
+from hoigpt_ros.core.geometry import signed_distance_world
+from hoigpt_ros.data.procedural import CorpusConfig, generate_sequence
+from hoigpt_ros.robot.retarget import (DEFAULT_METHOD, METHODS, VELOCITY_MARGIN,
+                                       RetargetResult, finger_radius, proxy_points,
                                        retarget_keypoints, retarget_sequence,
-                                       sequence_keypoints)
+                                       separate_points, sequence_keypoints,
+                                       sequence_object)
 from hoigpt_ros.robot.retarget_bench import synthetic_sequence
 
 pytestmark = pytest.mark.unit
@@ -73,13 +77,14 @@ def test_velocity_bound_and_resampling():
     result = retarget_keypoints(keypoints, hand, "dls", fps=30.0, rate_hz=100.0)
     assert result.time_from_start[1] == pytest.approx(0.01)
     assert result.time_from_start[-1] == pytest.approx(29 / 30, abs=0.011)
-    assert (np.abs(result.velocities) <= hand.velocity_limit + 1e-6).all()
+    # bounded below the limit (VELOCITY_MARGIN), so the gate's ratio check has headroom
+    assert (np.abs(result.velocities) <= VELOCITY_MARGIN * hand.velocity_limit + 1e-6).all()
     assert result.max_joint_velocity > 0.5 * hand.velocity_limit.min()
 
 
 def test_sequence_both_sides_and_wrist_pose():
     seq = synthetic_sequence(30, seed=1)
-    results = retarget_sequence(seq, "allegro", side="both")
+    results = retarget_sequence(seq, "allegro", side="both", world_fit=False)
     assert set(results) == {"left", "right"}
     for side, result in results.items():
         assert result.side == side and result.num_frames == 30
@@ -139,3 +144,60 @@ def test_cli_retarget_and_bench(tmp_path, capsys):
                  "--methods", "dls,dex_position,dex_vector"]) == 0
     table = capsys.readouterr().out
     assert "dex_vector" in table and "speed/pos" in table
+
+
+@pytest.fixture(scope="module")
+def grasp_sequence():
+    """A procedural corpus sequence whose right hand grasps and moves an object."""
+    for index in range(6):
+        seq = generate_sequence(index, CorpusConfig(seed=7))
+        if seq.contact[:, 1].mean() > 0.2:
+            return seq
+    pytest.skip("no right-hand grasp among the first procedural sequences")
+
+
+def proxy_penetration(result, seq, hand):
+    """Deepest penetration (m) of the robot's collision spheres into the object."""
+    centers, radii = proxy_points(hand, result.positions)
+    quat = result.wrist_poses[:, 3:]
+    from scipy.spatial.transform import Rotation
+    rot = Rotation.from_quat(quat).as_matrix()
+    world = np.einsum("tij,tpj->tpi", rot, centers) + result.wrist_poses[:, None, :3]
+    sd = np.asarray(signed_distance_world(sequence_object(seq), world, seq.object)[0])
+    return float((radii - sd).max())
+
+
+def test_world_fit_moves_the_base_out_of_the_object(grasp_sequence):
+    seq = grasp_sequence
+    hand = load_hand("allegro", "right")
+    fitted = retarget_sequence(seq, hand, "right")["right"]
+    naive = retarget_sequence(seq, hand, "right", world_fit=False)["right"]
+    assert fitted.meta["frame"] == "world_fit" and fitted.meta["object_aware"]
+    # The 1.4x robot hand sits back from the human wrist by centimetres...
+    assert fitted.meta["base_offset_mean_m"] > 0.02
+    shift = np.linalg.norm(fitted.wrist_poses[:, :3] - naive.wrist_poses[:, :3], axis=1)
+    assert shift.mean() > 0.02
+    np.testing.assert_allclose(np.abs(np.sum(fitted.wrist_poses[:, 3:] * naive.wrist_poses[:, 3:],
+                                             axis=1)), 1.0, atol=1e-6)  # same rotation
+    # ... so its fingers no longer reach through the object, and the tips meet the human's.
+    assert proxy_penetration(naive, seq, hand) > 0.015
+    assert proxy_penetration(fitted, seq, hand) < 0.012
+    assert fitted.mean_fingertip_error_mm < 15.0
+    assert (np.abs(fitted.velocities) <= VELOCITY_MARGIN * hand.velocity_limit + 1e-6).all()
+
+
+def test_world_fit_keeps_robot_fingers_apart(grasp_sequence):
+    hand = load_hand("allegro", "right")
+    result = retarget_sequence(grasp_sequence, hand, "right")["right"]
+    tips = hand.fingertip_positions(result.positions)
+    gaps = np.linalg.norm(tips[:, :, None] - tips[:, None], axis=-1)
+    gaps = gaps[:, ~np.eye(tips.shape[1], dtype=bool)]
+    assert finger_radius(hand) == pytest.approx(0.012)
+    assert gaps.min() > 1.5 * finger_radius(hand)
+
+
+def test_separate_points_spreads_close_pairs_only():
+    pts = np.array([[[0.0, 0, 0], [0.01, 0, 0], [0.2, 0, 0]]])
+    out = separate_points(pts, 0.03)
+    assert np.linalg.norm(out[0, 0] - out[0, 1]) == pytest.approx(0.03)
+    np.testing.assert_allclose(out[0, 2], pts[0, 2])

@@ -6,6 +6,7 @@ import json
 import math
 
 import numpy as np
+import yaml
 import pytest
 
 from hoigpt_ros.core.errors import InvalidInput
@@ -127,7 +128,7 @@ def test_report_to_dict_is_json(touch_report):
     data = json.loads(json.dumps(touch_report.to_dict()))
     assert data["passed"] is True and data["failed"] == []
     assert {c["name"] for c in data["checks"]} == set(ver.CHECKS)
-    assert all(c["unit"] in ("m", "deg", "rad", "ratio") for c in data["checks"])
+    assert all(c["unit"] in ("m", "deg", "rad", "ratio", "s") for c in data["checks"])
 
 
 def test_fingers_through_object_fail_penetration(hand):
@@ -144,20 +145,53 @@ def test_fingers_through_object_fail_penetration(hand):
     assert "joint_limit_violation" not in failed_names(report)
 
 
-def test_object_released_mid_air_fails_drop(hand):
+def shipped_config_gating_everything() -> ver.VerificationConfig:
+    with open(ver.default_config_path()) as fh:
+        raw = yaml.safe_load(fh)
+    return ver.config_from_dict(dict(raw, report_only=[]))
+
+
+def test_object_released_mid_air_fails_drop_when_gated(hand):
     # The plan lifts the box 20 cm and says it stays held, but the hand only rests its palm
     # on top and opens its fingers mid-air: in the free replay the box stays on the table.
+    # (The palm touches the box all along, so only the free replay can tell.)
     lift = [0.0, 0.2]
     results, seq = make_plan(
         lambda t: np.interp(t, [0, 1.5], [0.111 + lift[0], 0.111 + lift[1]]),
         lambda t: np.interp(t, [0, 0.7, 1.0, 1.5], [0.0, 0.0, -0.2, -0.2]),
         object_z=lambda t: np.interp(t, [0, 1.5], lift), contact=lambda t: t >= 0)
-    report, released = ver.gate(results, seq, hand, obj=BOX)
+    report, released = ver.gate(results, seq, hand, shipped_config_gating_everything(), BOX)
     assert released is None
     assert "object_drop" in failed_names(report)
     drop = next(c for c in report.checks if c.name == "object_drop")
-    assert drop.value == pytest.approx(0.2, abs=0.02) and drop.side == ""
+    assert drop.value == pytest.approx(0.2, abs=0.02) and drop.side == "" and drop.gating
     assert "object_penetration_max" not in failed_names(report)
+    # The shipped config measures the drop too, but only reports it.
+    shipped = ver.verify_plan(results, seq, hand, obj=BOX)
+    drop = next(c for c in shipped.checks if c.name == "object_drop")
+    assert not drop.gating and not drop.passed and "object_drop" not in failed_names(shipped)
+    assert drop.describe().startswith("over")
+
+
+def test_object_left_hanging_fails_unsupported(hand):
+    # The hand lifts the box 10 cm, then rises away from it while the plan keeps the box
+    # up there: from t = 0.9 s the object is in the air with no hand touching it.
+    top = 0.1 + PALM_HALF_HEIGHT + 0.001
+    results, seq = make_plan(
+        lambda t: np.interp(t, [0, 0.7, 0.9, 1.1, 2.0],
+                            [top, top + 0.1, top + 0.1, top + 0.25, top + 0.25]),
+        lambda t: 0 * t, object_z=lambda t: np.interp(t, [0, 0.7, 2.0], [0, 0.1, 0.1]),
+        contact=lambda t: t >= 0, duration=2.0)
+    report = ver.verify_plan(results, seq, hand, obj=BOX)
+    assert "unsupported_object" in failed_names(report)
+    check = next(c for c in report.failures if c.name == "unsupported_object")
+    assert check.unit == "s" and check.side == ""
+    assert check.value == pytest.approx(2.0 - 0.9, abs=0.1)
+    assert report.metrics["support"]["needs_support_fraction"] > 0.5
+
+
+def test_resting_touched_object_needs_no_support(touch_report):
+    assert touch_report.metrics["support"]["unsupported_object"] == 0.0
 
 
 def test_joints_outside_limits_fail_limit_check(hand):
@@ -270,6 +304,8 @@ def test_bad_side_is_rejected(hand):
     ({"hands": {"allegro": {"stiffness": 3}}}, "hands.allegro.stiffness"),
     ({"gates": {}}, "gates"),
     ({"simulation": [1, 2]}, "simulation"),
+    ({"report_only": ["object_wobble"]}, "report_only"),
+    ({"report_only": "object_drop"}, "report_only"),
 ])
 def test_config_errors_name_the_key(raw, field):
     with pytest.raises(InvalidInput) as err:
@@ -281,6 +317,8 @@ def test_shipped_config_loads_with_every_check():
     cfg = ver.load_config()
     assert set(cfg.checks) == set(ver.CHECKS)
     assert all(v is not None for v in cfg.checks.values())
+    assert set(cfg.report_only) <= {n for n, (_, _, mode) in ver.CHECKS.items()
+                                    if mode == "free"}  # gate on the scripted replay
     assert cfg.simulation.timestep_s > 0
     assert cfg.actuators_for("allegro").kp != cfg.actuators_for("unknown_hand").kp or \
         cfg.hands == {}

@@ -1,0 +1,119 @@
+"""``hoigpt demo``: the main job on the embedded default models, end to end.
+
+A procedural corpus sequence (or ``--seq``) -> tokenizer round trip (when
+``models/default/tokenizer`` exists) -> retargeting to a robot hand -> the MuJoCo
+gate -> the report printed, the trajectory saved, GIFs of the sequence and the replay.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from typing import Any, Optional
+
+import numpy as np
+
+from ..core.sequence import HOISequence
+
+EXIT_OK, EXIT_REFUSED = 0, 1
+
+
+def register(subparsers: Any) -> None:
+    """Add ``hoigpt demo``."""
+    p = subparsers.add_parser(
+        "demo", help="run the main job on the default models (sequence -> robot -> gate)",
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--seq", help="HOI sequence .npz (default: a procedural one)")
+    p.add_argument("--index", type=int, default=0,
+                   help="procedural sequence index when --seq is not given (default 0)")
+    p.add_argument("--hand", default="allegro", help="robot hand (default allegro)")
+    p.add_argument("--out", default="demo_out", help="output folder (default ./demo_out)")
+    p.add_argument("--model", default=None, help="model directory (default: embedded)")
+    p.add_argument("--no-render", action="store_true", help="skip the GIFs")
+    p.set_defaults(func=run_demo)
+
+
+def _step(text: str) -> float:
+    print(f"== {text}", flush=True)
+    return time.perf_counter()
+
+
+def _done(start: float, detail: str = "") -> None:
+    print(f"   {detail}{' ' if detail else ''}({time.perf_counter() - start:.1f} s)", flush=True)
+
+
+def _sequence(args: Any) -> HOISequence:
+    if args.seq:
+        return HOISequence.load(args.seq).validate()
+    from ..data import procedural
+
+    return procedural.generate_sequence(args.index)
+
+
+def _active_side(seq: HOISequence) -> str:
+    touched = seq.contact.any(axis=0)
+    if touched.all():
+        return "both"
+    return "left" if touched[0] else "right"
+
+
+def _tokenizer_round_trip(seq: HOISequence, model_dir: str, out: str) -> Optional[str]:
+    from ..core.hand import hand_fk_from_feature
+    from ..models.runtime import TokenizerRuntime
+
+    tok_dir = os.path.join(model_dir, "tokenizer")
+    if not os.path.isfile(os.path.join(tok_dir, "model.safetensors")):
+        print(f"   no tokenizer in {model_dir}: skipped")
+        return None
+    runtime = TokenizerRuntime(tok_dir)
+    tokens = runtime.encode(seq)
+    recon = runtime.reconstruct(seq)
+    errors = []
+    for side in ("left", "right"):
+        a = hand_fk_from_feature(seq.hand(side).astype(np.float64), side).keypoints
+        b = hand_fk_from_feature(recon.hand(side).astype(np.float64), side).keypoints
+        errors.append(np.linalg.norm(a - b, axis=-1).mean())
+    obj_err = np.linalg.norm(seq.object[:, :3] - recon.object[:, :3], axis=-1).mean()
+    count = sum(len(v) for v in tokens.values())
+    print(f"   {count} tokens ({runtime.backend}); reconstruction MPJPE "
+          f"{np.mean(errors) * 1e3:.1f} mm, object translation {obj_err * 1e3:.1f} mm")
+    return recon.save(os.path.join(out, "reconstruction.npz"))
+
+
+def run_demo(args: Any) -> int:
+    """Run the demo; exit 0 when the plan was released, 1 when the gate refused it."""
+    from ..runtime.facade import Runtime
+
+    os.makedirs(args.out, exist_ok=True)
+    runtime = Runtime(args.model)
+    t = _step("HOI sequence")
+    seq = _sequence(args)
+    path = seq.save(os.path.join(args.out, "sequence.npz"))
+    _done(t, f"{seq.num_frames} frames, {seq.object_id}: \"{seq.captions[0]}\" -> {path}"
+          if seq.captions else f"{seq.num_frames} frames -> {path}")
+    t = _step(f"tokenizer round trip ({runtime.model_dir})")
+    recon = _tokenizer_round_trip(seq, runtime.model_dir, args.out)
+    _done(t)
+    side = _active_side(seq)
+    t = _step(f"retarget to {args.hand} ({side}) and verify in MuJoCo")
+    outcome = runtime.plan(seq, args.hand, side)
+    print(outcome.report.summary())
+    from ..robot import verification
+
+    traj = verification.save_plan(os.path.join(args.out, "trajectory.npz"), outcome.candidate,
+                                  seq)
+    verdict = "RELEASED" if outcome.released else "REFUSED: " + outcome.error_message
+    _done(t, f"plan {verdict}; trajectory -> {traj}")
+    if not args.no_render:
+        t = _step("render")
+        from ..robot.replay_video import render_replay
+        from ..viz.render import render_to_file
+
+        gif = os.path.join(args.out, "sequence.gif")
+        render_to_file(seq, gif, other=HOISequence.load(recon) if recon else None,
+                       fps=15, width=640 if recon else 480, height=360, progress=False)
+        replay = render_replay(outcome.candidate, seq, args.hand,
+                               os.path.join(args.out, "replay.gif"), fps=15, progress=False)
+        _done(t, f"{gif}, {replay}")
+    return EXIT_OK if outcome.released else EXIT_REFUSED
