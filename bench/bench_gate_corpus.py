@@ -93,8 +93,9 @@ def _labels(seq: HOISequence, side: str, count: int) -> np.ndarray:
 def through_object(plan: Plan, seq: HOISequence) -> Optional[Tuple[Plan, HOISequence]]:
     """Drive each touching hand's base 4 cm into the object while in contact.
 
-    The direction is from the palm centre to the object surface point nearest to it (the
-    object's signed distance), so long objects held at one end are entered too.
+    The direction is the inward normal at the object surface point nearest the robot
+    fingertip closest to the object (the object's signed distance), so the touching
+    fingers are driven about 4 cm deep whichever way the hand holds the object.
     """
     obj = sequence_object(seq)
     out = {}
@@ -105,11 +106,17 @@ def through_object(plan: Plan, seq: HOISequence) -> Optional[Tuple[Plan, HOISequ
             continue
         idx = np.clip(np.round(res.time_from_start * seq.fps).astype(int), 0,
                       seq.num_frames - 1)
-        palm = res.wrist_poses[:, :3] + Rotation.from_quat(res.wrist_poses[:, 3:]).apply(
-            [0.05, 0.0, 0.0])  # about the palm centre, 5 cm along the base x axis
-        _, closest, _ = signed_distance_world(obj, palm[:, None], seq.object[idx])
-        toward = np.asarray(closest)[:, 0] - palm
-        toward /= np.linalg.norm(toward, axis=1, keepdims=True).clip(min=1e-9)
+        # The robot fingertip nearest the object is where the hand touches it; the base is
+        # driven along the inward normal at the surface point nearest that tip (for a hand
+        # wrapped round an object the palm can be far from it, the touching tips are not).
+        hand = load_hand(res.hand, side)
+        base = Rotation.from_quat(res.wrist_poses[:, 3:])
+        tips = np.stack([base[i].apply(p) for i, p in
+                         enumerate(hand.fingertip_positions(res.positions))])
+        tips += res.wrist_poses[:, None, :3]
+        sd, _, normal = signed_distance_world(obj, tips, seq.object[idx])
+        nearest = np.argmin(np.asarray(sd), axis=1)
+        toward = -np.asarray(normal)[np.arange(len(nearest)), nearest]
         weight = np.convolve(labels.astype(float), np.ones(5) / 5, mode="same")
         wrist = res.wrist_poses.copy()
         wrist[:, :3] += 0.04 * weight[:, None] * toward

@@ -2,9 +2,11 @@
 #
 # A retargeted plan is replayed in MuJoCo twice:
 #   scripted - the object follows the plan kinematically and hand contacts exert no
-#              force (the hand is a "ghost" driven by its servos), so the contact
-#              distances measure the plan itself: penetration, contact agreement,
-#              self-collision.
+#              force (the hand is a "ghost" driven by its servos); contact distances are
+#              taken with the hand put exactly at the plan's base pose and joints (not the
+#              weld/servo lag behind them), so they measure the plan itself: penetration
+#              (MuJoCo contact depth, and the exact object SDF at probe spheres inside the
+#              hand's collision geoms), contact agreement, self-collision.
 #   free     - the object is a dynamic body that only the hand can move, so its drift
 #              from the plan's object track measures whether the grasp really holds:
 #              tracking error and drops.

@@ -33,7 +33,7 @@ def share_roots() -> List[Path]:
 
 
 def share_path(*parts: str, must_exist: bool = True) -> Path:
-    """The first existing ``<root>/<parts...>``, e.g. ``share_path('config', 'hands')``."""
+    """Return the first existing ``<root>/<parts...>`` (e.g. ``config/hands``)."""
     for root in share_roots():
         path = root.joinpath(*parts)
         if path.exists():

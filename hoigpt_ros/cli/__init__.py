@@ -27,7 +27,7 @@ def _command_modules():
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The full ``hoigpt`` parser with every registered subcommand."""
+    """Build the ``hoigpt`` parser with every registered subcommand."""
     parser = argparse.ArgumentParser(
         prog="hoigpt", description="HOIGPT-ROS: hand-object interaction generation, "
         "captioning, retargeting and MuJoCo verification.")

@@ -235,7 +235,7 @@ def rotation_6d_to_quaternion(d6: Array) -> Array:
 
 
 def identity_6d(shape: tuple = (), like: Array | None = None) -> Array:
-    """The 6D code of the identity rotation, broadcast to ``shape + (6,)``."""
+    """Return the 6D code of the identity rotation, broadcast to ``shape + (6,)``."""
     base = np.array([1.0, 0.0, 0.0, 0.0, 1.0, 0.0])
     if like is not None and _is_torch(like):
         return torch.as_tensor(base, dtype=like.dtype, device=like.device).expand(*shape, 6)

@@ -113,7 +113,7 @@ class HOISequence:
         return self.num_frames / float(self.fps)
 
     def features(self) -> np.ndarray:
-        """The (T, 208) frame features."""
+        """Return the (T, 208) frame features."""
         return np.concatenate([self.left, self.right, self.object], axis=-1)
 
     @classmethod
@@ -127,7 +127,7 @@ class HOISequence:
                    **kwargs)
 
     def hand(self, side: str) -> np.ndarray:
-        """The (T, 99) features of ``side`` ('left' or 'right')."""
+        """Return the (T, 99) features of ``side`` ('left' or 'right')."""
         if side not in HAND_SIDES:
             raise InvalidInput(f"must be 'left' or 'right', got {side!r}", "side")
         return self.left if side == "left" else self.right
@@ -221,12 +221,12 @@ class HOISequence:
                    meta=header.get("meta", {}))
 
     def copy(self) -> "HOISequence":
-        """A deep copy."""
+        """Return a deep copy."""
         return self.slice(0, self.num_frames)
 
 
 def rest_sequence(num_frames: int, fps: float = 30.0, object_id: str = "") -> HOISequence:
-    """A sequence of identity rotations and zero translations (useful as a template)."""
+    """Make a sequence of identity rotations and zero translations (a template)."""
     hand = np.zeros((num_frames, HAND_DIM))
     hand[:, 3:] = np.tile(rot.identity_6d(), NUM_JOINTS)
     obj = np.zeros((num_frames, OBJECT_DIM))

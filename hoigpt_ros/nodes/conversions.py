@@ -45,7 +45,7 @@ def seconds_to_duration(t: float) -> Duration:
 
 
 def pose_to_msg(position: np.ndarray, rotmat: np.ndarray) -> Pose:
-    """A position (3,) and rotation matrix (3, 3) to ``geometry_msgs/Pose``."""
+    """Convert a position (3,) and rotation matrix (3, 3) to ``geometry_msgs/Pose``."""
     pose = Pose()
     pose.position.x, pose.position.y, pose.position.z = (float(v) for v in position)
     q = rot.matrix_to_quaternion(np.asarray(rotmat, dtype=np.float64))
@@ -93,7 +93,7 @@ def msg_to_hand(msg: HandPose, field: str) -> tuple:
 
 # ------------------------------------------------------------------- sequences
 def sequence_to_msg(seq: HOISequence, stamp=None, frame_id: str = "world") -> HOISequenceMsg:
-    """A core :class:`HOISequence` to ``hoigpt_msgs/HOISequence``."""
+    """Convert a core :class:`HOISequence` to ``hoigpt_msgs/HOISequence``."""
     seq.validate()
     msg = HOISequenceMsg(fps=float(seq.fps), object_id=seq.object_id,
                          captions=list(seq.captions))

@@ -17,11 +17,9 @@ from __future__ import annotations
 import sys
 import threading
 
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from trajectory_msgs.msg import JointTrajectory
@@ -34,6 +32,7 @@ from hoigpt_msgs.srv import ListObjects, ListRobotHands
 from ..core.errors import CANCELED, INTERNAL_ERROR, INVALID_INPUT, HOIError
 from ..runtime.facade import Runtime
 from . import conversions as conv
+from .spin import run_node
 
 PARAMETERS = {
     "model_dir": ("", "model directory ('' = $HOIGPT_MODEL_DIR or the embedded default)"),
@@ -171,19 +170,7 @@ class PlanNode(Node):
 
 def main(args=None) -> int:
     """Console script ``plan_node``."""
-    rclpy.init(args=args if args is not None else sys.argv)
-    node = PlanNode()
-    executor = MultiThreadedExecutor(num_threads=4)
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return 0
+    return run_node(PlanNode, "plan_node", args)
 
 
 if __name__ == "__main__":

@@ -13,14 +13,13 @@ import sys
 import time
 from typing import List, Optional
 
-import rclpy
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
+from .spin import run_node
 from ..core.errors import HOIError
 from ..robot.sim_hand import SimulatedHand
 
@@ -101,22 +100,7 @@ class SimHandNode(Node):
 
 def main(argv: Optional[List[str]] = None) -> int:
     """Entry point of the ``sim_hand_node`` console script."""
-    rclpy.init(args=argv if argv is not None else sys.argv)
-    node = None
-    try:
-        node = SimHandNode()
-        rclpy.spin(node)
-    except HOIError as exc:  # bad parameters: say which one and exit non-zero
-        print(f"sim_hand_node: {exc.message}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return 0
+    return run_node(SimHandNode, "sim_hand_node", argv, threads=1)
 
 
 if __name__ == "__main__":

@@ -73,6 +73,9 @@ class ObjectGeometry:
     hinge: Optional[Dict[str, Any]] = None  # {axis, origin, range} in the object frame
     mass: float = 0.2  # kg
     name: str = "object"
+    # The exact shape (``core.objects.ObjectModel``: ``signed_distance(points_local,
+    # articulation)``) when the object came from the library; None for bare primitives.
+    sdf_model: Any = None
 
 
 @dataclass
@@ -258,7 +261,9 @@ def object_geometry(obj: Any, name: str = "object") -> ObjectGeometry:
     return ObjectGeometry(primitives=[dict(p) for p in prims],
                           hinge=dict(hinge) if hinge else None,
                           mass=float(getattr(obj, "mass", 0.2) or 0.2),
-                          name=str(getattr(obj, "id", "") or getattr(obj, "name", name)))
+                          name=str(getattr(obj, "id", "") or getattr(obj, "name", name)),
+                          sdf_model=obj if callable(getattr(obj, "signed_distance", None))
+                          else None)
 
 
 def object_for_sequence(seq: Any) -> Optional[ObjectGeometry]:
@@ -630,3 +635,76 @@ def object_lowest_z(scene: HandScene, data: Any) -> float:
     centre_z = data.geom_xpos[geoms, 2] + np.einsum("gj,gj->g", rot[:, 2], aabb[:, :3])
     extent_z = np.einsum("gj,gj->g", np.abs(rot[:, 2]), aabb[:, 3:])
     return float(np.min(centre_z - extent_z))
+
+
+# --------------------------------------------------------------------------- probe spheres
+@dataclass
+class ProbeSpheres:
+    """Spheres inside a hand's collision geoms (their union lies inside the hand).
+
+    A sphere of radius ``radius`` centred at ``local`` (in its geom's frame) penetrates an
+    object by ``radius - sd(centre)``: a lower bound of the geom's true depth that, unlike
+    MuJoCo's contact depth between two primitives, keeps growing as the geom goes deeper.
+    """
+
+    geoms: np.ndarray  # (P,) geom id
+    local: np.ndarray  # (P, 3) centre in the geom frame
+    radius: np.ndarray  # (P,)
+
+    def world(self, data: Any) -> np.ndarray:
+        """Sphere centres (P, 3) in the world at ``data``'s current kinematics."""
+        mats = data.geom_xmat[self.geoms].reshape(-1, 3, 3)
+        return data.geom_xpos[self.geoms] + np.einsum("pij,pj->pi", mats, self.local)
+
+
+def _axis_points(half: float, radius: float) -> np.ndarray:
+    """Centres along [-half + radius, half - radius] spaced at most ``radius`` apart."""
+    reach = max(half - radius, 0.0)
+    return np.linspace(-reach, reach, int(np.ceil(2 * reach / max(radius, 1e-6))) + 1)
+
+
+def _geom_spheres(gtype: int, size: np.ndarray) -> tuple:
+    """(centres (K, 3), radius) of spheres filling one primitive geom."""
+    if gtype == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return np.zeros((1, 3)), float(size[0])
+    if gtype == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        r = float(size[0])
+        z = _axis_points(float(size[1]) + r, r)
+        return np.stack([0 * z, 0 * z, z], 1), r
+    if gtype == mujoco.mjtGeom.mjGEOM_CYLINDER:
+        r, half = float(size[0]), float(size[1])
+        rho = min(r, half)
+        z = _axis_points(half, rho)
+        ring = r - rho
+        if ring > 0.25 * rho:  # a flat disc: a ring of spheres reaches its rim
+            ang = np.linspace(0, 2 * np.pi, max(6, int(np.ceil(2 * np.pi * ring / rho))),
+                              endpoint=False)
+            xy = np.r_[[[0.0, 0.0]], ring * np.stack([np.cos(ang), np.sin(ang)], 1)]
+        else:
+            xy = np.zeros((1, 2))
+        pts = np.array([[x, y, zz] for x, y in xy for zz in z])
+        return pts, rho
+    if gtype == mujoco.mjtGeom.mjGEOM_BOX:
+        rho = float(np.min(size[:3]))
+        axes = [_axis_points(float(h), rho) for h in size[:3]]
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+        return grid, rho
+    return np.zeros((0, 3)), 0.0  # meshes/ellipsoids: covered by contact depth only
+
+
+def probe_spheres(scene: HandScene, side: str) -> ProbeSpheres:
+    """Probe spheres of one hand's collision geoms (see :class:`ProbeSpheres`)."""
+    model = scene.model
+    geoms, local, radius = [], [], []
+    for g in np.flatnonzero(scene.geom_category == CAT_HAND[side]):
+        if not (model.geom_contype[g] or model.geom_conaffinity[g]):
+            continue
+        pts, r = _geom_spheres(int(model.geom_type[g]), model.geom_size[g])
+        if r <= 0 or len(pts) == 0:
+            continue
+        geoms += [g] * len(pts)
+        local.append(pts)
+        radius += [r] * len(pts)
+    return ProbeSpheres(np.array(geoms, dtype=np.int64),
+                        np.concatenate(local) if local else np.zeros((0, 3)),
+                        np.array(radius, dtype=np.float64))

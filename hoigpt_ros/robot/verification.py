@@ -4,9 +4,12 @@ A plan (``dict side -> RetargetResult``) is checked three ways (config/verificat
 
 * ``plan`` checks read the trajectory itself: joint-limit excursion, velocity ratio.
 * ``scripted`` replay: the object follows the plan kinematically and hand contacts are
-  detected but exert no force, so contact distances measure the plan: hand-object and
-  hand-table penetration (``-min contact.dist``), self-collision, and agreement of the
-  simulated contact frames with the plan's contact labels (``seq.contact``).
+  detected but exert no force; at each sample the hands are put exactly at the plan's
+  base pose and joints, so contact distances measure the plan (not the weld/servo lag):
+  hand-object and hand-table penetration (``-min contact.dist``; for library objects also
+  the exact object SDF at probe spheres inside the hand's geoms, :func:`probe_depths`),
+  self-collision, and agreement of the simulated contact frames with the plan's contact
+  labels (``seq.contact``).
   The same replay checks that the object is never left unsupported: whenever the plan's
   object is off the table or moving, some hand must be in simulated contact with it
   (``unsupported_object``, the longest such stretch without contact, in seconds).
@@ -485,6 +488,9 @@ class ReplayRecord:
     obj_art: np.ndarray  # (S,)
     obj_low: np.ndarray  # (S,) lowest world z of the object's geoms
     wall_time_s: float = 0.0
+    # side -> (S, P, 3) world centres of the hand's probe spheres (scripted replay only)
+    probe_world: Dict[str, np.ndarray] = field(default_factory=dict)
+    probes: Dict[str, ms.ProbeSpheres] = field(default_factory=dict)
 
 
 def _min_distances(scene: ms.HandScene, data: Any) -> Dict[str, Tuple[float, float, float]]:
@@ -543,6 +549,10 @@ def replay(scene: ms.HandScene, tl: Timeline, sample_every: int,
     sample_steps = np.unique(np.r_[np.arange(0, len(tl.step_time), sample_every),
                                    len(tl.step_time) - 1])
     rec = _empty_record(scene, "scripted" if scripted else "free", sample_steps, tl)
+    if scripted and scene.obj is not None and scene.obj.geometry.sdf_model is not None:
+        rec.probes = {side: ms.probe_spheres(scene, side) for side in scene.hands}
+        rec.probe_world = {side: np.zeros((len(sample_steps), len(p.geoms), 3))
+                           for side, p in rec.probes.items()}
     _initial_state(scene, data, tl)
     contact_flag = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     flags_on = model.opt.disableflags
@@ -550,13 +560,18 @@ def replay(scene: ms.HandScene, tl: Timeline, sample_every: int,
     for i in range(len(tl.step_time)):
         _apply_step(scene, data, tl, i)
         if k < len(sample_steps) and sample_steps[k] == i:
+            _record_tracking(scene, data, tl, rec, k, i)
+            saved = data.qpos.copy() if scripted else None
             if scripted:  # distances only: kinematics + collision, no dynamics
                 model.opt.disableflags = flags_on
+                _pose_at_plan(scene, data, tl, i)
                 mujoco.mj_kinematics(model, data)
                 mujoco.mj_collision(model, data)
-            _record(scene, data, tl, rec, k, i)
+            _record(scene, data, rec, k)
             if on_sample is not None:
                 on_sample(data, i)
+            if saved is not None:
+                data.qpos[:] = saved
             k += 1
         if scripted:
             model.opt.disableflags = flags_on | contact_flag
@@ -578,15 +593,37 @@ def _empty_record(scene: ms.HandScene, mode: str, steps: np.ndarray,
                         np.zeros(s), np.full(s, np.inf))
 
 
-def _record(scene: ms.HandScene, data: Any, tl: Timeline, rec: ReplayRecord, k: int,
-            step: int) -> None:
+def _pose_at_plan(scene: ms.HandScene, data: Any, tl: Timeline, step: int) -> None:
+    """Put every hand exactly at the plan's base pose and joints (positions only).
+
+    The scripted replay measures the plan, not the servo/weld lag behind it: with the
+    object scripted along its track, a base lagging its mocap target by the weld's time
+    constant reads as a gap (or a penetration) of speed x lag - 4 mm at 0.4 m/s.
+    """
+    for side, track in tl.hands.items():
+        hb = scene.hands[side]
+        data.qpos[hb.root_qpos:hb.root_qpos + 3] = track.wrist_pos[step]
+        data.qpos[hb.root_qpos + 3:hb.root_qpos + 7] = track.wrist_quat[step]
+        data.qpos[hb.qpos_adr] = track.joints[step]
+        for follower, leader, c0, c1 in hb.mimic:
+            data.qpos[follower] = c0 + c1 * data.qpos[leader]
+
+
+def _record_tracking(scene: ms.HandScene, data: Any, tl: Timeline, rec: ReplayRecord,
+                     k: int, step: int) -> None:
+    """Servo tracking error of the simulated fingers against the plan (rad)."""
+    for side, hb in scene.hands.items():
+        rec.joint_error[side][k] = float(np.max(np.abs(
+            data.qpos[hb.qpos_adr] - tl.hands[side].joints[step]), initial=0.0))
+
+
+def _record(scene: ms.HandScene, data: Any, rec: ReplayRecord, k: int) -> None:
     for side, (d_obj, d_table, d_self) in _min_distances(scene, data).items():
         rec.object_dist[side][k] = d_obj
         rec.table_dist[side][k] = d_table
         rec.self_dist[side][k] = d_self
-        hb = scene.hands[side]
-        rec.joint_error[side][k] = float(np.max(np.abs(
-            data.qpos[hb.qpos_adr] - tl.hands[side].joints[step]), initial=0.0))
+        if side in rec.probes:
+            rec.probe_world[side][k] = rec.probes[side].world(data)
     pos, quat, art = ms.object_state(scene, data)
     rec.obj_pos[k], rec.obj_quat[k], rec.obj_art[k] = pos, quat, art
     rec.obj_low[k] = ms.object_lowest_z(scene, data)
@@ -609,17 +646,43 @@ def plan_metrics(track: HandTrack, desc: ms.HandDescription) -> Dict[str, float]
                 joint_velocity_worst_joint=track.joint_names[worst_vel])
 
 
-def scripted_metrics(rec: ReplayRecord, tl: Timeline, side: str,
-                     sim: SimulationConfig) -> Dict[str, float]:
-    """Penetration, contact agreement and self-collision of one hand (scripted replay)."""
+def probe_depths(rec: ReplayRecord, tl: Timeline, sdf_model: Any, side: str) -> np.ndarray:
+    """(S,) deepest penetration (m, >= 0) of ``side``'s probe spheres into the exact object.
+
+    The sphere centres are taken into the object frame of the plan's object pose at each
+    sample and measured with the object's analytic signed distance (negative inside), so a
+    hand driven deep into an object reads its real depth; zeros when there are no probes.
+    """
+    centres = rec.probe_world.get(side)
+    if centres is None or centres.shape[1] == 0:
+        return np.zeros(len(rec.steps))
+    steps = rec.steps
+    mats = rot.quaternion_to_matrix(tl.obj_quat[steps][:, [1, 2, 3, 0]])  # (S, 3, 3)
+    local = np.einsum("sji,spj->spi", mats, centres - tl.obj_pos[steps][:, None])
+    art = np.broadcast_to(tl.obj_art[steps][:, None], local.shape[:2])
+    sd = np.asarray(sdf_model.signed_distance(local, art)[0])
+    return (rec.probes[side].radius[None] - sd).max(axis=1).clip(min=0.0)
+
+
+def scripted_metrics(rec: ReplayRecord, tl: Timeline, side: str, sim: SimulationConfig,
+                     sdf_depth: Optional[np.ndarray] = None) -> Dict[str, float]:
+    """Penetration, contact agreement and self-collision of one hand (scripted replay).
+
+    Hand-object depth per sample is the larger of MuJoCo's contact depth and ``sdf_depth``
+    (:func:`probe_depths`, the exact object's signed distance at the hand's probe spheres).
+    """
     m = rec.in_plan
-    depth = (-rec.object_dist[side][m]).clip(min=0.0)
+    contact_depth = (-rec.object_dist[side][m]).clip(min=0.0)
+    exact = np.zeros_like(contact_depth) if sdf_depth is None else sdf_depth[m]
+    depth = np.maximum(contact_depth, exact)
     penetrating = depth[depth > 0]
     sim_contact = rec.object_dist[side][m] < sim.contact_distance_m
     labels = tl.hands[side].labels[rec.steps[m]]
     agreement = float(np.mean(sim_contact == labels)) if m.any() else 1.0
     return dict(
         object_penetration_max=float(depth.max(initial=0.0)),
+        object_penetration_contact_max=float(contact_depth.max(initial=0.0)),
+        object_penetration_sdf_max=float(exact.max(initial=0.0)),
         object_penetration_mean=float(penetrating.mean()) if penetrating.size else 0.0,
         penetration_frame_fraction=float(np.mean(depth > sim.penetration_depth_m))
         if m.any() else 0.0,
@@ -724,7 +787,8 @@ def _object_geometry(seq: Any, obj: Any, cfg: VerificationConfig) -> \
     geometry = ms.object_geometry(obj) if obj is not None else ms.object_for_sequence(seq)
     if geometry is not None and cfg.simulation.object_mass_kg > 0:
         geometry = ms.ObjectGeometry(geometry.primitives, geometry.hinge,
-                                     cfg.simulation.object_mass_kg, geometry.name)
+                                     cfg.simulation.object_mass_kg, geometry.name,
+                                     geometry.sdf_model)
     return geometry
 
 
@@ -757,9 +821,11 @@ def verify_plan(results: Mapping[str, Any], seq: Any, hand_name: Any,
         sim_time += float(tl.step_time[-1])
         metrics[f"{mode}_wall_time_s"] = rec.wall_time_s
         if mode == "scripted":
+            sdf = geometry.sdf_model if geometry is not None else None
             for side, track in tl.hands.items():
+                exact = probe_depths(rec, tl, sdf, side) if side in rec.probes else None
                 values = dict(plan_metrics(track, scene.hands[side].description),
-                              **scripted_metrics(rec, tl, side, cfg.simulation))
+                              **scripted_metrics(rec, tl, side, cfg.simulation, exact))
                 metrics["sides"][side] = values
                 checks += _side_checks(values, cfg, side)
             support = support_metrics(rec, tl, cfg.simulation)

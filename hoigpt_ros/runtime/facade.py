@@ -63,14 +63,14 @@ class Runtime:
     # ------------------------------------------------------------------ catalogue
     @staticmethod
     def list_objects() -> List[Any]:
-        """The library objects (``core.objects.ObjectModel``) with default sizes."""
+        """Return the library objects (``core.objects.ObjectModel``) at default sizes."""
         from ..core import objects
 
         return [objects.get_object(object_id) for object_id in objects.list_objects()]
 
     @staticmethod
     def list_hands() -> List[Any]:
-        """The shipped robot hands (``robot.hands.RobotHand``), right side where it exists."""
+        """Return the shipped robot hands (``robot.hands.RobotHand``), right side."""
         from ..robot import hands
 
         out = []
@@ -80,7 +80,7 @@ class Runtime:
 
     @staticmethod
     def object_for(object_id: str, spec: Optional[dict] = None):
-        """The object of a request: a spec when given, else a library id."""
+        """Return the object of a request: from a spec when given, else a library id."""
         from ..core import objects
 
         if spec:

@@ -10,10 +10,8 @@ import sys
 import time
 
 import numpy as np
-import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 
@@ -23,6 +21,7 @@ from hoigpt_msgs.srv import CaptionHOI
 from hoigpt_ros.core.errors import HOIError
 from hoigpt_ros.core.sequence import rest_sequence
 from hoigpt_ros.nodes import conversions as conv
+from hoigpt_ros.nodes.spin import run_node
 
 FRAME_PERIOD_S = 0.01
 
@@ -81,19 +80,7 @@ class DDSPeer(Node):
 
 
 def main() -> int:
-    rclpy.init(args=sys.argv)
-    node = DDSPeer()
-    executor = MultiThreadedExecutor(num_threads=4)
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return 0
+    return run_node(DDSPeer, "dds_peer")
 
 
 if __name__ == "__main__":

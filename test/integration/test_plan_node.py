@@ -99,8 +99,8 @@ def test_catalogue_services(ros):
     hands = {h.name: h for h in call(ros, ListRobotHands, "list_robot_hands").hands}
     assert {"allegro", "leap", "shadow", "inspire"} <= set(hands)
     assert len(hands["allegro"].joint_names) == 16
-    assert all(lo < hi for lo, hi in zip(hands["allegro"].lower_limits,
-                                          hands["allegro"].upper_limits))
+    allegro = hands["allegro"]
+    assert all(lo < hi for lo, hi in zip(allegro.lower_limits, allegro.upper_limits))
 
 
 def test_passing_plan_is_published(ros):

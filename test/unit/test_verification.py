@@ -370,3 +370,71 @@ def test_render_gif(tmp_path, hand):
     with pytest.raises(InvalidInput) as err:
         render_replay(results, seq, hand, str(tmp_path / "replay.avi"), obj=BOX)
     assert err.value.field == "render"
+
+
+# --------------------------------------------------------------------------- per hand, exact depth
+@pytest.fixture(scope="module")
+def left_hand(hand) -> ms.HandDescription:
+    return ms.hand_from_urdf(hand.urdf_path, "left")
+
+
+def test_per_side_metrics_are_measured_per_hand(hand, left_hand):
+    # The right palm goes 3 cm into the box; the left hand hovers 40 cm away from it.
+    results, seq = make_plan(lambda t: np.interp(t, [0, 0.7, 1.5], [0.16, 0.08, 0.08]),
+                             lambda t: 0 * t, contact=lambda t: t > 0.6)
+    left = results["right"]
+    far = left.wrist_poses.copy()
+    far[:, 0] -= 0.4
+    results["left"] = ver.JointPlan(list(JOINTS), left.positions.copy(),
+                                    left.time_from_start.copy(), far, side="left")
+    cfg = {"checks": {"object_penetration_max": 0.015}}
+    report = _verify_two(results, seq, hand, left_hand, cfg)
+    sides = report.metrics["sides"]
+    assert sides["right"]["object_penetration_max"] > 0.02
+    assert sides["left"]["object_penetration_max"] == 0.0
+    assert sides["left"]["sim_contact_fraction"] == 0.0
+    assert [c.side for c in report.failures] == ["right"]
+
+
+def _verify_two(results, seq, hand, left_hand, cfg):
+    """verify_plan with a per-side hand description (the fixture URDF for both sides)."""
+    original = ms.describe_hand
+
+    def describe(h, side="right"):
+        return left_hand if side == "left" else original(h, side)
+    ms.describe_hand = describe
+    try:
+        return ver.verify_plan(results, seq, hand, cfg, BOX)
+    finally:
+        ms.describe_hand = original
+
+
+def test_exact_object_depth_reads_deep_penetration(hand):
+    objects = pytest.importorskip("hoigpt_ros.core.objects")
+    model = objects.object_from_spec(LIBRARY_BOX_SPEC)
+    results, seq = make_plan(lambda t: np.interp(t, [0, 0.7, 1.5], [0.16, 0.05, 0.05]),
+                             lambda t: 0 * t, contact=lambda t: t > 0.6)
+    report = ver.verify_plan(results, seq, hand, {"checks": {"object_penetration_max": 0.015}},
+                             model)
+    side = report.metrics["sides"]["right"]
+    # The palm bottom is 6 cm below the box top; its deepest probe sphere (radius 1 cm,
+    # centre 5 cm down, 2.5 cm from the nearest side face) is 3.5 cm deep - a lower bound
+    # of the palm's depth that grows with it, and never above the true 6 cm.
+    assert side["object_penetration_sdf_max"] == pytest.approx(0.035, abs=0.003)
+    assert side["object_penetration_max"] >= side["object_penetration_sdf_max"]
+    assert "object_penetration_max" in failed_names(report)
+
+
+def test_scripted_replay_measures_the_planned_pose(hand):
+    # The wrist sweeps at 1 m/s: the welded base lags its target by ~1 cm, but the
+    # contact distances must be measured at the plan's pose.
+    results, seq = make_plan(lambda t: 0.3 + 0 * t, lambda t: 0.5 + 0 * t, duration=0.5)
+    results["right"].wrist_poses[:, 1] = results["right"].time_from_start  # 1 m/s
+    cfg = ver.load_config()
+    scene = ms.build_scene([hand], BOX, cfg.scene_options(hand.name, "scripted"))
+    tl = ver.build_timeline(results, seq, scene, 0.1)
+    base = scene.hands["right"].base_body
+    offsets = []
+    ver.replay(scene, tl, 10, lambda data, i: offsets.append(
+        np.linalg.norm(data.xpos[base] - tl.hands["right"].wrist_pos[i])))
+    assert len(offsets) > 20 and max(offsets) < 1e-9
