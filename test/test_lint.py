@@ -8,7 +8,7 @@ import pytest
 
 pytestmark = pytest.mark.lint
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-TARGETS = ["hoigpt_ros", "test", "bench", "launch", "setup.py"]
+TARGETS = ["hoigpt_ros", "test", "bench", "launch", "scripts", "setup.py"]
 
 
 def _existing(targets):

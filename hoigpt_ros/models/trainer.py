@@ -156,6 +156,21 @@ class WindowBatches:
         return [self.dataset.sequence_features(i) for i in range(self.dataset.num_sequences)]
 
 
+def describe_corpus(data_dir: Optional[str]) -> str:
+    """Name a corpus by what made it (generator, seed, size), never by a local path."""
+    if not data_dir:
+        return "synthetic"
+    from ..data.corpus_io import CorpusReader
+    try:
+        manifest = CorpusReader(data_dir).manifest
+    except Exception:  # noqa: BLE001 - an unreadable manifest: fall back to the folder name
+        return os.path.basename(os.path.normpath(data_dir))
+    gen = manifest.get("generator", {})
+    return (f"{gen.get('name', 'corpus')} {gen.get('version', '')} seed "
+            f"{manifest.get('seed', '?')}, {manifest.get('counts', {}).get('sequences', '?')} "
+            f"sequences ({os.path.basename(os.path.normpath(data_dir))})")
+
+
 def load_sequences(doc: Mapping[str, Any], data_dir: Optional[str], split: str) -> List[Any]:
     """Sequences of ``split`` from a corpus directory, or synthetic ones without a corpus."""
     data_cfg = dict(doc.get("data") or {})
@@ -335,7 +350,7 @@ class TokenizerTrainer:
                 if os.path.exists(os.path.join(self.out_dir, name)):
                     os.remove(os.path.join(self.out_dir, name))
             meta = dict(step=self.step, status=status, world_size=self.world,
-                        data=self.data_dir or "synthetic")
+                        data=describe_corpus(self.data_dir))
             save_model_dir(self.out_dir, self.model, self.normalizer, self.doc, meta)
             params = sum(p.numel() for p in self.model.parameters() if p.requires_grad)
             write_model_card(self.out_dir, read_config(self.out_dir), params, len(self.train))

@@ -230,8 +230,9 @@ def _dls_iterations(hand: RobotHand, targets: np.ndarray, q: np.ndarray, iterati
         pos, jac = kin.positions_and_jacobian(q, links)
         res = (targets - pos).reshape(q.shape[0], -1) * w
         jw = jac.reshape(q.shape[0], -1, hand.num_joints) * w[None, :, None] * free
-        hess = np.einsum("tki,tkj->tij", jw, jw) + opts.damping * eye
-        grad = np.einsum("tki,tk->ti", jw, res)
+        jw_t = jw.transpose(0, 2, 1)
+        hess = jw_t @ jw + opts.damping * eye  # batched BLAS (einsum is slower here)
+        grad = (jw_t @ res[..., None])[..., 0]
         if smooth and q.shape[0] > 2:
             neighbours = q.copy()
             neighbours[1:-1] = 0.5 * (q[:-2] + q[2:])
@@ -512,23 +513,31 @@ def finger_chains(hand: RobotHand, depth: int = 3) -> List[List[str]]:
     return chains
 
 
-def _finger_samples(pos: np.ndarray, jac: np.ndarray, chains: List[List[str]]
-                    ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Points along each finger's bones (T, S, 3), their Jacobians and finger index (S,).
+@functools.lru_cache(maxsize=32)
+def _finger_pair_matrix(chain_lengths: Tuple[int, ...]) -> np.ndarray:
+    """Difference weights (P, L) of every pair of bone points on different fingers.
 
-    ``pos``/``jac`` are the positions/Jacobians of the chains' links, concatenated.
+    Each finger's chain (tip first, ``chain_lengths`` links) is sampled at its links and a
+    third and two thirds along each bone; row ``p`` of the result maps the chains' link
+    positions (L, 3), concatenated, to ``point_a - point_b`` of pair ``p``. Built once per
+    chain layout so the solver's iterations are two matrix products.
     """
-    points, jacs, finger = [], [], []
-    k = 0
-    for f, chain in enumerate(chains):
-        for i in range(len(chain)):
-            for w in ((0.0, 1 / 3, 2 / 3) if i + 1 < len(chain) else (0.0,)):
-                a, b = k + i, k + min(i + 1, len(chain) - 1)
-                points.append((1 - w) * pos[:, a] + w * pos[:, b])
-                jacs.append((1 - w) * jac[:, a] + w * jac[:, b])
+    total = int(sum(chain_lengths))
+    rows, finger = [], []
+    start = 0
+    for f, length in enumerate(chain_lengths):
+        for i in range(length):
+            for w in ((0.0, 1 / 3, 2 / 3) if i + 1 < length else (0.0,)):
+                row = np.zeros(total)
+                row[start + i] += 1 - w
+                row[start + min(i + 1, length - 1)] += w
+                rows.append(row)
                 finger.append(f)
-        k += len(chain)
-    return np.stack(points, 1), np.stack(jacs, 1), np.array(finger)
+        start += length
+    samples, finger = np.stack(rows), np.array(finger)
+    ia, ib = np.triu_indices(len(finger), 1)
+    keep = finger[ia] != finger[ib]
+    return samples[ia[keep]] - samples[ib[keep]]
 
 
 def _finger_clearance_terms(pos: np.ndarray, jac: np.ndarray, chains: List[List[str]],
@@ -538,12 +547,10 @@ def _finger_clearance_terms(pos: np.ndarray, jac: np.ndarray, chains: List[List[
 
     Residual per pair of bone points on different fingers: ``min_distance - |pa - pb|``
     where positive (robot fingers are thicker than human ones and would collide).
+    ``pos``/``jac`` are the positions/Jacobians of the chains' links, concatenated.
     """
-    pts, jac, finger = _finger_samples(pos, jac, chains)
-    ia, ib = np.triu_indices(len(finger), 1)
-    keep = finger[ia] != finger[ib]
-    ia, ib = ia[keep], ib[keep]
-    diff = pts[:, ia] - pts[:, ib]  # (T, P, 3)
+    pairs = _finger_pair_matrix(tuple(len(c) for c in chains))  # (P, L)
+    diff = pairs @ pos  # (T, P, 3)
     dist = np.linalg.norm(diff, axis=-1)
     count, joints = pos.shape[0], jac.shape[-1]
     hess, grad = np.zeros((count, joints, joints)), np.zeros((count, joints))
@@ -552,9 +559,13 @@ def _finger_clearance_terms(pos: np.ndarray, jac: np.ndarray, chains: List[List[
         return hess, grad
     res = (min_distance - dist[t, p]) * weight
     unit = diff[t, p] / np.maximum(dist[t, p], 1e-9)[:, None]
-    row = np.einsum("ki,kij->kj", unit, jac[t, ia[p]] - jac[t, ib[p]]) * weight
-    np.add.at(hess, t, np.einsum("ki,kj->kij", row, row))
-    np.add.at(grad, t, row * res[:, None])
+    # d(pa - pb)/dq of each violated pair: its pair row applied to that frame's Jacobians.
+    pair_jac = (pairs[p][:, None, :] @ jac[t].reshape(t.size, pairs.shape[1], -1))
+    row = (unit[:, None, :] @ pair_jac.reshape(t.size, 3, joints))[:, 0] * weight
+    # np.nonzero returns t sorted, so per-frame sums are contiguous segments.
+    frames, starts = np.unique(t, return_index=True)
+    hess[frames] = np.add.reduceat(row[:, :, None] * row[:, None, :], starts, axis=0)
+    grad[frames] = np.add.reduceat(row * res[:, None], starts, axis=0)
     return hess, grad
 
 
@@ -600,8 +611,9 @@ def solve_world_fit(hand: RobotHand, q_shape: np.ndarray, tip_targets: np.ndarra
             jac_all[:, tip_rows + 1] - jac_all[:, tip_rows])], axis=1) * w_rows[..., None]
         res = ((targets2 - pos - d[:, None]) * w_rows).reshape(count, -1)
         full = np.concatenate([jac.reshape(count, -1, joints) * free, jac_d], axis=2)
-        hess = np.einsum("tki,tkj->tij", full, full) + reg
-        grad = np.einsum("tki,tk->ti", full, res)
+        full_t = full.transpose(0, 2, 1)
+        hess = full_t @ full + reg  # batched BLAS, much faster than einsum here
+        grad = (full_t @ res[..., None])[..., 0]
         neighbours = d.copy()
         if count > 2:
             neighbours[1:-1] = 0.5 * (d[:-2] + d[2:])
