@@ -6,7 +6,10 @@
 # keypoint_weights: optional (default tips 1.0, others 0.02); scaling: robot/human size
 # ratio applied to the human keypoints; low_pass_alpha: 0 < a <= 1 (1 = off);
 # max_velocity: rad/s, min with the URDF limits; hold_joints: joints kept at a value;
-# dex_retargeting: extra keys for dex-retargeting RetargetingConfig.
+# dex_retargeting: extra keys for dex-retargeting RetargetingConfig; default_method: the
+# method used when none is asked for, by the issue's rule from the same-run
+# `hoigpt bench retarget` (dls where it beats dex position and vector on both speed and
+# fingertip error, else the lowest-error dex method).
 name: allegro
 urdf:
   right: ../../sim/hands/allegro_right.urdf
@@ -27,3 +30,5 @@ low_pass_alpha: 0.6
 max_velocity: 6.0
 finger_bases: {index_mcp: link_0.0, middle_mcp: link_4.0, ring_mcp: link_8.0,
                thumb_cmc: link_12.0}
+# dls beat dex_position and dex_vector on speed and fingertip error (keypoint path).
+default_method: dls

@@ -6,7 +6,10 @@
 # keypoint_weights: optional (default tips 1.0, others 0.02); scaling: robot/human size
 # ratio applied to the human keypoints; low_pass_alpha: 0 < a <= 1 (1 = off);
 # max_velocity: rad/s, min with the URDF limits; hold_joints: joints kept at a value;
-# dex_retargeting: extra keys for dex-retargeting RetargetingConfig.
+# dex_retargeting: extra keys for dex-retargeting RetargetingConfig; default_method: the
+# method used when none is asked for, by the issue's rule from the same-run
+# `hoigpt bench retarget` (dls where it beats dex position and vector on both speed and
+# fingertip error, else the lowest-error dex method).
 # 6 actuated joints; intermediate = 1.06399 * proximal - 0.04545 (<mimic> in the URDF).
 name: inspire
 urdf:
@@ -31,3 +34,5 @@ max_velocity: 3.0
 finger_bases: {index_mcp: index_proximal, middle_mcp: middle_proximal,
                ring_mcp: ring_proximal, pinky_mcp: pinky_proximal,
                thumb_cmc: thumb_proximal_base}
+# dls beat dex_position and dex_vector on speed and fingertip error (keypoint path).
+default_method: dls

@@ -23,6 +23,12 @@ YAML schema (``config/hands/<hand>.yaml``; a user's file in the same schema work
       thumb_cmc: link_12.0        # that the scaled human base lands on the robot's (robots
                                   # space their fingers unlike a human hand)
     dex_retargeting: {}           # optional extra keys passed to dex-retargeting's config
+    default_method: dls           # optional: the retargeting method used when none is asked
+                                  # for (one of RETARGET_METHODS; default FALLBACK_METHOD).
+                                  # The shipped hands' values come from the same-run
+                                  # `hoigpt bench retarget`: dls where it beats dex-retargeting
+                                  # position and vector on both speed and fingertip error,
+                                  # else the dex method with the lowest error.
 
 Every link and joint the YAML names is checked against the URDF; a URDF that does not
 parse, a missing link or joint, or an unknown hand name raise InvalidInput naming it.
@@ -45,6 +51,12 @@ from ..resources import share_path
 from .retarget_kinematics import Kinematics, UrdfModel, parse_urdf
 
 SIDES = ("right", "left")
+# The retargeting methods (``robot.retarget.METHODS``): this project's batched solver, then
+# the dex-retargeting optimisers (``robot.retarget_dex.DEX_TYPES``).
+RETARGET_METHODS = ("dls", "dex_position", "dex_vector", "dex_dexpilot")
+# Used by a hand YAML without ``default_method`` (e.g. a user's hand, not yet benchmarked):
+# the batched solver, which won on both speed and error on most shipped hands.
+FALLBACK_METHOD = "dls"
 DEFAULT_TIP_WEIGHT, DEFAULT_OTHER_WEIGHT = 1.0, 0.02
 HANDS_DIR_ENV = "HOIGPT_HANDS_DIR"
 
@@ -94,6 +106,7 @@ class RobotHand:
     mimic: Dict[str, tuple] = field(default_factory=dict)
     dex_retargeting: Dict[str, Any] = field(default_factory=dict)
     finger_bases: Dict[str, str] = field(default_factory=dict)
+    default_method: str = FALLBACK_METHOD
     model: Optional[UrdfModel] = field(default=None, repr=False)
 
     @cached_property
@@ -240,6 +253,14 @@ def _number(data: Dict[str, Any], key: str, default: float, low: float, high: fl
     return value
 
 
+def _default_method(data: Dict[str, Any], yaml_path: str) -> str:
+    method = data.get("default_method", FALLBACK_METHOD)
+    if method not in RETARGET_METHODS:
+        raise InvalidInput(f"{yaml_path}: unknown method {method!r}; one of "
+                           f"{', '.join(RETARGET_METHODS)}", "default_method")
+    return str(method)
+
+
 def load_hand(name_or_path: str, side: str = "right") -> RobotHand:
     """Load a shipped hand by name (see :func:`list_hands`) or a hand YAML by path."""
     if side not in SIDES:
@@ -272,6 +293,7 @@ def load_hand(name_or_path: str, side: str = "right") -> RobotHand:
         hold_joints={k: float(v) for k, v in (data.get("hold_joints") or {}).items()},
         mimic={j.name: j.mimic for j in model.moving_joints if j.mimic is not None},
         dex_retargeting=dict(data.get("dex_retargeting") or {}),
-        finger_bases=dict(data.get("finger_bases") or {}), model=model)
+        finger_bases=dict(data.get("finger_bases") or {}),
+        default_method=_default_method(data, yaml_path), model=model)
     hand.__dict__["kinematics"] = kin  # reuse the one built for validation
     return hand

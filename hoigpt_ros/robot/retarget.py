@@ -22,8 +22,11 @@ Methods
     light smoothness prior toward each frame's neighbours.
     ``dex_position`` / ``dex_vector`` / ``dex_dexpilot``: dex-retargeting's per-frame
     SLSQP (``retarget_dex``), fed the same keypoints, post-processed the same way.
-``DEFAULT_METHOD`` is ``dls`` because it beat ``dex_position`` and ``dex_vector`` on both
-speed and fingertip error in the same run (``hoigpt bench retarget``).
+With ``method=None`` each hand uses its YAML's ``default_method`` (``hands.py``), chosen by
+the issue's rule from the same-run ``hoigpt bench retarget``: ``dls`` where it beats
+``dex_position`` and ``dex_vector`` on both speed and fingertip error (keypoint and
+world-fit paths), otherwise the dex-retargeting method with the lowest error.
+``DEFAULT_METHOD`` (``dls``) is only the fallback of a YAML without the key.
 """
 
 from __future__ import annotations
@@ -40,14 +43,14 @@ from scipy.signal import lfilter
 from scipy.spatial.transform import Rotation, Slerp
 
 from ..core.errors import HOIError, InvalidInput
-from ..core.geometry import signed_distance_world
+from ..core.geometry import object_transform, signed_distance_world, to_object_frame
 from ..core.hand import KEYPOINT_NAMES, NUM_KEYPOINTS, hand_fk_from_feature
 from ..core.sequence import HOISequence
-from .hands import RobotHand, load_hand
-from .retarget_dex import DEX_TYPES, DexRetargeter
+from .hands import FALLBACK_METHOD, RETARGET_METHODS, RobotHand, load_hand
+from .retarget_dex import DexRetargeter
 
-METHODS = ("dls",) + tuple(DEX_TYPES)
-DEFAULT_METHOD = "dls"
+METHODS = RETARGET_METHODS
+DEFAULT_METHOD = FALLBACK_METHOD
 SIDE_CHOICES = ("right", "left", "both")
 RESULT_FORMAT = 1
 # The velocity bound sits below the limit so that resampling and the central differences
@@ -629,6 +632,44 @@ def solve_world_fit(hand: RobotHand, q_shape: np.ndarray, tip_targets: np.ndarra
     return q, d
 
 
+def _object_bounds(obj: Any, obj_feats: np.ndarray) -> Optional[Tuple[np.ndarray, np.ndarray]]:
+    """Object-frame box (lo, hi) holding the object at every articulation of the sequence."""
+    art = np.asarray(object_transform(obj_feats)[2], dtype=np.float64).reshape(-1)
+    stride = max(len(art) // 16, 1)
+    samples = np.unique(np.r_[np.linspace(art.min(), art.max(), 9), art[::stride]])
+    try:
+        boxes = [obj.bounding_box(float(a)) for a in samples]
+    except (NotImplementedError, AttributeError, HOIError):
+        return None
+    return np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
+
+
+def proxy_signed_distance(obj: Any, world: np.ndarray, obj_feats: np.ndarray,
+                          reach: float) -> Tuple[np.ndarray, np.ndarray]:
+    """Signed distance (T, P) and normal (T, P, 3) of world points (T, P, 3) to the object.
+
+    Only points within ``reach`` of the object's bounding box are queried exactly (most
+    of a hand's collision spheres are far from the object); the others get their distance
+    to that box, a lower bound of the true distance, and a zero normal. Callers use the
+    result only where it is below ``reach``, so the answer there is exact.
+    """
+    bounds = _object_bounds(obj, obj_feats)
+    if bounds is None:
+        sd, _, normal = signed_distance_world(obj, world, obj_feats)
+        return np.asarray(sd), np.asarray(normal)
+    local = to_object_frame(world, obj_feats)
+    outside = np.maximum(np.maximum(bounds[0] - local, local - bounds[1]), 0.0)
+    sd = np.linalg.norm(outside, axis=-1)
+    normal = np.zeros(world.shape)
+    t, p = np.nonzero(sd <= reach)
+    if t.size:
+        near_sd, _, near_normal = signed_distance_world(obj, world[t, p][:, None],
+                                                        obj_feats[t])
+        sd[t, p] = np.asarray(near_sd)[:, 0]
+        normal[t, p] = np.asarray(near_normal)[:, 0]
+    return sd, normal
+
+
 def _penetration_push(hand: RobotHand, q: np.ndarray, rot_w: np.ndarray, pos_w: np.ndarray,
                       obj: Any, obj_feats: Optional[np.ndarray],
                       opts: WorldFitOptions) -> np.ndarray:
@@ -638,8 +679,9 @@ def _penetration_push(hand: RobotHand, q: np.ndarray, rot_w: np.ndarray, pos_w: 
     push = np.zeros((q.shape[0], 3))
     table = radii - world[..., 2]  # (T, P) depth below the table plane
     if obj is not None and obj_feats is not None:
-        sd, _, normal = signed_distance_world(obj, world, obj_feats)
-        depth = radii - np.asarray(sd)
+        reach = float(radii.max(initial=0.0)) + opts.tolerated_depth_m + 0.01
+        sd, normal = proxy_signed_distance(obj, world, obj_feats, reach)
+        depth = radii - sd
         worst = np.argmax(depth, axis=1)
         rows = np.arange(q.shape[0])
         amount = depth[rows, worst] - opts.tolerated_depth_m
@@ -666,8 +708,9 @@ def _contact_pull(hand: RobotHand, q: np.ndarray, rot_w: np.ndarray, pos_w: np.n
         return pull
     centers, radii = proxy_points(hand, q)
     world = np.einsum("tij,tpj->tpi", rot_w, centers) + pos_w[:, None]
-    sd, _, normal = signed_distance_world(obj, world, obj_feats)
-    gap = np.asarray(sd) - radii
+    reach = float(radii.max(initial=0.0)) + opts.pull_band_m + 0.01
+    sd, normal = proxy_signed_distance(obj, world, obj_feats, reach)
+    gap = sd - radii
     rows = np.arange(q.shape[0])
     nearest = np.argmin(gap, axis=1)
     amount = gap[rows, nearest] + opts.contact_squeeze_m
@@ -726,8 +769,10 @@ def world_fingertip_errors(hand: RobotHand, q: np.ndarray, base_transforms: np.n
 
 
 # ---------------------------------------------------------------------------- entry points
-def _check_method(method: Optional[str]) -> str:
-    method = method or DEFAULT_METHOD
+def resolve_method(method: Optional[str], hand: Optional[RobotHand] = None) -> str:
+    """Return ``method``, else ``hand.default_method``, else :data:`DEFAULT_METHOD`; checked."""
+    if not method:
+        method = hand.default_method if hand is not None else DEFAULT_METHOD
     if method not in METHODS:
         raise InvalidInput(f"unknown method {method!r}; one of {', '.join(METHODS)}", "method")
     return method
@@ -736,7 +781,7 @@ def _check_method(method: Optional[str]) -> str:
 def solve(hand: RobotHand, keypoints: np.ndarray, method: Optional[str] = None,
           init: Optional[np.ndarray] = None) -> np.ndarray:
     """Raw joint values (T, J) from a solver, before filtering (see :data:`METHODS`)."""
-    method = _check_method(method)
+    method = resolve_method(method, hand)
     kp = _check_keypoints(keypoints)
     if method == "dls":
         return solve_dls(hand, kp, init)
@@ -755,7 +800,7 @@ def retarget_keypoints(keypoints: Any, hand: RobotHand, method: Optional[str] = 
     output (default: ``fps``); ``init`` (J,) seeds the solver (e.g. the last pose of the
     previous chunk).
     """
-    method = _check_method(method)
+    method = resolve_method(method, hand)
     kp = _check_keypoints(keypoints)
     fps = _check_rate(fps, "fps")
     poses = _wrist_poses(wrist_poses, kp.shape[0])
@@ -819,8 +864,9 @@ def retarget_sequence(seq: HOISequence, hand: Union[str, RobotHand], side: str =
                       options: Optional[WorldFitOptions] = None) -> Dict[str, RetargetResult]:
     """Retarget one or both hands of ``seq``; returns ``{side: RetargetResult}``.
 
-    ``hand`` is a shipped hand name, a hand YAML path, or a loaded :class:`RobotHand`.
-    With ``world_fit`` (default) the result is object-aware (:func:`fit_in_world`): its
+    ``hand`` is a shipped hand name, a hand YAML path, or a loaded :class:`RobotHand`;
+    ``method`` ``None`` uses the hand's ``default_method``. With ``world_fit`` (default)
+    the result is object-aware (:func:`fit_in_world`): its
     ``wrist_poses`` are the robot *base* poses (the human wrist rotation, translated so the
     robot fingertips meet the human fingertips in the world) and ``fingertip_error_m`` is
     measured in the world against those targets; ``meta['base_offset_mean_m']`` says how
@@ -831,20 +877,22 @@ def retarget_sequence(seq: HOISequence, hand: Union[str, RobotHand], side: str =
         raise InvalidInput(f"must be one of {', '.join(SIDE_CHOICES)}, got {side!r}", "side")
     if not isinstance(seq, HOISequence) or seq.num_frames < 1:
         raise InvalidInput("expected an HOISequence with at least one frame", "seq")
-    method = _check_method(method)
+    if method:
+        resolve_method(method)  # a bad name fails before any hand is loaded
     fps = _check_rate(seq.fps, "seq.fps")
     obj = sequence_object(seq) if world_fit else None
     out = {}
     for one in (("right", "left") if side == "both" else (side,)):
         robot = _hand_for_side(hand, one)
+        used = resolve_method(method, robot)
         fk = _sequence_fk(seq, one)
         transforms = np.asarray(fk.transforms)[:, 0]
         keypoints = wrist_frame_keypoints(np.asarray(fk.keypoints), transforms)
         if not world_fit:
-            out[one] = retarget_keypoints(keypoints, robot, method, fps,
+            out[one] = retarget_keypoints(keypoints, robot, used, fps,
                                           wrist_poses_from_transforms(transforms), rate_hz)
             continue
-        q_shape = _filtered(robot, solve(robot, keypoints, method), fps)
+        q_shape = _filtered(robot, solve(robot, keypoints, used), fps)
         fit = fit_in_world(robot, q_shape, np.asarray(fk.keypoints), transforms, obj,
                            np.asarray(seq.object, dtype=np.float64), options,
                            np.asarray(seq.contact, dtype=bool)[:, 0 if one == "left" else 1])
@@ -853,7 +901,7 @@ def retarget_sequence(seq: HOISequence, hand: Union[str, RobotHand], side: str =
         meta = {"frame": "world_fit", "object_aware": obj is not None,
                 "base_offset_mean_m": float(np.linalg.norm(fit["base_offset"], axis=1).mean()),
                 "penetration_push_max_m": float(np.linalg.norm(fit["push"], axis=1).max())}
-        out[one] = _finish(robot, method, q, fps,
+        out[one] = _finish(robot, used, q, fps,
                            wrist_poses_from_transforms(fit["base_transforms"]), errors,
                            rate_hz, meta)
     return out

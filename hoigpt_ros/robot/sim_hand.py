@@ -57,6 +57,9 @@ class SimulatedHand:
         geometry = self._object(object_id)
         opts = options or ms.SceneOptions()
         opts.object_mode = "free" if geometry is not None else "none"
+        # A stepped physical simulation: contacts must act only on real touch (a detection
+        # margin makes MuJoCo push fingers apart, and the thumb off the palm, 1-2 cm early).
+        opts.detection_margin = 0.0
         self.scene = ms.build_scene([self.description], geometry, opts)
         self.data = self.scene.make_data()
         self.binding = self.scene.hands[self.description.side]

@@ -11,10 +11,10 @@ from hoigpt_ros.core.geometry import signed_distance_world
 from hoigpt_ros.data.procedural import CorpusConfig, generate_sequence
 from hoigpt_ros.robot.retarget import (DEFAULT_METHOD, METHODS, VELOCITY_MARGIN,
                                        RetargetResult, finger_radius, proxy_points,
-                                       retarget_keypoints, retarget_sequence,
-                                       separate_points, sequence_keypoints,
-                                       sequence_object)
-from hoigpt_ros.robot.retarget_bench import synthetic_sequence
+                                       proxy_signed_distance, retarget_keypoints,
+                                       retarget_sequence, separate_points,
+                                       sequence_keypoints, sequence_object)
+from hoigpt_ros.robot.retarget_bench import pick_default, synthetic_sequence
 
 pytestmark = pytest.mark.unit
 
@@ -144,6 +144,50 @@ def test_cli_retarget_and_bench(tmp_path, capsys):
                  "--methods", "dls,dex_position,dex_vector"]) == 0
     table = capsys.readouterr().out
     assert "dex_vector" in table and "speed/pos" in table
+    assert "world    allegro  dls" in table and "keypoint allegro  dls" in table
+    assert "allegro  -> " in table and "YAML default_method dls" in table
+
+
+def test_method_none_uses_the_hands_default():
+    hand = load_hand("shadow")
+    q = smooth_robot_motion(hand, frames=4)
+    assert retarget_keypoints(keypoints_of_robot_pose(hand, q), hand).method == "dex_vector"
+    seq = synthetic_sequence(4)
+    assert retarget_sequence(seq, "shadow", world_fit=False)["right"].method == "dex_vector"
+    assert retarget_sequence(seq, "leap", world_fit=False)["right"].method == "dls"
+    assert retarget_sequence(seq, "shadow", method="dls",
+                             world_fit=False)["right"].method == "dls"
+    with pytest.raises(InvalidInput, match="method"):
+        retarget_sequence(seq, "shadow", method="magic")
+
+
+def _bench_rows(dls_fps, dls_err):
+    rows = [{"path": "keypoint", "hand": "h", "method": m, "fps": f, "error_mm": e}
+            for m, f, e in (("dls", dls_fps, dls_err), ("dex_position", 500.0, 4.0),
+                            ("dex_vector", 300.0, 3.0), ("dex_dexpilot", 200.0, 1.0))]
+    return rows + [dict(r, path="world", error_mm=r["error_mm"] + 5) for r in rows]
+
+
+def test_pick_default_applies_the_rule():
+    assert pick_default(_bench_rows(2000.0, 2.0), "h")[0] == "dls"
+    method, why = pick_default(_bench_rows(2000.0, 3.5), "h")
+    assert method == "dex_vector" and "3.50 >= 3.00 mm of dex_vector" in why
+    assert pick_default(_bench_rows(400.0, 2.0), "h")[0] == "dex_vector"  # slower
+    assert pick_default(_bench_rows(2000.0, 2.0), "h", ("keypoint", "world"))[0] == "dls"
+    assert pick_default(_bench_rows(2000.0, 2.0), "other")[0] is None
+
+
+def test_proxy_signed_distance_is_exact_near_the_object(grasp_sequence):
+    obj, feats = sequence_object(grasp_sequence), grasp_sequence.object[:5]
+    rng = np.random.default_rng(0)
+    world = feats[:, None, :3] + rng.uniform(-0.25, 0.25, (5, 400, 3))
+    exact = np.asarray(signed_distance_world(obj, world, feats)[0])
+    sd, normal = proxy_signed_distance(obj, world, feats, reach=0.03)
+    near = exact <= 0.03
+    assert near.any() and (~near).any()
+    np.testing.assert_allclose(sd[near], exact[near], atol=1e-6)
+    assert (sd[~near] <= exact[~near] + 1e-6).all()  # a lower bound elsewhere
+    assert np.allclose(np.linalg.norm(normal[near], axis=-1), 1.0, atol=1e-6)
 
 
 @pytest.fixture(scope="module")

@@ -9,8 +9,9 @@ import pytest
 
 from hoigpt_ros.core.errors import UNKNOWN_HAND, HOIError, InvalidInput
 from hoigpt_ros.robot import hand_urdf_gen
-from hoigpt_ros.robot.hands import SIDES, list_hands, load_hand
-from hoigpt_ros.robot.retarget_dex import DexRetargeter
+from hoigpt_ros.robot.hands import (FALLBACK_METHOD, RETARGET_METHODS, SIDES, list_hands,
+                                    load_hand)
+from hoigpt_ros.robot.retarget_dex import DEX_TYPES, DexRetargeter
 
 pytestmark = pytest.mark.unit
 
@@ -156,3 +157,16 @@ def test_bad_side_and_bad_number(tmp_path):
         load_hand("allegro", "middle")
     with pytest.raises(InvalidInput, match="low_pass_alpha"):
         load_hand(write_custom_hand(tmp_path, "low_pass_alpha: 3"))
+
+
+def test_default_method_from_yaml(tmp_path):
+    shipped = {name: load_hand(name).default_method for name in SHIPPED}
+    assert shipped == {"allegro": "dls", "leap": "dls", "inspire": "dls",
+                       "shadow": "dex_vector"}
+    assert load_hand(write_custom_hand(tmp_path)).default_method == FALLBACK_METHOD
+    chosen = load_hand(write_custom_hand(tmp_path, "default_method: dex_position"))
+    assert chosen.default_method == "dex_position"
+    with pytest.raises(InvalidInput, match="default_method") as err:
+        load_hand(write_custom_hand(tmp_path, "default_method: fastest"))
+    assert err.value.field == "default_method"
+    assert set(RETARGET_METHODS) == {"dls", *DEX_TYPES}

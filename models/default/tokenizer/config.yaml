@@ -57,7 +57,7 @@ data:
     sequences: 64
     frames: 128
 meta:
-  step: 750
+  step: 1000
   status: running
   world_size: 1
   data: /work/runs/corpus_train
