@@ -25,6 +25,8 @@ except ImportError:  # pragma: no cover - exercised only without torch
 
 Array = Any
 _NN_BLOCK = 1 << 24  # elements of one distance block in the torch nearest-neighbour search
+INSIDE_VOTE_K = 8  # nearest samples that vote on inside/outside
+INSIDE_VOTE_QUORUM = 1.0  # share of them the point must be behind (all: no false insides)
 
 
 # ============================================================ frames
@@ -125,6 +127,43 @@ def _nearest_index(points: "torch.Tensor", cloud: "torch.Tensor") -> "torch.Tens
     if not out:
         return torch.zeros((b, 0), dtype=torch.long, device=points.device)
     return torch.cat(out, dim=1)
+
+
+def _knn_index(points: "torch.Tensor", cloud: "torch.Tensor", k: int) -> "torch.Tensor":
+    """Indices (B, K, k) of the ``k`` nearest cloud points (B, N, 3), in blocks, no autograd."""
+    b, n = points.shape[0], cloud.shape[1]
+    k = min(k, n)
+    step = max(1, _NN_BLOCK // max(1, b * n))
+    out = []
+    with torch.no_grad():
+        for s in range(0, points.shape[1], step):
+            out.append(torch.cdist(points[:, s:s + step], cloud).topk(k, dim=-1,
+                                                                      largest=False).indices)
+    return torch.cat(out, dim=1)
+
+
+def inside_by_vote(query, obj_points, obj_normals, k: int = INSIDE_VOTE_K,
+                   quorum: float = INSIDE_VOTE_QUORUM):
+    """Bool (B, T, K): ``query`` (B, T, K, 3) is inside the sampled surface.
+
+    A point is inside when it lies behind the tangent plane ``(p - v) . n < 0`` of at
+    least ``quorum`` of its ``k`` nearest samples. One nearest sample decides wrongly near
+    edges and thin parts of a sparse cloud (a point 20 cm above a phone can be "behind"
+    the nearest bottom-face sample); several neighbours agree only when it is inside.
+    """
+    b, t, kq, _ = query.shape
+    if obj_points.dim() == 3:
+        obj_points = obj_points[:, None].expand(b, t, -1, -1)
+        obj_normals = obj_normals[:, None].expand(b, t, -1, -1)
+    flat_q = query.reshape(b * t, kq, 3)
+    cloud = obj_points.reshape(b * t, -1, 3)
+    normals = obj_normals.reshape(b * t, -1, 3)
+    idx = _knn_index(flat_q, cloud, k)  # (BT, K, k)
+    flat_idx = idx.reshape(b * t, -1)
+    v = _gather(cloud, flat_idx).reshape(*idx.shape, 3)
+    n = _gather(normals, flat_idx).reshape(*idx.shape, 3)
+    behind = (((flat_q[:, :, None, :] - v) * n).sum(-1) < 0).to(query.dtype).mean(-1)
+    return (behind >= quorum).reshape(b, t, kq)
 
 
 def _gather(cloud: "torch.Tensor", idx: "torch.Tensor") -> "torch.Tensor":
@@ -297,14 +336,17 @@ def point_to_object_distance(query, obj_points):
 def penetration_loss(hand_verts, obj_points, obj_normals, mask=None):
     """Eq. 4: mean over penetrating hand vertices of the min squared distance to the object.
 
-    A vertex ``p`` penetrates when ``(p - v) . n < 0`` for its closest object point ``v``
-    with outward normal ``n``. Shapes: hand (B, T, P, 3); object points/normals
-    (B, T, N, 3) or (B, N, 3); ``mask`` (B, T) bool for real (unpadded) frames. The mean
-    runs over every penetrating vertex of the batch; 0 when none penetrates.
+    A vertex ``p`` penetrates when it is behind the tangent planes ``(p - v) . n < 0`` of
+    its nearest object samples (:func:`inside_by_vote`; the paper's test with one closest
+    vertex misjudges many points near edges and thin parts of a 1024-point cloud).
+    Shapes: hand (B, T, P, 3); object points/normals (B, T, N, 3) or (B, N, 3); ``mask``
+    (B, T) bool for real (unpadded) frames. The mean runs over every penetrating vertex of
+    the batch; 0 when none penetrates.
     """
-    near, nrm = _nearest_on_object(hand_verts, obj_points, obj_normals)
+    near, _ = _nearest_on_object(hand_verts, obj_points, obj_normals)
     diff = hand_verts - near
-    inside = ((diff * nrm).sum(-1) < 0).to(hand_verts.dtype) * _frame_mask(mask, hand_verts)
+    inside = inside_by_vote(hand_verts, obj_points, obj_normals).to(hand_verts.dtype)
+    inside = inside * _frame_mask(mask, hand_verts)
     sq = (diff * diff).sum(-1)
     return (sq * inside).sum() / inside.sum().clamp_min(1.0)
 

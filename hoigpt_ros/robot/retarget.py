@@ -351,6 +351,11 @@ class WorldFitOptions:
     pull_band_m: float = 0.015  # gaps to the object closed where the labels say contact (m)
     separation_passes: int = 3  # spread-then-unpenetrate passes over the tip targets
     clearance_weight: float = 3.0  # finger-finger clearance residuals vs fingertip ones
+    resolve_iterations: int = 6  # collision-resolution passes on joints and base offset
+    object_depth_goal_m: float = 0.002  # proxy spheres pressed deeper are pushed out (m)
+    self_gap_goal_m: float = 0.002  # clearance sought between spheres of two fingers (m)
+    resolve_damping: float = 1e-4  # Levenberg term of the resolution steps
+    resolve_offset_damping: float = 1e-3  # ... on the base offset (joints move first)
 
 
 @dataclass
@@ -719,6 +724,196 @@ def _contact_pull(hand: RobotHand, q: np.ndarray, rot_w: np.ndarray, pos_w: np.n
     return pull
 
 
+# Collision resolution on the robot's own collision proxy. The fingertip targets and the
+# finger-finger clearance act on bone lines; the pushes above move the base only. Where a
+# hand wraps an object (or pinches it) the robot's longer fingers still pass through it
+# or through each other, and no base translation can fix both sides. So, at the frames
+# where some proxy sphere is too deep in the object, the table or another finger, damped
+# Gauss-Newton steps on the joints *and* the base offset move exactly those spheres out.
+@dataclass
+class ProxyLayout:
+    """Per-hand constants of the proxy: joint ancestry, finger pairs that may collide."""
+
+    ancestry: np.ndarray  # (P, n_all) 1 where a moving joint moves the sphere's link
+    pair_a: np.ndarray  # (Q,) sphere index of each cross-finger pair
+    pair_b: np.ndarray  # (Q,)
+
+
+def _finger_of_links(hand: RobotHand) -> Dict[str, str]:
+    """Link -> the first link below the root on its branch (its finger; root -> '')."""
+    parent = {j.child: j.parent for j in hand.kinematics.model.joints}
+    root = hand.kinematics.model.root
+    out = {root: ""}
+    for link in parent:
+        top = link
+        while parent.get(top, root) != root:
+            top = parent[top]
+        out[link] = top
+    return out
+
+
+@functools.lru_cache(maxsize=32)
+def _proxy_layout_cached(urdf_path: str, yaml_path: str, side: str) -> ProxyLayout:
+    hand = load_hand(yaml_path, side)
+    kin = hand.kinematics
+    proxy = collision_proxy(urdf_path)
+    moving = {n: i for i, n in enumerate(kin.all_joint_names)}
+    ancestry = np.zeros((len(proxy.links), len(moving)))
+    for p, link in enumerate(proxy.links):
+        ancestry[p, [moving[j] for j in kin.ancestors(link)]] = 1.0
+    finger = _finger_of_links(hand)
+    owner = np.array([finger.get(link, "") for link in proxy.links])
+    ia, ib = np.triu_indices(len(owner), 1)
+    keep = (owner[ia] != owner[ib]) & (owner[ia] != "") & (owner[ib] != "") \
+        & (proxy.radii[ia] > 0) & (proxy.radii[ib] > 0)
+    ia, ib = ia[keep], ib[keep]
+    # Link pairs already touching at the zero pose are structural (the gate excludes them).
+    centers, radii = proxy_points(hand, hand.clip(np.zeros(hand.num_joints))[None])
+    gap = np.linalg.norm(centers[0, ia] - centers[0, ib], axis=-1) - radii[ia] - radii[ib]
+    links = np.array(proxy.links)
+    touching = {(a, b) for a, b in zip(links[ia][gap < 0], links[ib][gap < 0])}
+    keep = np.array([(a, b) not in touching and (b, a) not in touching
+                     for a, b in zip(links[ia], links[ib])], dtype=bool)
+    return ProxyLayout(ancestry, ia[keep], ib[keep])
+
+
+def proxy_jacobian(hand: RobotHand, q: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Proxy sphere centres (T, P, 3) and their Jacobians (T, P, 3, J), base frame."""
+    kin = hand.kinematics
+    proxy = collision_proxy(hand.urdf_path)
+    layout = _proxy_layout_cached(hand.urdf_path, hand.yaml_path, hand.side)
+    frames = kin.forward(q)
+    rot = np.stack([frames[n][:, :3, :3] for n in proxy.links], axis=1)
+    trans = np.stack([frames[n][:, :3, 3] for n in proxy.links], axis=1)
+    centers = np.einsum("tpij,pj->tpi", rot, proxy.centers) + trans
+    joints = [kin.model.joint(n) for n in kin.all_joint_names]
+    jframes = np.stack([frames["@" + j.name] for j in joints], axis=1)  # (T, n_all, 4, 4)
+    axes = np.einsum("tnij,nj->tni", jframes[..., :3, :3], np.stack([j.axis for j in joints]))
+    lever = centers[:, :, None] - jframes[:, None, :, :3, 3]  # (T, P, n_all, 3)
+    cols = np.cross(np.broadcast_to(axes[:, None], lever.shape), lever)
+    prismatic = np.array([j.kind == "prismatic" for j in joints])
+    cols[:, :, prismatic] = axes[:, None, prismatic]
+    cols = cols * layout.ancestry[None, :, :, None]
+    return centers, np.einsum("tpni,nj->tpij", cols, kin.coupling)
+
+
+def _violations(hand: RobotHand, q: np.ndarray, world: np.ndarray, rot_w: np.ndarray,
+                obj: Any, obj_feats: Optional[np.ndarray], opts: WorldFitOptions
+                ) -> Tuple[np.ndarray, ...]:
+    """Object/table (T, P) and self (T, Q) excess depths, and the object normals (T, P, 3)."""
+    proxy = collision_proxy(hand.urdf_path)
+    layout = _proxy_layout_cached(hand.urdf_path, hand.yaml_path, hand.side)
+    radii = proxy.radii
+    obj_excess = np.full(world.shape[:2], -np.inf)
+    normal = np.zeros(world.shape)
+    if obj is not None and obj_feats is not None:
+        reach = float(radii.max(initial=0.0)) + 0.01
+        sd, normal = proxy_signed_distance(obj, world, obj_feats, reach)
+        obj_excess = radii - sd - opts.object_depth_goal_m
+    table_excess = radii - world[..., 2] - opts.object_depth_goal_m
+    centers = np.einsum("tji,tpj->tpi", rot_w, world)  # any rotated frame: distances only
+    dist = np.linalg.norm(centers[:, layout.pair_a] - centers[:, layout.pair_b], axis=-1)
+    self_excess = radii[layout.pair_a] + radii[layout.pair_b] + opts.self_gap_goal_m - dist
+    return obj_excess, table_excess, self_excess, normal
+
+
+def _resolution_step(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.ndarray,
+                     excess: Tuple[np.ndarray, ...],
+                     opts: WorldFitOptions) -> Tuple[np.ndarray, np.ndarray]:
+    """One damped Gauss-Newton step (on frames ``q``/``d`` given) out of the excesses."""
+    obj_excess, table_excess, self_excess, normal = excess
+    layout = _proxy_layout_cached(hand.urdf_path, hand.yaml_path, hand.side)
+    count, joints = q.shape
+    free = np.array([n not in hand.hold_joints for n in hand.joint_names], dtype=float)
+    centers, jac = proxy_jacobian(hand, q)
+    full = np.concatenate([jac * free, np.broadcast_to(np.eye(3), jac.shape[:2] + (3, 3))],
+                          axis=-1)  # (T, P, 3, J + 3): d(centre)/d[q, d], base frame
+    up = np.einsum("tji,j->ti", rot_w, np.array([0.0, 0.0, 1.0]))
+    hess = np.zeros((count, joints + 3, joints + 3))
+    grad = np.zeros((count, joints + 3))
+    for depth_excess, direction in ((obj_excess, np.einsum("tji,tpj->tpi", rot_w, normal)),
+                                    (table_excess, np.broadcast_to(up[:, None],
+                                                                   centers.shape))):
+        t, p = np.nonzero(depth_excess > 0)
+        rows = np.einsum("ki,kij->kj", direction[t, p], full[t, p])
+        _accumulate(hess, grad, t, rows, depth_excess[t, p])
+    t, k = np.nonzero(self_excess > 0)
+    a, b = layout.pair_a[k], layout.pair_b[k]
+    diff = centers[t, a] - centers[t, b]
+    unit = diff / np.linalg.norm(diff, axis=-1).clip(1e-9)[:, None]
+    rows = np.einsum("ki,kij->kj", unit, full[t, a] - full[t, b])
+    _accumulate(hess, grad, t, rows, self_excess[t, k])
+    hess += np.diag(np.r_[np.full(joints, opts.resolve_damping),
+                          np.full(3, opts.resolve_offset_damping)])
+    step = np.linalg.solve(hess, grad[..., None])[..., 0]
+    q = hand.clip(q + np.clip(step[:, :joints] * free, -opts.max_step, opts.max_step))
+    return q, d + np.clip(step[:, joints:], -opts.max_offset_step, opts.max_offset_step)
+
+
+def _accumulate(hess: np.ndarray, grad: np.ndarray, frames: np.ndarray, rows: np.ndarray,
+                residual: np.ndarray) -> None:
+    """Add Gauss-Newton terms of residual rows (K, N) belonging to ``frames`` (K,)."""
+    np.add.at(hess, frames, rows[:, :, None] * rows[:, None, :])
+    np.add.at(grad, frames, rows * residual[:, None])
+
+
+def resolve_collisions(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.ndarray,
+                       pos_w: np.ndarray, obj: Any = None,
+                       obj_feats: Optional[np.ndarray] = None,
+                       options: Optional[WorldFitOptions] = None
+                       ) -> Tuple[np.ndarray, np.ndarray]:
+    """Joints (T, J) and base offsets (T, 3, wrist frame) with the proxy out of collisions.
+
+    Only frames where a proxy sphere is deeper than ``object_depth_goal_m`` in the object
+    or the table, or two fingers' spheres are closer than ``self_gap_goal_m``, change.
+    The midpoints between frames are checked too (a player interpolates the plan, and a
+    fast hand can pass through a small object between two clear frames): a step that
+    clears a midpoint is applied to both of its frames.
+    """
+    opts = options or WorldFitOptions()
+    q, d = q.copy(), d.copy()
+    feats = None if obj_feats is None else np.asarray(obj_feats, dtype=np.float64)
+    for _ in range(opts.resolve_iterations):
+        states = _with_midpoints(q, d, rot_w, pos_w, feats)
+        centers, _ = proxy_points(hand, states[0])
+        world = np.einsum("tij,tpj->tpi", states[2], centers + states[1][:, None]) \
+            + states[3][:, None]
+        excess = _violations(hand, states[0], world, states[2], obj, states[4], opts)
+        bad = np.flatnonzero(np.max([np.max(e, axis=1, initial=-np.inf) for e in excess[:3]],
+                                    axis=0) > 0)
+        if bad.size == 0:
+            break
+        q_new, d_new = _resolution_step(hand, states[0][bad], states[1][bad],
+                                        states[2][bad], tuple(e[bad] for e in excess), opts)
+        dq, dd = q_new - states[0][bad], d_new - states[1][bad]
+        count = q.shape[0]
+        step_q, step_d, votes = np.zeros_like(q), np.zeros_like(d), np.zeros(count)
+        mid = bad >= count
+        for shift in (0, 1):  # midpoint k lies between frames k and k + 1
+            idx = np.where(mid, bad - count + shift, bad)
+            use = mid | (shift == 0)
+            np.add.at(step_q, idx[use], dq[use])
+            np.add.at(step_d, idx[use], dd[use])
+            np.add.at(votes, idx[use], 1.0)
+        # A frame gets the mean of its own step and those of its neighbouring midpoints.
+        step_q, step_d = (x / votes.clip(1.0)[:, None] for x in (step_q, step_d))
+        q = hand.clip(q + np.clip(step_q, -opts.max_step, opts.max_step))
+        d = d + np.clip(step_d, -opts.max_offset_step, opts.max_offset_step)
+    return q, d
+
+
+def _with_midpoints(q: np.ndarray, d: np.ndarray, rot_w: np.ndarray, pos_w: np.ndarray,
+                    feats: Optional[np.ndarray]) -> Tuple[Any, ...]:
+    """Frames then the T - 1 midpoints between them: q, d, rot_w, pos_w, object features.
+
+    Midpoint rotations are the earlier frame's (the check needs only nearby points) and
+    object features are averaged (``rotation_6d_to_matrix`` re-orthonormalises).
+    """
+    def mid(x: Optional[np.ndarray]) -> Optional[np.ndarray]:
+        return None if x is None else np.concatenate([x, 0.5 * (x[:-1] + x[1:])])
+
+    return mid(q), mid(d), np.concatenate([rot_w, rot_w[:-1]]), mid(pos_w), mid(feats)
+
 def fit_in_world(hand: RobotHand, q_shape: np.ndarray, keypoints_world: np.ndarray,
                  wrist_transforms: np.ndarray, obj: Any = None,
                  obj_feats: Optional[np.ndarray] = None,
@@ -852,6 +1047,24 @@ def _wrist_poses(wrist_poses: Optional[np.ndarray], count: int) -> np.ndarray:
     return poses
 
 
+def _resolved(hand: RobotHand, q: np.ndarray, fit: Dict[str, np.ndarray],
+              wrist_transforms: np.ndarray, obj: Any, obj_feats: np.ndarray,
+              options: Optional[WorldFitOptions], fps: float
+              ) -> Tuple[np.ndarray, np.ndarray]:
+    """Filtered joints and base transforms with the proxy's collisions resolved.
+
+    Runs after the filters (which would otherwise blur the per-frame corrections back into
+    the object); the velocity bound is applied again, then a last resolution pass.
+    """
+    rot_w, pos_w = wrist_transforms[:, :3, :3], wrist_transforms[:, :3, 3]
+    q, d = resolve_collisions(hand, q, fit["base_offset"], rot_w, pos_w, obj, obj_feats,
+                              options)
+    q = bound_velocity(q, VELOCITY_MARGIN * hand.velocity_limit, 1.0 / fps)
+    base = wrist_transforms.copy()
+    base[:, :3, 3] = pos_w + np.einsum("tij,tj->ti", rot_w, d)
+    return q, base
+
+
 def _hand_for_side(hand: Union[str, RobotHand], side: str) -> RobotHand:
     if isinstance(hand, RobotHand):
         return hand if hand.side == side else load_hand(hand.yaml_path, side)
@@ -897,6 +1110,9 @@ def retarget_sequence(seq: HOISequence, hand: Union[str, RobotHand], side: str =
                            np.asarray(seq.object, dtype=np.float64), options,
                            np.asarray(seq.contact, dtype=bool)[:, 0 if one == "left" else 1])
         q = _filtered(robot, fit["q"], fps)
+        q, fit["base_transforms"] = _resolved(robot, q, fit, transforms, obj,
+                                              np.asarray(seq.object, dtype=np.float64),
+                                              options, fps)
         errors = world_fingertip_errors(robot, q, fit["base_transforms"], fit["tip_targets"])
         meta = {"frame": "world_fit", "object_aware": obj is not None,
                 "base_offset_mean_m": float(np.linalg.norm(fit["base_offset"], axis=1).mean()),

@@ -19,7 +19,7 @@ def test_sequence_message_roundtrip_exact_to_float32(rng):
     for name in ("left", "right", "object"):
         a, b = getattr(seq, name), getattr(back, name)
         assert a.dtype == b.dtype == np.float32
-        assert np.abs(a - b).max() <= 2e-6, name
+        assert np.abs(a - b).max() <= 3e-7, name  # ~2 float32 ulps at |x| ~ 1
     np.testing.assert_array_equal(back.contact, seq.contact)
     np.testing.assert_allclose(back.time, seq.time, atol=1e-9)
     assert back.captions == seq.captions and back.meta["object_spec"] == seq.meta["object_spec"]

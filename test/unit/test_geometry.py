@@ -239,3 +239,23 @@ def test_transform_object_points_matches_numpy_and_articulation():
     assert agree.mean() > 0.98
     world.sum().backward()
     assert torch.isfinite(feat_t.grad).all() and feat_t.grad[0, 1, 9] != 0
+
+
+def test_inside_vote_agrees_with_exact_sdf_on_a_thin_object():
+    """A 1024-point cloud of a phone-thin box: one nearest sample misjudges points near
+    its edges (the paper's test); the vote of several agrees with the exact SDF."""
+    phone = objlib.get_object("phone")
+    pts, nrm = phone.sample_surface(1024, seed=0)
+    lo, hi = phone.bounding_box()
+    rng = np.random.default_rng(3)
+    query = rng.uniform(lo - 0.05, hi + 0.05, size=(4000, 3))
+    sd = phone.signed_distance(query)[0]
+    as_t = [torch.as_tensor(a, dtype=torch.float64) for a in (query, pts, nrm)]
+    vote = G.inside_by_vote(as_t[0][None, None], as_t[1][None], as_t[2][None])[0, 0].numpy()
+    near, n1 = G._nearest_on_object(as_t[0][None, None], as_t[1][None], as_t[2][None])
+    single = (((as_t[0][None, None] - near) * n1).sum(-1) < 0)[0, 0].numpy()
+    far_out = sd > 0.01
+    assert (vote & far_out).sum() == 0
+    assert (single & far_out).sum() > 0  # the single-sample test is fooled here
+    deep_in = sd < -0.002
+    assert deep_in.sum() > 10 and vote[deep_in].mean() > 0.9

@@ -265,7 +265,9 @@ def test_train_cli_on_a_corpus_directory(tmp_path):
                  "--out", out, "--max-steps", "2", "--no-progress"])
     assert code == 0
     model, _, doc = load_model_dir(out)
-    assert doc["meta"]["step"] == 2 and doc["meta"]["data"] == corpus
+    # the model directory names the corpus by its manifest, never by this machine's path
+    assert doc["meta"]["step"] == 2 and "sequences (corpus)" in doc["meta"]["data"]
+    assert str(tmp_path) not in doc["meta"]["data"]
     assert model.config.width == 32
     code = main(["eval", "tokenizer", "--runs", out, "--data", corpus, "--split", "test",
                  "--iv-stride", "32"])
