@@ -35,10 +35,14 @@ from hoigpt_ros.core.geometry import signed_distance_world  # noqa: E402
 from hoigpt_ros.core.sequence import HOISequence  # noqa: E402
 from hoigpt_ros.robot import verification as ver  # noqa: E402
 from hoigpt_ros.robot.hands import load_hand  # noqa: E402
-from hoigpt_ros.robot.retarget import (RetargetResult, retarget_sequence,  # noqa: E402
-                                       sequence_object)
+from hoigpt_ros.robot.retarget import (RetargetResult, _sequence_fk,  # noqa: E402
+                                       retarget_sequence, sequence_object)
 
 PASS_TARGET, DETECT_TARGET = 0.9, 1.0
+# A human keypoint (on the bone axis) this far inside the object or below the table puts
+# the skin about the gate's 15 mm (object) / 10 mm (table) deep: the ground truth itself
+# is not physical there, whatever the retargeter does.
+GT_OBJECT_DEPTH_M, GT_TABLE_DEPTH_M = 0.007, 0.002
 Plan = Dict[str, RetargetResult]
 PENETRATION = ("object_penetration_max", "object_penetration_mean",
                "penetration_frame_fraction")
@@ -64,6 +68,30 @@ def touching_sides(seq: HOISequence) -> str:
     if used.all():
         return "both"
     return "left" if used[0] else "right"
+
+
+def ground_truth_penetration(seq: HOISequence) -> Dict[str, float]:
+    """Deepest human keypoint (either hand) inside the object and below the table (m, >= 0).
+
+    Measures the corpus sequence itself, not the plan: a refusal on a sequence whose human
+    hand already passes through the object or the table is a ground-truth defect.
+    """
+    obj = sequence_object(seq)
+    inside = below = 0.0
+    for side in ("left", "right"):
+        keypoints = np.asarray(_sequence_fk(seq, side).keypoints)
+        below = max(below, float(-keypoints[..., 2].min()))
+        if obj is not None:
+            sd = signed_distance_world(obj, keypoints, np.asarray(seq.object, dtype=float))[0]
+            inside = max(inside, float(-np.asarray(sd).min()))
+    return {"object": max(inside, 0.0), "table": max(below, 0.0)}
+
+
+def ground_truth_defect(depths: Dict[str, float], failed: Sequence[str]) -> bool:
+    """Say whether the human ground truth itself fails like the plan (object or table)."""
+    through_object = depths["object"] > GT_OBJECT_DEPTH_M and bool(set(failed) & set(PENETRATION))
+    through_table = depths["table"] > GT_TABLE_DEPTH_M and "table_penetration_max" in failed
+    return through_object or through_table
 
 
 # --------------------------------------------------------------------------- planted
@@ -210,7 +238,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     seqs = corpus_sequences(args.corpus, args.num, args.seed)
     print(f"{len(seqs)} corpus sequences, hand {args.hand}, seed {args.seed}")
     plans, reports = [], []
-    retarget_s = 0.0
+    retarget_s, gt_defects = 0.0, 0
     for seq in seqs:
         t0 = time.perf_counter()
         plan = retarget_sequence(seq, args.hand, touching_sides(seq))
@@ -218,12 +246,20 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         report = ver.verify_plan(plan, seq, args.hand, args.config)
         plans.append(plan)
         reports.append(report)
-        if args.verbose and not report.passed:
-            print(f"  refused {seq.meta.get('id', '?')}: {report.reason()}")
+        if not report.passed:
+            gt = ground_truth_penetration(seq)
+            gt_defects += ground_truth_defect(gt, [c.name for c in report.failures])
+            if args.verbose:
+                print(f"  refused {seq.meta.get('id', '?')}: {report.reason()} | human "
+                      f"keypoints {gt['object'] * 1e3:.1f} mm inside the object, "
+                      f"{gt['table'] * 1e3:.1f} mm below the table")
     passed = sum(r.passed for r in reports)
     rate = passed / max(len(reports), 1)
     print(f"\ngood plans: {passed}/{len(reports)} pass = {rate:.1%} "
           f"(target >= {PASS_TARGET:.0%}); retargeting {retarget_s:.1f} s total")
+    print(f"refusals for object/table penetration whose human ground truth is itself through "
+          f"the object (> {GT_OBJECT_DEPTH_M * 1e3:.0f} mm) / the table "
+          f"(> {GT_TABLE_DEPTH_M * 1e3:.0f} mm): {gt_defects}/{len(reports) - passed}")
     print(failure_table(reports))
     print("free-replay tracking on good plans (report-only):")
     print(tracking_summary(reports))

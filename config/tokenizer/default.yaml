@@ -25,9 +25,12 @@ loss:
   recon_object: 1.0
   velocity: 0.5
   commit: 0.02
-  penetration: 0.1           # lambda, on squared cm
-  contact_approach: 0.1      # beta, on cm
-  contact_region: 0.1        # gamma
+  # lambda, beta, gamma on cm-scale terms; 0.1 made the geometric terms ~75% of the loss
+  # and hand reconstruction 5x worse within 250 steps (default run, step 1000 -> 1250),
+  # 0.01 keeps them a minority of the loss.
+  penetration: 0.01          # lambda, on squared cm
+  contact_approach: 0.01     # beta, on cm
+  contact_region: 0.01       # gamma
   approach_threshold_m: 0.02 # phi
   contact_threshold_m: 0.005 # tau
   geo_frames: 4              # frames per window for the geometric terms

@@ -6,6 +6,11 @@ name: short
 description: HOI-decomposed VQ-VAE with geometric losses (short schedule)
 loss:
   geo_start_step: 150
+  # The weights the one-session ablation suite was run with (kept explicit so the suite
+  # stays comparable when default.yaml changes).
+  penetration: 0.1
+  contact_approach: 0.1
+  contact_region: 0.1
 train:
   steps: 400
   batch_size: 32

@@ -130,7 +130,7 @@ def _nearest_index(points: "torch.Tensor", cloud: "torch.Tensor") -> "torch.Tens
 
 
 def _knn_index(points: "torch.Tensor", cloud: "torch.Tensor", k: int) -> "torch.Tensor":
-    """Indices (B, K, k) of the ``k`` nearest cloud points (B, N, 3), in blocks, no autograd."""
+    """Return indices (B, K, k) of the ``k`` nearest cloud points (B, N, 3), in blocks."""
     b, n = points.shape[0], cloud.shape[1]
     k = min(k, n)
     step = max(1, _NN_BLOCK // max(1, b * n))

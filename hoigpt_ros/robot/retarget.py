@@ -777,24 +777,31 @@ def _proxy_layout_cached(urdf_path: str, yaml_path: str, side: str) -> ProxyLayo
     return ProxyLayout(ancestry, ia[keep], ib[keep])
 
 
-def proxy_jacobian(hand: RobotHand, q: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    """Proxy sphere centres (T, P, 3) and their Jacobians (T, P, 3, J), base frame."""
+def _joint_axes(hand: RobotHand, q: np.ndarray) -> Tuple[Dict[str, np.ndarray], ...]:
+    """FK frames, and every moving joint's world axis and origin (T, n_all, 3) at ``q``."""
     kin = hand.kinematics
-    proxy = collision_proxy(hand.urdf_path)
-    layout = _proxy_layout_cached(hand.urdf_path, hand.yaml_path, hand.side)
     frames = kin.forward(q)
-    rot = np.stack([frames[n][:, :3, :3] for n in proxy.links], axis=1)
-    trans = np.stack([frames[n][:, :3, 3] for n in proxy.links], axis=1)
-    centers = np.einsum("tpij,pj->tpi", rot, proxy.centers) + trans
     joints = [kin.model.joint(n) for n in kin.all_joint_names]
     jframes = np.stack([frames["@" + j.name] for j in joints], axis=1)  # (T, n_all, 4, 4)
     axes = np.einsum("tnij,nj->tni", jframes[..., :3, :3], np.stack([j.axis for j in joints]))
-    lever = centers[:, :, None] - jframes[:, None, :, :3, 3]  # (T, P, n_all, 3)
-    cols = np.cross(np.broadcast_to(axes[:, None], lever.shape), lever)
-    prismatic = np.array([j.kind == "prismatic" for j in joints])
-    cols[:, :, prismatic] = axes[:, None, prismatic]
-    cols = cols * layout.ancestry[None, :, :, None]
-    return centers, np.einsum("tpni,nj->tpij", cols, kin.coupling)
+    return frames, axes, jframes[..., :3, 3]
+
+
+def point_jacobian(hand: RobotHand, axes: np.ndarray, origins: np.ndarray,
+                   centers: np.ndarray, spheres: np.ndarray) -> np.ndarray:
+    """Jacobians (K, 3, J) of proxy sphere centres (K, 3) w.r.t. the actuated joints.
+
+    ``axes``/``origins`` (K, n_all, 3) are the joint axes and origins of each row's frame
+    (:func:`_joint_axes`), ``spheres`` (K,) the proxy index of each centre.
+    """
+    kin = hand.kinematics
+    layout = _proxy_layout_cached(hand.urdf_path, hand.yaml_path, hand.side)
+    cols = np.cross(axes, centers[:, None] - origins)  # (K, n_all, 3)
+    prismatic = np.array([kin.model.joint(n).kind == "prismatic"
+                          for n in kin.all_joint_names])
+    cols[:, prismatic] = axes[:, prismatic]
+    cols = cols * layout.ancestry[spheres][..., None]
+    return np.einsum("kni,nj->kij", cols, kin.coupling)
 
 
 def _violations(hand: RobotHand, q: np.ndarray, world: np.ndarray, rot_w: np.ndarray,
@@ -811,8 +818,16 @@ def _violations(hand: RobotHand, q: np.ndarray, world: np.ndarray, rot_w: np.nda
         sd, normal = proxy_signed_distance(obj, world, obj_feats, reach)
         obj_excess = radii - sd - opts.object_depth_goal_m
     table_excess = radii - world[..., 2] - opts.object_depth_goal_m
-    centers = np.einsum("tji,tpj->tpi", rot_w, world)  # any rotated frame: distances only
-    dist = np.linalg.norm(centers[:, layout.pair_a] - centers[:, layout.pair_b], axis=-1)
+    # |a - b|^2 = |a|^2 + |b|^2 - 2 a.b over the finger spheres: one batched matrix product
+    # instead of gathering (T, Q, 3) differences (Q is thousands of pairs).
+    used, local = np.unique(np.r_[layout.pair_a, layout.pair_b], return_inverse=True)
+    pts = world[:, used] - world[:, used].mean(axis=1, keepdims=True)
+    sq_norm = np.einsum("tpi,tpi->tp", pts, pts)
+    gram = pts @ pts.transpose(0, 2, 1)
+    la, lb = local[:len(layout.pair_a)], local[len(layout.pair_a):]
+    flat = la * len(used) + lb
+    sq = sq_norm[:, la] + sq_norm[:, lb] - 2.0 * gram.reshape(len(world), -1)[:, flat]
+    dist = np.sqrt(np.clip(sq, 0.0, None))
     self_excess = radii[layout.pair_a] + radii[layout.pair_b] + opts.self_gap_goal_m - dist
     return obj_excess, table_excess, self_excess, normal
 
@@ -823,38 +838,48 @@ def _resolution_step(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.nd
     """One damped Gauss-Newton step (on frames ``q``/``d`` given) out of the excesses."""
     obj_excess, table_excess, self_excess, normal = excess
     layout = _proxy_layout_cached(hand.urdf_path, hand.yaml_path, hand.side)
+    proxy = collision_proxy(hand.urdf_path)
     count, joints = q.shape
     free = np.array([n not in hand.hold_joints for n in hand.joint_names], dtype=float)
-    centers, jac = proxy_jacobian(hand, q)
-    full = np.concatenate([jac * free, np.broadcast_to(np.eye(3), jac.shape[:2] + (3, 3))],
-                          axis=-1)  # (T, P, 3, J + 3): d(centre)/d[q, d], base frame
+    frames, axes, origins = _joint_axes(hand, q)
+    rot = np.stack([frames[n][:, :3, :3] for n in proxy.links], axis=1)
+    trans = np.stack([frames[n][:, :3, 3] for n in proxy.links], axis=1)
+    centers = np.einsum("tpij,pj->tpi", rot, proxy.centers) + trans
+
+    def rows_of(t: np.ndarray, p: np.ndarray, direction: np.ndarray,
+                with_offset: bool) -> np.ndarray:
+        jac = point_jacobian(hand, axes[t], origins[t], centers[t, p], p) * free
+        rows = np.einsum("ki,kij->kj", direction, jac)
+        return np.concatenate([rows, direction * float(with_offset)], axis=1)
+
     up = np.einsum("tji,j->ti", rot_w, np.array([0.0, 0.0, 1.0]))
-    hess = np.zeros((count, joints + 3, joints + 3))
-    grad = np.zeros((count, joints + 3))
-    for depth_excess, direction in ((obj_excess, np.einsum("tji,tpj->tpi", rot_w, normal)),
-                                    (table_excess, np.broadcast_to(up[:, None],
-                                                                   centers.shape))):
+    terms = []
+    for depth_excess, direction in ((obj_excess, None), (table_excess, up)):
         t, p = np.nonzero(depth_excess > 0)
-        rows = np.einsum("ki,kij->kj", direction[t, p], full[t, p])
-        _accumulate(hess, grad, t, rows, depth_excess[t, p])
+        local = (np.einsum("kji,kj->ki", rot_w[t], normal[t, p]) if direction is None
+                 else direction[t])
+        terms.append((t, rows_of(t, p, local, True), depth_excess[t, p]))
     t, k = np.nonzero(self_excess > 0)
     a, b = layout.pair_a[k], layout.pair_b[k]
     diff = centers[t, a] - centers[t, b]
     unit = diff / np.linalg.norm(diff, axis=-1).clip(1e-9)[:, None]
-    rows = np.einsum("ki,kij->kj", unit, full[t, a] - full[t, b])
-    _accumulate(hess, grad, t, rows, self_excess[t, k])
-    hess += np.diag(np.r_[np.full(joints, opts.resolve_damping),
-                          np.full(3, opts.resolve_offset_damping)])
+    terms.append((t, rows_of(t, a, unit, False) - rows_of(t, b, unit, False),
+                  self_excess[t, k]))
+    t = np.concatenate([x[0] for x in terms])
+    order = np.argsort(t, kind="stable")
+    rows = np.concatenate([x[1] for x in terms])[order]
+    res = np.concatenate([x[2] for x in terms])[order]
+    t = t[order]
+    hess = np.tile(np.diag(np.r_[np.full(joints, opts.resolve_damping),
+                                 np.full(3, opts.resolve_offset_damping)]), (count, 1, 1))
+    grad = np.zeros((count, joints + 3))
+    if t.size:  # rows sorted by frame: per-frame sums are contiguous segments
+        hit, starts = np.unique(t, return_index=True)
+        hess[hit] += np.add.reduceat(rows[:, :, None] * rows[:, None, :], starts, axis=0)
+        grad[hit] = np.add.reduceat(rows * res[:, None], starts, axis=0)
     step = np.linalg.solve(hess, grad[..., None])[..., 0]
     q = hand.clip(q + np.clip(step[:, :joints] * free, -opts.max_step, opts.max_step))
     return q, d + np.clip(step[:, joints:], -opts.max_offset_step, opts.max_offset_step)
-
-
-def _accumulate(hess: np.ndarray, grad: np.ndarray, frames: np.ndarray, rows: np.ndarray,
-                residual: np.ndarray) -> None:
-    """Add Gauss-Newton terms of residual rows (K, N) belonging to ``frames`` (K,)."""
-    np.add.at(hess, frames, rows[:, :, None] * rows[:, None, :])
-    np.add.at(grad, frames, rows * residual[:, None])
 
 
 def resolve_collisions(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.ndarray,
@@ -873,20 +898,24 @@ def resolve_collisions(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.
     opts = options or WorldFitOptions()
     q, d = q.copy(), d.copy()
     feats = None if obj_feats is None else np.asarray(obj_feats, dtype=np.float64)
+    count = q.shape[0]
+    check = np.arange(2 * count - 1)  # states to test: all at first, then those that moved
     for _ in range(opts.resolve_iterations):
-        states = _with_midpoints(q, d, rot_w, pos_w, feats)
+        states = [None if x is None else x[check]
+                  for x in _with_midpoints(q, d, rot_w, pos_w, feats)]
         centers, _ = proxy_points(hand, states[0])
         world = np.einsum("tij,tpj->tpi", states[2], centers + states[1][:, None]) \
             + states[3][:, None]
         excess = _violations(hand, states[0], world, states[2], obj, states[4], opts)
-        bad = np.flatnonzero(np.max([np.max(e, axis=1, initial=-np.inf) for e in excess[:3]],
+        hit = np.flatnonzero(np.max([np.max(e, axis=1, initial=-np.inf) for e in excess[:3]],
                                     axis=0) > 0)
-        if bad.size == 0:
+        if hit.size == 0:
             break
-        q_new, d_new = _resolution_step(hand, states[0][bad], states[1][bad],
-                                        states[2][bad], tuple(e[bad] for e in excess), opts)
-        dq, dd = q_new - states[0][bad], d_new - states[1][bad]
-        count = q.shape[0]
+        bad = check[hit]
+        q_new, d_new = _resolution_step(hand, states[0][hit], states[1][hit],
+                                        states[2][hit], tuple(e[hit] for e in excess), opts)
+        states = [x[hit] for x in states[:2]]
+        dq, dd = q_new - states[0], d_new - states[1]
         step_q, step_d, votes = np.zeros_like(q), np.zeros_like(d), np.zeros(count)
         mid = bad >= count
         for shift in (0, 1):  # midpoint k lies between frames k and k + 1
@@ -899,6 +928,9 @@ def resolve_collisions(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.
         step_q, step_d = (x / votes.clip(1.0)[:, None] for x in (step_q, step_d))
         q = hand.clip(q + np.clip(step_q, -opts.max_step, opts.max_step))
         d = d + np.clip(step_d, -opts.max_offset_step, opts.max_offset_step)
+        moved = np.flatnonzero(votes > 0)  # a moved frame and its two midpoints
+        check = np.unique(np.r_[moved, count + moved, count + moved - 1])
+        check = check[(check >= 0) & (check < 2 * count - 1) & (check != count - 1)]
     return q, d
 
 
@@ -913,6 +945,7 @@ def _with_midpoints(q: np.ndarray, d: np.ndarray, rot_w: np.ndarray, pos_w: np.n
         return None if x is None else np.concatenate([x, 0.5 * (x[:-1] + x[1:])])
 
     return mid(q), mid(d), np.concatenate([rot_w, rot_w[:-1]]), mid(pos_w), mid(feats)
+
 
 def fit_in_world(hand: RobotHand, q_shape: np.ndarray, keypoints_world: np.ndarray,
                  wrist_transforms: np.ndarray, obj: Any = None,
@@ -1051,10 +1084,10 @@ def _resolved(hand: RobotHand, q: np.ndarray, fit: Dict[str, np.ndarray],
               wrist_transforms: np.ndarray, obj: Any, obj_feats: np.ndarray,
               options: Optional[WorldFitOptions], fps: float
               ) -> Tuple[np.ndarray, np.ndarray]:
-    """Filtered joints and base transforms with the proxy's collisions resolved.
+    """Resolve the proxy's collisions of filtered joints; joints and base transforms.
 
     Runs after the filters (which would otherwise blur the per-frame corrections back into
-    the object); the velocity bound is applied again, then a last resolution pass.
+    the object); the velocity bound is applied again (it can undo part of a correction).
     """
     rot_w, pos_w = wrist_transforms[:, :3, :3], wrist_transforms[:, :3, 3]
     q, d = resolve_collisions(hand, q, fit["base_offset"], rot_w, pos_w, obj, obj_feats,

@@ -11,8 +11,9 @@ from hoigpt_ros.core.geometry import signed_distance_world
 from hoigpt_ros.data.procedural import CorpusConfig, generate_sequence
 from hoigpt_ros.robot.retarget import (DEFAULT_METHOD, METHODS, VELOCITY_MARGIN,
                                        RetargetResult, finger_radius, proxy_points,
-                                       proxy_signed_distance, retarget_keypoints,
-                                       retarget_sequence, separate_points,
+                                       proxy_signed_distance, resolve_collisions,
+                                       retarget_keypoints, retarget_sequence,
+                                       separate_points,
                                        sequence_keypoints, sequence_object)
 from hoigpt_ros.robot.retarget_bench import pick_default, synthetic_sequence
 
@@ -245,3 +246,27 @@ def test_separate_points_spreads_close_pairs_only():
     out = separate_points(pts, 0.03)
     assert np.linalg.norm(out[0, 0] - out[0, 1]) == pytest.approx(0.03)
     np.testing.assert_allclose(out[0, 2], pts[0, 2])
+
+
+def test_resolve_collisions_clears_object_overlap(grasp_sequence):
+    """A finger pressed 2 cm into the object is moved out of it, within the limits."""
+    hand = load_hand("allegro", "right")
+    obj, feats = sequence_object(grasp_sequence), grasp_sequence.object[:4].copy()
+    q = np.tile(hand.neutral(), (4, 1))
+    tip = hand.kinematics.link_positions(q, [hand.fingertip_links[0]])
+    rot, pos, d = np.tile(np.eye(3), (4, 1, 1)), np.zeros((4, 3)), np.zeros((4, 3))
+
+    def deepest(q_now, d_now):
+        centers, radii = proxy_points(hand, q_now)
+        world = centers + d_now[:, None]
+        return float((radii - proxy_signed_distance(obj, world, feats, 0.05)[0]).max())
+
+    # Lower the object onto the index tip (palm faces -z) until it is ~2 cm deep.
+    for drop in np.linspace(0.2, 0.0, 81):
+        feats[:, :3] = tip[:, 0] - np.array([0.0, 0.0, drop])
+        if deepest(q, d) > 0.02:
+            break
+    before = deepest(q, d)
+    q_out, d_out = resolve_collisions(hand, q, d, rot, pos, obj, feats)
+    assert 0.02 < before < 0.03 and deepest(q_out, d_out) < 0.005
+    assert (q_out >= hand.lower - 1e-9).all() and (q_out <= hand.upper + 1e-9).all()
