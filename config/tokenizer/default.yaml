@@ -38,6 +38,7 @@ loss:
   geo_hand_points: 256
   geo_start_step: 1000       # reconstruction first, then the geometric terms
   mask_prob: 0.1             # MAE-style zeroing of latent steps
+  translation: 10.0          # weight of the translation columns (3 of 99 / 3 of 10)
 train:
   steps: 4000
   batch_size: 64

@@ -11,6 +11,7 @@ loss:
   penetration: 0.1
   contact_approach: 0.1
   contact_region: 0.1
+  translation: 1.0
 train:
   steps: 400
   batch_size: 32

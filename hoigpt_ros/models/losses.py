@@ -52,6 +52,7 @@ class LossConfig:
     geo_hand_points: int = 256
     geo_start_step: int = 0
     mask_prob: float = 0.1
+    translation: float = 1.0  # weight of the 3 translation columns in the reconstruction
 
     @classmethod
     def from_dict(cls, data: Optional[Mapping[str, Any]]) -> "LossConfig":
@@ -88,16 +89,28 @@ def geometry_available() -> bool:
     return hasattr(hand, "hand_surface") and hasattr(geometry, "geometric_loss")
 
 
-def _smooth_l1_pair(pred: torch.Tensor, target: torch.Tensor, weight: torch.Tensor
-                    ) -> Tuple[torch.Tensor, torch.Tensor]:
-    """Masked smooth-L1 of values and of frame-to-frame velocities."""
+def _column_weights(dim: int, translation: float, like: torch.Tensor) -> torch.Tensor:
+    """Per-column weights: ``translation`` on the 3 translation columns, 1 elsewhere.
+
+    With uniform weights the wrist translation is 3 of 99 hand columns, so the loss barely
+    sees the error that dominates MPJPE.
+    """
+    cols = torch.ones(dim, dtype=like.dtype, device=like.device)
+    cols[:3] = translation
+    return cols
+
+
+def _smooth_l1_pair(pred: torch.Tensor, target: torch.Tensor, weight: torch.Tensor,
+                    translation: float = 1.0) -> Tuple[torch.Tensor, torch.Tensor]:
+    """Masked, column-weighted smooth-L1 of values and of frame-to-frame velocities."""
     w = weight[..., None]
-    rec = (F.smooth_l1_loss(pred, target, reduction="none") * w).sum()
-    rec = rec / (w.sum() * pred.shape[-1]).clamp_min(1.0)
+    cols = _column_weights(pred.shape[-1], translation, pred)
+    rec = (F.smooth_l1_loss(pred, target, reduction="none") * w * cols).sum()
+    rec = rec / (w.sum() * cols.sum()).clamp_min(1.0)
     wv = w[:, 1:] * w[:, :-1]
     vel = F.smooth_l1_loss(pred[:, 1:] - pred[:, :-1], target[:, 1:] - target[:, :-1],
                            reduction="none")
-    vel = (vel * wv).sum() / (wv.sum() * pred.shape[-1]).clamp_min(1.0)
+    vel = (vel * wv * cols).sum() / (wv.sum() * cols.sum()).clamp_min(1.0)
     return rec, vel
 
 
@@ -119,8 +132,8 @@ class TokenizerObjective(nn.Module):
         weight = mask.to(frames.dtype)
         hands_pred = torch.cat([out["left"], out["right"]], dim=0)
         rec_h, vel_h = _smooth_l1_pair(hands_pred, torch.cat([left, right], 0),
-                                       weight.repeat(2, 1))
-        rec_o, vel_o = _smooth_l1_pair(out["object"], obj, weight)
+                                       weight.repeat(2, 1), cfg.translation)
+        rec_o, vel_o = _smooth_l1_pair(out["object"], obj, weight, cfg.translation)
         commit = sum(out["commit"].values())
         parts = dict(recon_hand=rec_h, recon_object=rec_o, velocity=vel_h + vel_o,
                      commit=commit)

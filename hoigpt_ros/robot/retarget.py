@@ -820,6 +820,8 @@ def _violations(hand: RobotHand, q: np.ndarray, world: np.ndarray, rot_w: np.nda
     table_excess = radii - world[..., 2] - opts.object_depth_goal_m
     # |a - b|^2 = |a|^2 + |b|^2 - 2 a.b over the finger spheres: one batched matrix product
     # instead of gathering (T, Q, 3) differences (Q is thousands of pairs).
+    if len(layout.pair_a) == 0:  # no finger pairs can collide (e.g. a 1-DoF-finger hand)
+        return obj_excess, table_excess, np.zeros((len(world), 0)), normal
     used, local = np.unique(np.r_[layout.pair_a, layout.pair_b], return_inverse=True)
     pts = world[:, used] - world[:, used].mean(axis=1, keepdims=True)
     sq_norm = np.einsum("tpi,tpi->tp", pts, pts)
