@@ -66,6 +66,11 @@ def test_verified_plan_drives_the_simulated_hand(system):
     assert client.wait_for_server(timeout_sec=60.0), (system["logs"] / "plan.log").read_text()
     assert spin_until(node, executor, lambda: bool(system["states"]), 60.0), \
         (system["logs"] / "sim.log").read_text()
+    # The trajectory topic is volatile (a controller must never replay an old plan), so
+    # wait until discovery has matched the plan node's publisher and the hand's subscriber.
+    assert spin_until(node, executor, lambda: node.count_publishers("joint_trajectory") >= 1
+                      and node.count_subscribers("joint_trajectory") >= 1, 30.0)
+    spin_until(node, executor, lambda: False, 2.0)
     goal = ExecuteHOI.Goal(robot_hand="allegro", side="right",
                            sequence=conv.sequence_to_msg(curling_plan()))
     sent = client.send_goal_async(goal)
