@@ -23,9 +23,9 @@ loss:
   recon_object: 1.0
   velocity: 0.5
   commit: 0.02
-  penetration: 0.1
-  contact_approach: 0.1
-  contact_region: 0.1
+  penetration: 0.01
+  contact_approach: 0.01
+  contact_region: 0.01
   approach_threshold_m: 0.02
   contact_threshold_m: 0.005
   geo_frames: 4
@@ -33,6 +33,7 @@ loss:
   geo_hand_points: 256
   geo_start_step: 1000
   mask_prob: 0.1
+  translation: 10.0
 train:
   steps: 4000
   batch_size: 64
@@ -57,7 +58,7 @@ data:
     sequences: 64
     frames: 128
 meta:
-  step: 1000
-  status: running
+  step: 2406
+  status: paused
   world_size: 1
-  data: /work/runs/corpus_train
+  data: hoigpt-procedural 1.0 seed 1, 1500 sequences (corpus_train)
