@@ -54,3 +54,27 @@ def spin_until(node, executor, predicate: Callable[[], bool], timeout: float) ->
             return True
         executor.spin_once(timeout_sec=0.05)
     return predicate()
+
+
+class RosClient:
+    """rclpy in the test process on a private domain: one node and its executor."""
+
+    def __init__(self, name: str) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.domain = unique_domain_id()
+        os.environ["ROS_DOMAIN_ID"] = str(self.domain)
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        self.context = rclpy.context.Context()
+        rclpy.init(context=self.context, domain_id=self.domain)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def close(self) -> None:
+        """Destroy the node and shut this context down."""
+        import rclpy
+
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)

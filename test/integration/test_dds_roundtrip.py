@@ -9,7 +9,6 @@ rclpy = pytest.importorskip("rclpy", reason="rclpy missing: run `make setup`")
 pytest.importorskip("hoigpt_msgs", reason="hoigpt_msgs not built: run `make setup`")
 
 from rclpy.action import ActionClient  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
 from action_msgs.msg import GoalStatus  # noqa: E402
 
@@ -19,8 +18,7 @@ from hoigpt_msgs.srv import CaptionHOI  # noqa: E402
 from hoigpt_ros.core.sequence import rest_sequence  # noqa: E402
 from hoigpt_ros.nodes import conversions as conv  # noqa: E402
 
-from .ros_process import (spin_until, start_process, stop_process,  # noqa: E402
-                          unique_domain_id)
+from .ros_process import RosClient, spin_until, start_process, stop_process  # noqa: E402
 
 pytestmark = pytest.mark.integration
 PEER = os.path.join(os.path.dirname(__file__), "dds_peer.py")
@@ -29,21 +27,13 @@ PEER = os.path.join(os.path.dirname(__file__), "dds_peer.py")
 @pytest.fixture(scope="module")
 def ros(tmp_path_factory):
     """rclpy in this process and, optionally, the peer in another, on a private domain."""
-    domain = unique_domain_id()
-    os.environ["ROS_DOMAIN_ID"] = str(domain)
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    context = rclpy.context.Context()
-    rclpy.init(context=context, domain_id=domain)
-    node = rclpy.create_node("dds_test_client", context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    state = {"domain": domain, "node": node, "executor": executor,
+    client = RosClient("dds_test_client")
+    state = {"domain": client.domain, "node": client.node, "executor": client.executor,
              "log": str(tmp_path_factory.mktemp("peer") / "peer.log"), "proc": None}
     yield state
     if state["proc"] is not None:
         stop_process(state["proc"])
-    node.destroy_node()
-    rclpy.shutdown(context=context)
+    client.close()
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,5 @@
 """The plan node as a separate process: ExecuteHOI over real Fast DDS, gate before publish."""
 
-import os
 
 import numpy as np
 import pytest
@@ -10,7 +9,6 @@ pytest.importorskip("hoigpt_msgs", reason="hoigpt_msgs not built: run `make setu
 
 from action_msgs.msg import GoalStatus  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from hoigpt_msgs.action import ExecuteHOI  # noqa: E402
@@ -19,8 +17,7 @@ from hoigpt_ros.core import rotations as rot  # noqa: E402
 from hoigpt_ros.core.sequence import rest_sequence  # noqa: E402
 from hoigpt_ros.nodes import conversions as conv  # noqa: E402
 
-from .ros_process import (spin_until, start_process, stop_process,  # noqa: E402
-                          unique_domain_id)
+from .ros_process import RosClient, spin_until, start_process, stop_process  # noqa: E402
 
 pytestmark = pytest.mark.integration
 
@@ -46,14 +43,8 @@ def plan_through_table(frames: int = 30):
 
 @pytest.fixture(scope="module")
 def ros(tmp_path_factory):
-    domain = unique_domain_id()
-    os.environ["ROS_DOMAIN_ID"] = str(domain)
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    context = rclpy.context.Context()
-    rclpy.init(context=context, domain_id=domain)
-    node = rclpy.create_node("plan_test_client", context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
+    client = RosClient("plan_test_client")
+    node, executor, domain = client.node, client.executor, client.domain
     published = []
     node.create_subscription(JointTrajectory, "joint_trajectory", published.append, 10)
     log = str(tmp_path_factory.mktemp("plan") / "plan_node.log")
@@ -65,8 +56,7 @@ def ros(tmp_path_factory):
     yield state
     assert proc.poll() is None, "plan node died: " + open(log).read()
     stop_process(proc)
-    node.destroy_node()
-    rclpy.shutdown(context=context)
+    client.close()
 
 
 def execute(ros, goal, timeout=120.0):

@@ -1,8 +1,6 @@
 """End to end over real DDS: ExecuteHOI on the plan node -> gate -> joint_trajectory ->
 the simulated MuJoCo hand follows it (the scenario of launch/sim.launch.py)."""
 
-import os
-
 import numpy as np
 import pytest
 
@@ -10,14 +8,12 @@ rclpy = pytest.importorskip("rclpy", reason="rclpy missing: run `make setup`")
 pytest.importorskip("hoigpt_msgs", reason="hoigpt_msgs not built: run `make setup`")
 
 from rclpy.action import ActionClient  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from hoigpt_msgs.action import ExecuteHOI  # noqa: E402
 from hoigpt_ros.nodes import conversions as conv  # noqa: E402
 
-from .ros_process import (spin_until, start_process, stop_process,  # noqa: E402
-                          unique_domain_id)
+from .ros_process import RosClient, spin_until, start_process, stop_process  # noqa: E402
 from .test_plan_node import hovering_plan  # noqa: E402
 
 pytestmark = pytest.mark.integration
@@ -38,26 +34,19 @@ def curling_plan(frames: int = 45):
 
 @pytest.fixture(scope="module")
 def system(tmp_path_factory):
-    domain = unique_domain_id()
-    os.environ["ROS_DOMAIN_ID"] = str(domain)
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    client = RosClient("e2e_client")
+    node, executor, domain = client.node, client.executor, client.domain
     logs = tmp_path_factory.mktemp("e2e")
     plan = start_process(["-m", "hoigpt_ros.nodes.plan_node"], domain, str(logs / "plan.log"))
     sim = start_process(["-m", "hoigpt_ros.nodes.sim_hand_node", "--ros-args", "-p",
                          "hand:=allegro", "-p", "side:=right", "-p", "rate_factor:=2.0"],
                         domain, str(logs / "sim.log"))
-    context = rclpy.context.Context()
-    rclpy.init(context=context, domain_id=domain)
-    node = rclpy.create_node("e2e_client", context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
     states = []
     node.create_subscription(JointState, "joint_states", states.append, 10)
     yield {"node": node, "executor": executor, "states": states, "logs": logs}
     for proc in (plan, sim):
         stop_process(proc)
-    node.destroy_node()
-    rclpy.shutdown(context=context)
+    client.close()
 
 
 def test_verified_plan_drives_the_simulated_hand(system):
