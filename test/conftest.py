@@ -12,6 +12,17 @@ if REPO not in sys.path:
 
 
 @pytest.fixture
+def one_thread():
+    """Run a test with one torch thread (tiny models on a busy 2-core machine)."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture
 def rng():
     """A seeded numpy generator."""
     return np.random.default_rng(1234)

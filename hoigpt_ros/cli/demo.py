@@ -12,8 +12,6 @@ import os
 import time
 from typing import Any, Optional
 
-import numpy as np
-
 from ..core.sequence import HOISequence
 
 EXIT_OK, EXIT_REFUSED = 0, 1
@@ -59,7 +57,7 @@ def _active_side(seq: HOISequence) -> str:
 
 
 def _tokenizer_round_trip(seq: HOISequence, model_dir: str, out: str) -> Optional[str]:
-    from ..core.hand import hand_fk_from_feature
+    from ..models.evaluate import reconstruction_errors
     from ..models.runtime import TokenizerRuntime
 
     tok_dir = os.path.join(model_dir, "tokenizer")
@@ -69,15 +67,10 @@ def _tokenizer_round_trip(seq: HOISequence, model_dir: str, out: str) -> Optiona
     runtime = TokenizerRuntime(tok_dir)
     tokens = runtime.encode(seq)
     recon = runtime.reconstruct(seq)
-    errors = []
-    for side in ("left", "right"):
-        a = hand_fk_from_feature(seq.hand(side).astype(np.float64), side).keypoints
-        b = hand_fk_from_feature(recon.hand(side).astype(np.float64), side).keypoints
-        errors.append(np.linalg.norm(a - b, axis=-1).mean())
-    obj_err = np.linalg.norm(seq.object[:, :3] - recon.object[:, :3], axis=-1).mean()
+    errors = reconstruction_errors(seq, recon)
     count = sum(len(v) for v in tokens.values())
     print(f"   {count} tokens ({runtime.backend}); reconstruction MPJPE "
-          f"{np.mean(errors) * 1e3:.1f} mm, object translation {obj_err * 1e3:.1f} mm")
+          f"{errors['mpjpe_mm']:.1f} mm, object translation {errors['obj_trans_mm']:.1f} mm")
     return recon.save(os.path.join(out, "reconstruction.npz"))
 
 

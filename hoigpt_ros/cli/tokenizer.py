@@ -21,25 +21,17 @@ from typing import Any, Dict, List, Optional
 
 from ..core.errors import InvalidInput
 from ..core.sequence import HOISequence
+from ..resources import share_path
 
 TOKENS_FORMAT = "hoigpt-tokens"
-_PKG_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 def default_config_path() -> str:
     """``config/tokenizer/default.yaml`` of the source tree or the installed share dir."""
-    source = os.path.join(_PKG_ROOT, "config", "tokenizer", "default.yaml")
-    if os.path.isfile(source):
-        return source
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        installed = os.path.join(get_package_share_directory("hoigpt_ros"), "config",
-                                 "tokenizer", "default.yaml")
-    except (ImportError, LookupError, ValueError, OSError):
-        installed = ""
-    if installed and os.path.isfile(installed):
-        return installed
-    raise InvalidInput("no default tokenizer config found; pass --config", "config")
+    path = share_path("config", "tokenizer", "default.yaml", must_exist=False)
+    if not path.is_file():
+        raise InvalidInput("no default tokenizer config found; pass --config", "config")
+    return str(path)
 
 
 def group(subparsers: Any, name: str, help_text: str) -> Any:

@@ -1301,13 +1301,6 @@ class MeshObject(ObjectModel):
             return float(abs(self._tm.volume))
         return super().volume()
 
-    @property
-    def mass(self) -> float:
-        """Mass in kg from a generic 500 kg/m^3 density."""
-        if self._mass is None:
-            self._mass = self.density * self.volume()
-        return self._mass
-
     def spec(self) -> Dict[str, Any]:
         """``{format_version, kind: 'mesh', object_id, path, scale, recenter}``."""
         return dict(format_version=SPEC_VERSION, kind="mesh", object_id=self.id,

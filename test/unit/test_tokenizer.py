@@ -16,7 +16,8 @@ from hoigpt_ros.models.synthetic import synthetic_sequence, synthetic_sequences
 from hoigpt_ros.models.tokenizer import HOITokenizer, TokenizerConfig, TokenLayout
 from hoigpt_ros.models.trainer import TokenizerTrainer, load_config, train_tokenizer
 
-pytestmark = pytest.mark.unit
+# Tiny models: the shared one_thread fixture avoids OpenMP oversubscription.
+pytestmark = [pytest.mark.unit, pytest.mark.usefixtures("one_thread")]
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 TINY_MODEL = dict(width=32, code_dim=32, depth=2, hand_codes=64, object_codes=64,
@@ -39,15 +40,6 @@ def tiny_inputs(model, batch=2, frames=16, seed=0):
             torch.randn(batch, frames, 99, generator=gen),
             torch.randn(batch, frames, 10, generator=gen),
             torch.randn(batch, n, 6, generator=gen))
-
-
-@pytest.fixture(autouse=True)
-def one_thread():
-    """Tiny models: one thread avoids OpenMP oversubscription on a busy 2-core machine."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
 
 
 @pytest.fixture(scope="module")

@@ -19,22 +19,14 @@ from hoigpt_ros.models.trainer import train_tokenizer
 ort = pytest.importorskip("onnxruntime")
 onnx = pytest.importorskip("onnx")
 
-pytestmark = pytest.mark.unit
+# Tiny models: the shared one_thread fixture avoids OpenMP oversubscription.
+pytestmark = [pytest.mark.unit, pytest.mark.usefixtures("one_thread")]
 
 TINY = dict(model=dict(width=32, code_dim=32, depth=2, hand_codes=64, object_codes=64,
                        joint_codes=64, pointnet_dim=32, num_points=128),
             loss=dict(geo_frames=2, geo_object_points=32, geo_hand_points=32),
             train=dict(steps=4, batch_size=4, warmup_steps=1, val_every=0, ckpt_every=0),
             data=dict(synthetic=dict(sequences=4, frames=64)))
-
-
-@pytest.fixture(autouse=True)
-def one_thread():
-    """Tiny models: one thread avoids OpenMP oversubscription on a busy 2-core machine."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
 
 
 @pytest.fixture(scope="module")
