@@ -36,22 +36,23 @@ loss:
   geo_frames: 4              # frames per window for the geometric terms
   geo_object_points: 256
   geo_hand_points: 256
-  geo_start_step: 1000       # reconstruction first, then the geometric terms
+  geo_start_step: 4200       # reconstruction first, then the geometric terms (last 16%)
   mask_prob: 0.1             # MAE-style zeroing of latent steps
   translation: 10.0          # weight of the translation columns (3 of 99 / 3 of 10)
+  recon_loss: l1             # eq. 3; smooth-L1 (T2M-GPT) learned the translations slower
 train:
-  steps: 4000
+  steps: 5000
   batch_size: 64
-  lr: 2.0e-4
+  lr: 1.0e-3
   weight_decay: 0.0
-  warmup_steps: 200
-  decay_at: [0.75]
+  warmup_steps: 100
+  decay_at: [0.8]
   decay_gamma: 0.1
   grad_clip: 1.0
-  val_every: 250
+  val_every: 500
   val_batches: 4
   ckpt_every: 250
-  log_every: 25
+  log_every: 50
   seed: 0
   window: 64
   stride: 16

@@ -1,21 +1,16 @@
 # The short-budget schedule used to compare the Table 3 ablations on a 2-core CPU in one
-# session (same data, seed and steps for every variant). Not a substitute for the full
-# default schedule; see models/default/MODEL_CARD.md.
+# session (same data, seed and steps for every variant; one CPU thread each takes about
+# 15 min). Not a substitute for the full default schedule; see models/default/MODEL_CARD.md.
 base: default.yaml
 name: short
 description: HOI-decomposed VQ-VAE with geometric losses (short schedule)
 loss:
-  geo_start_step: 150
-  # The weights the one-session ablation suite was run with (kept explicit so the suite
-  # stays comparable when default.yaml changes).
-  penetration: 0.1
-  contact_approach: 0.1
-  contact_region: 0.1
-  translation: 1.0
+  geo_start_step: 900        # reconstruction first, then 300 steps with the geometric terms
 train:
-  steps: 400
+  steps: 1200
   batch_size: 32
   warmup_steps: 50
-  val_every: 200
+  decay_at: [0.8]
+  val_every: 300
   ckpt_every: 100
   log_every: 25

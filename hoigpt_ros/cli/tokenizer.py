@@ -83,6 +83,7 @@ def _load_sequence(path: str, field: str) -> HOISequence:
 
 
 def _tokenize(args: argparse.Namespace) -> int:
+    from ..models.features import placement_of
     from ..models.runtime import TokenizerRuntime
     seq = _load_sequence(args.sequence, "sequence")
     rt = TokenizerRuntime(args.model, args.backend)
@@ -90,6 +91,7 @@ def _tokenize(args: argparse.Namespace) -> int:
     doc = dict(format=TOKENS_FORMAT, version=1, model=os.path.abspath(args.model),
                architecture=rt.config.architecture, downsample=rt.config.downsample,
                num_frames=seq.num_frames, fps=seq.fps, object_id=seq.object_id,
+               placement=[float(v) for v in placement_of(seq.features())],
                tokens={k: v.tolist() for k, v in tokens.items()},
                lm_ids=rt.layout.flatten(tokens))
     _write_json(args.out, doc)
@@ -128,7 +130,7 @@ def _detokenize(args: argparse.Namespace) -> int:
     frames = doc.get("num_frames")
     rec = rt.decode(tokens, source.object_points, source.object_normals,
                     int(frames) if frames else None, float(doc.get("fps", 30.0)),
-                    doc.get("object_id", source.object_id))
+                    doc.get("object_id", source.object_id), doc.get("placement"))
     rec.hand_scale, rec.hand_shape = source.hand_scale.copy(), source.hand_shape.copy()
     path = rec.save(args.out)
     print(f"{rec.num_frames} frames -> {path} [{rt.backend}]")
@@ -207,10 +209,12 @@ def _bench(args: argparse.Namespace) -> int:
     from ..models import bench
     from ..models.trainer import load_config
     doc = load_config(args.config or default_config_path())
-    result = bench.bench_inference(args.model, doc, args.frames, args.threads, args.repeats)
-    print(bench.format_inference(result))
+    threads = args.threads or [1, 2]
+    for count in threads:  # on this 2-core CPU one thread is often the faster
+        result = bench.bench_inference(args.model, doc, args.frames, count, args.repeats)
+        print(bench.format_inference(result))
     if args.train_step:
-        step = bench.bench_train_step(doc, threads=args.threads)
+        step = bench.bench_train_step(doc, threads=max(threads))
         window = (doc.get("train") or {}).get("window", 64)
         print(f"training step, batch {step['batch_size']} x {window} frames, "
               f"{step['trainable_params'] / 1e6:.2f} M trainable parameters")
@@ -234,7 +238,8 @@ def add_bench_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", help="model directory (default: an untrained --config model)")
     p.add_argument("--config", help="config for the untrained model (default: default.yaml)")
     p.add_argument("--frames", type=int, default=300)
-    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--threads", type=int, action="append",
+                   help="thread count for both backends (repeatable; default: 1 and 2)")
     p.add_argument("--repeats", type=int, default=20)
     p.add_argument("--train-step", action="store_true",
                    help="also time training steps of the config")

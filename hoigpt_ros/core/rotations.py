@@ -13,7 +13,7 @@ kind; torch inputs stay differentiable.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Tuple
 
 import numpy as np
 
@@ -203,15 +203,25 @@ def matrix_to_rotation_6d(m: Array) -> Array:
     return np.concatenate([c0, c1], axis=-1)
 
 
-def rotation_6d_to_matrix(d6: Array) -> Array:
-    """Gram-Schmidt the two 6D columns into a rotation matrix (columns b1, b2, b3)."""
-    d6 = _as_float(d6)
+def _gram_schmidt(d6: Array) -> Tuple[Array, Array]:
     a1, a2 = d6[..., 0:3], d6[..., 3:6]
     b1 = a1 / _clamp_min(_norm(a1), _EPS)
     b2 = a2 - _sum_last(b1 * a2) * b1
-    b2 = b2 / _clamp_min(_norm(b2), _EPS)
-    b3 = _cross(b1, b2)
-    return _stack([b1, b2, b3], -1, d6)
+    return b1, b2 / _clamp_min(_norm(b2), _EPS)
+
+
+def rotation_6d_to_matrix(d6: Array) -> Array:
+    """Gram-Schmidt the two 6D columns into a rotation matrix (columns b1, b2, b3)."""
+    b1, b2 = _gram_schmidt(_as_float(d6))
+    return _stack([b1, b2, _cross(b1, b2)], -1, d6)
+
+
+def orthonormalize_6d(d6: Array) -> Array:
+    """Return the 6D code of ``rotation_6d_to_matrix(d6)`` without building the matrix."""
+    b1, b2 = _gram_schmidt(_as_float(d6))
+    if _is_torch(b1):
+        return torch.cat([b1, b2], dim=-1)
+    return np.concatenate([b1, b2], axis=-1)
 
 
 def axis_angle_to_rotation_6d(aa: Array) -> Array:

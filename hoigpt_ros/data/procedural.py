@@ -38,7 +38,7 @@ from .corpus_io import write_corpus
 from .captions import HELDOUT_TEMPLATES, TRAIN_TEMPLATES, describe, hands_from_contact
 
 GENERATOR_NAME = "hoigpt-procedural"
-GENERATOR_VERSION = "1.0"
+GENERATOR_VERSION = "1.1"  # 1.1: per-frame depth and table limits
 FPS = 30.0
 VERBS = ("approach", "grasp", "lift", "place", "move", "rotate", "shake", "pour", "open",
          "close", "pass", "hand over", "inspect")
@@ -47,6 +47,11 @@ VARIANTS_PER_TYPE = 6
 NUM_POINTS = 1024
 MIN_SECONDS, MAX_SECONDS = 2.0, 12.0
 PENETRATION_LIMIT_M = 0.002
+# Single frames may not go deeper than this into the object, nor any hand keypoint this
+# far below the table: version 1.0 kept rare one-frame spikes of 12-60 mm (release
+# phases), which no robot replay can reproduce and the MuJoCo gate rightly refuses.
+MAX_FRAME_PENETRATION_M = 0.008
+TABLE_SLACK_M = 0.003
 _POUR_TYPES = {"mug", "cup", "bottle", "can", "pan", "spray_bottle"}
 _SYMMETRIC = {"box", "can", "bottle", "ball", "cup", "plate", "phone", "egg", "box_lid",
               "laptop"}
@@ -731,6 +736,17 @@ def _features(plan: _Plan) -> Dict[str, np.ndarray]:
     return out
 
 
+def _lowest_keypoint(plan: _Plan) -> float:
+    """Lowest z (m) of any hand keypoint over the sequence (the table is z = 0)."""
+    low = np.inf
+    for side, h in plan.hands.items():
+        rotmats = hand.full_pose(np.stack(h.rot), hand.grasp_rotmats(np.stack(h.curl),
+                                                                     side=side))
+        kp = np.asarray(hand.hand_fk(np.stack(h.pos), rotmats, side).keypoints)
+        low = min(low, float(kp[..., 2].min()))
+    return low
+
+
 def _segments_with_hands(plan: _Plan, contact: np.ndarray) -> Optional[List[Dict[str, Any]]]:
     segments = []
     for seg in plan.segments:
@@ -753,13 +769,15 @@ def _attempt(index: int, attempt: int, config: CorpusConfig) -> Optional[HOISequ
     if np.any(moving & ~contact.any(axis=1)):
         return None
     over = float(np.mean(penetration > PENETRATION_LIMIT_M))
-    if over > 0.02:
+    if over > 0.02 or penetration.max() > MAX_FRAME_PENETRATION_M:
+        return None
+    feats = _features(plan)
+    if _lowest_keypoint(plan) < -TABLE_SLACK_M:
         return None
     segments = _segments_with_hands(plan, contact)
     if segments is None:
         return None
     clauses = [(s["verb"], s["hands"]) for s in segments]
-    feats = _features(plan)
     points, normals = _object_cloud(otype, variant, config.seed)
     meta = dict(id=f"proc-{config.seed}-{index:06d}", split=split,
                 object_spec=plan.obj.spec(), object_type=otype, variant=variant,

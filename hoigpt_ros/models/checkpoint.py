@@ -108,7 +108,12 @@ def load_model_dir(directory: str) -> Tuple[HOITokenizer, Normalizer, Dict[str, 
     check_state(path, expected, state)
     model.load_state_dict({k: state[k].to(expected[k].dtype) for k in expected})
     model.eval()
-    return model, Normalizer.load(directory), doc
+    normalizer = Normalizer.load(directory)
+    if normalizer.placement != model.config.placement:
+        raise HOIError(f"{directory}: config.yaml says placement {model.config.placement} "
+                       f"but normalization.json was written for placement "
+                       f"{normalizer.placement}", "normalization.json")
+    return model, normalizer, doc
 
 
 CARD_FILE = "MODEL_CARD.md"

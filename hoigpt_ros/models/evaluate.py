@@ -28,6 +28,7 @@ import numpy as np
 from ..core import geometry, hand
 from ..core.errors import InvalidInput
 from ..core.sequence import HAND_SIDES, HOISequence
+from .features import placement_of
 from .runtime import TokenizerRuntime
 
 COLUMNS = (("mpjpe_mm", "MPJPE mm"), ("obj_trans_mm", "Obj.trans mm"),
@@ -98,7 +99,7 @@ def evaluate_run(run_dir: str, sequences: Sequence[HOISequence], iv_stride: int 
     for seq in sequences:
         tokens = rt.encode(seq)
         rec = rt.decode(tokens, seq.object_points, seq.object_normals, seq.num_frames,
-                        seq.fps, seq.object_id)
+                        seq.fps, seq.object_id, placement_of(seq.features()))
         rec.hand_scale = seq.hand_scale.copy()
         row = reconstruction_errors(seq, rec)
         obj = object_model(seq)

@@ -4,6 +4,15 @@ Raw frame features are the 208-d layout of :mod:`hoigpt_ros.core.sequence`. Befo
 they reach the networks they are transformed (and the decoder output is transformed
 back, exactly):
 
+0. *Placement canonicalisation* (``placement: true`` models, HumanML3D-style first-frame
+   canonicalisation): the whole sequence is moved so that the object's first-frame
+   position lies over the origin and its first-frame heading (yaw about the world z
+   axis) is zero; z (the height above the table) is kept. The removed *placement*
+   ``(x0, y0, yaw0)`` (m, m, rad) is returned separately: the networks receive it as a
+   condition (:meth:`Normalizer.placement_condition`) and decoding needs it back, as it
+   needs the object's point cloud. Without it one token per step would have to encode
+   where on the table the object stands, which a 512-code book can only do to about a
+   centimetre and a small CPU-trained model did far worse (40-70 mm object error).
 1. *Hand translation relative to the object*: each wrist translation becomes
    ``t_hand - t_object`` (world axes). Hands that hold an object then move with
    almost constant features, which a small codebook learns much more easily than
@@ -28,7 +37,7 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass
-from typing import Any, Dict, Iterable, Tuple
+from typing import Any, Dict, Iterable, Optional, Tuple
 
 import numpy as np
 
@@ -80,12 +89,57 @@ def _with_translation(hand: Array, trans: Array) -> Array:
     return _cat([trans, hand[..., 3:]], hand)
 
 
-def to_model_space(frames: Array) -> Tuple[Array, Array, Array]:
+def _stack(parts: list, like: Array) -> Array:
+    if _is_torch(like):
+        return torch.stack(parts, dim=-1)
+    return np.stack(parts, axis=-1)
+
+
+def placement_of(frames: Array) -> Array:
+    """Object placement ``(x0, y0, yaw0)`` (m, m, rad) of raw (..., T, 208) frames.
+
+    From the first frame's object translation and the heading of its rotation's first
+    column (``atan2`` of its x-y part).
+    """
+    obj0 = frames[..., 0, 2 * HAND_DIM:FRAME_DIM]
+    atan2 = torch.atan2 if _is_torch(frames) else np.arctan2
+    return _stack([obj0[..., 0], obj0[..., 1], atan2(obj0[..., 4], obj0[..., 3])], frames)
+
+
+def _turn(vec: Array, cos: Array, sin: Array) -> Array:
+    """Rotate (..., 3) vectors about z by the angle whose cos/sin are given (..., 1)."""
+    x, y = vec[..., 0:1], vec[..., 1:2]
+    return _cat([cos * x - sin * y, sin * x + cos * y, vec[..., 2:3]], vec)
+
+
+def _move(frames: Array, placement: Array, inverse: bool) -> Array:
+    """World <-> placement frame for raw (..., T, 208) frames and (..., 3) placements."""
+    p = placement[..., None, :]  # broadcast over the time axis
+    cos = torch.cos(p[..., 2:3]) if _is_torch(p) else np.cos(p[..., 2:3])
+    sin = torch.sin(p[..., 2:3]) if _is_torch(p) else np.sin(p[..., 2:3])
+    shift = _cat([p[..., :2], 0.0 * p[..., 2:3]], p)
+    sin = sin if inverse else -sin
+    parts = []
+    for start in (0, HAND_DIM, 2 * HAND_DIM):  # each block: translation, then a 6D root
+        t = frames[..., start:start + 3]
+        t = _turn(t, cos, sin) + shift if inverse else _turn(t - shift, cos, sin)
+        c0 = _turn(frames[..., start + 3:start + 6], cos, sin)
+        c1 = _turn(frames[..., start + 6:start + 9], cos, sin)
+        end = start + (HAND_DIM if start < 2 * HAND_DIM else OBJECT_DIM)
+        parts += [t, c0, c1, frames[..., start + 9:end]]
+    return _cat(parts, frames)
+
+
+def to_model_space(frames: Array, placement: Array = None) -> Tuple[Array, Array, Array]:
     """Raw (..., 208) features -> (left, right, object) before normalisation.
 
-    ``left`` is mirrored into the right-hand frame; both hands carry their wrist
-    translation relative to the object's translation.
+    With ``placement`` (..., 3) the (..., T, 208) frames are first moved into that
+    placement's frame (see the module docstring). ``left`` is mirrored into the
+    right-hand frame; both hands carry their wrist translation relative to the
+    object's translation.
     """
+    if placement is not None:
+        frames = _move(frames, placement, inverse=False)
     obj = frames[..., 2 * HAND_DIM:FRAME_DIM]
     obj_t = obj[..., :3]
     left = frames[..., :HAND_DIM]
@@ -95,65 +149,127 @@ def to_model_space(frames: Array) -> Tuple[Array, Array, Array]:
     return left, right, obj
 
 
-def from_model_space(left: Array, right: Array, obj: Array) -> Array:
+def from_model_space(left: Array, right: Array, obj: Array, placement: Array = None
+                     ) -> Array:
     """Exact inverse of :func:`to_model_space`: -> raw (..., 208) features."""
     obj_t = obj[..., :3]
     left = mirror_hand(left)
     left = _with_translation(left, left[..., :3] + obj_t)
     right = _with_translation(right, right[..., :3] + obj_t)
-    return _cat([left, right, obj], left)
+    frames = _cat([left, right, obj], left)
+    return frames if placement is None else _move(frames, placement, inverse=True)
+
+
+PLACEMENT_DIM = 3   # (x0, y0, yaw0)
+CONDITION_DIM = 4   # (x0, y0) normalised, cos yaw0, sin yaw0
 
 
 @dataclass
 class Normalizer:
-    """Per-dimension mean/std of the model-space hand (99) and object (10) features."""
+    """Per-dimension mean/std of the model-space hand (99) and object (10) features.
+
+    ``placement_mean``/``placement_std`` (x0, y0) are set for placement-canonical models
+    (``placement`` true); for the others they stay None and placements are ignored.
+    """
 
     hand_mean: np.ndarray
     hand_std: np.ndarray
     object_mean: np.ndarray
     object_std: np.ndarray
+    placement_mean: Optional[np.ndarray] = None
+    placement_std: Optional[np.ndarray] = None
+
+    @property
+    def placement(self) -> bool:
+        """Whether sequences are placement-canonicalised (and the model conditioned)."""
+        return self.placement_mean is not None
 
     @classmethod
-    def identity(cls) -> "Normalizer":
+    def identity(cls, placement: bool = False) -> "Normalizer":
         """Zero mean, unit std (used before statistics exist)."""
+        extra = (np.zeros(2), np.ones(2)) if placement else (None, None)
         return cls(np.zeros(HAND_DIM), np.ones(HAND_DIM), np.zeros(OBJECT_DIM),
-                   np.ones(OBJECT_DIM))
+                   np.ones(OBJECT_DIM), *extra)
 
     @classmethod
-    def fit(cls, frame_arrays: Iterable[np.ndarray]) -> "Normalizer":
+    def fit(cls, frame_arrays: Iterable[np.ndarray], placement: bool = False) -> "Normalizer":
         """Statistics over raw (T, 208) arrays (the training split)."""
-        hands, objs = [], []
+        hands, objs, places = [], [], []
         for frames in frame_arrays:
-            left, right, obj = to_model_space(np.asarray(frames, dtype=np.float64))
+            frames = np.asarray(frames, dtype=np.float64)
+            place = placement_of(frames) if placement else None
+            left, right, obj = to_model_space(frames, place)
             hands += [left, right]
             objs.append(obj)
+            if placement:
+                places.append(place[:2])
         if not objs:
             raise InvalidInput("no training frames to compute statistics from", "data")
         hand = np.concatenate(hands, axis=0)
         obj = np.concatenate(objs, axis=0)
+        extra = ((np.mean(places, axis=0), np.maximum(np.std(places, axis=0), MIN_STD))
+                 if placement else (None, None))
         return cls(hand.mean(0), np.maximum(hand.std(0), MIN_STD), obj.mean(0),
-                   np.maximum(obj.std(0), MIN_STD))
+                   np.maximum(obj.std(0), MIN_STD), *extra)
 
-    def normalize(self, frames: Array) -> Tuple[Array, Array, Array]:
-        """Raw (..., 208) -> normalised model-space (left, right, object)."""
-        left, right, obj = to_model_space(frames)
+    def default_placement(self) -> np.ndarray:
+        """Return the training mean position with heading 0 (where generated objects stand)."""
+        if not self.placement:
+            return np.zeros(PLACEMENT_DIM)
+        return np.array([self.placement_mean[0], self.placement_mean[1], 0.0])
+
+    def _placement(self, frames: Array, placement: Optional[Array]) -> Optional[Array]:
+        if not self.placement:
+            return None
+        return placement_of(frames) if placement is None else placement
+
+    def placement_condition(self, placement: Array) -> Array:
+        """(..., 3) placements -> (..., 4) network condition (zeros for other models)."""
+        if not self.placement:
+            return 0.0 * _cat([placement, placement[..., :1]], placement)
+        pm, ps = _const(self.placement_mean, placement), _const(self.placement_std, placement)
+        cos = torch.cos if _is_torch(placement) else np.cos
+        sin = torch.sin if _is_torch(placement) else np.sin
+        yaw = placement[..., 2:3]
+        return _cat([(placement[..., :2] - pm) / ps, cos(yaw), sin(yaw)], placement)
+
+    def normalize(self, frames: Array, placement: Optional[Array] = None
+                  ) -> Tuple[Array, Array, Array]:
+        """Raw (..., T, 208) -> normalised model-space (left, right, object).
+
+        ``placement`` (..., 3) defaults to the frames' own (:func:`placement_of`); a
+        window cut from a longer sequence must pass its sequence's placement.
+        """
+        left, right, obj = to_model_space(frames, self._placement(frames, placement))
         hm, hs = _const(self.hand_mean, frames), _const(self.hand_std, frames)
         om, os_ = _const(self.object_mean, frames), _const(self.object_std, frames)
         return (left - hm) / hs, (right - hm) / hs, (obj - om) / os_
 
-    def denormalize(self, left: Array, right: Array, obj: Array) -> Array:
-        """Normalised model-space (left, right, object) -> raw (..., 208)."""
+    def denormalize(self, left: Array, right: Array, obj: Array,
+                    placement: Optional[Array] = None) -> Array:
+        """Normalised model-space (left, right, object) -> raw (..., T, 208).
+
+        ``placement`` None uses :meth:`default_placement`.
+        """
         hm, hs = _const(self.hand_mean, left), _const(self.hand_std, left)
         om, os_ = _const(self.object_mean, obj), _const(self.object_std, obj)
-        return from_model_space(left * hs + hm, right * hs + hm, obj * os_ + om)
+        if self.placement and placement is None:
+            placement = _const(self.default_placement(), obj)
+        return from_model_space(left * hs + hm, right * hs + hm, obj * os_ + om,
+                                placement if self.placement else None)
 
     # ------------------------------------------------------------------ files
     def to_dict(self) -> Dict[str, Any]:
         """JSON-ready dictionary (with the transform it belongs to)."""
-        return dict(transform="hand_relative_to_object+left_mirrored", version=1,
-                    hand_mean=self.hand_mean.tolist(), hand_std=self.hand_std.tolist(),
-                    object_mean=self.object_mean.tolist(),
-                    object_std=self.object_std.tolist())
+        doc = dict(transform="hand_relative_to_object+left_mirrored", version=1,
+                   hand_mean=self.hand_mean.tolist(), hand_std=self.hand_std.tolist(),
+                   object_mean=self.object_mean.tolist(),
+                   object_std=self.object_std.tolist())
+        if self.placement:
+            doc.update(transform="placement+" + doc["transform"], version=2,
+                       placement_mean=self.placement_mean.tolist(),
+                       placement_std=self.placement_std.tolist())
+        return doc
 
     def save(self, directory: str) -> str:
         """Write ``normalization.json`` into ``directory``; returns its path."""
@@ -171,14 +287,19 @@ class Normalizer:
                 data = json.load(fh)
         except (OSError, ValueError) as exc:
             raise HOIError(f"cannot read {path}: {exc}", STATS_FILE) from exc
+        if not isinstance(data, dict):
+            raise HOIError(f"{path} must hold a JSON object", STATS_FILE)
         arrays = {}
-        for key, dim in (("hand_mean", HAND_DIM), ("hand_std", HAND_DIM),
-                         ("object_mean", OBJECT_DIM), ("object_std", OBJECT_DIM)):
+        keys = [("hand_mean", HAND_DIM), ("hand_std", HAND_DIM),
+                ("object_mean", OBJECT_DIM), ("object_std", OBJECT_DIM)]
+        if str(data.get("transform", "")).startswith("placement+"):
+            keys += [("placement_mean", 2), ("placement_std", 2)]
+        for key, dim in keys:
             arr = np.asarray(data.get(key, []), dtype=np.float64)
             if arr.shape != (dim,) or not np.all(np.isfinite(arr)):
                 raise HOIError(f"{path}: '{key}' must be {dim} finite numbers, "
                                f"got shape {arr.shape}", f"{STATS_FILE}:{key}")
             arrays[key] = arr
-        if np.any(arrays["hand_std"] <= 0) or np.any(arrays["object_std"] <= 0):
+        if any(np.any(v <= 0) for k, v in arrays.items() if k.endswith("_std")):
             raise HOIError(f"{path}: standard deviations must be > 0", STATS_FILE)
         return cls(**arrays)

@@ -1,10 +1,10 @@
 """Training objective of the tokenizer: L = L_tok + L_geo (HOIGPT equations 3-8).
 
-``L_tok`` = smooth-L1 reconstruction of the normalised hand and object features
-(each averaged over its own dimensions, so the 10-d object is not drowned by the
-198 hand dimensions) + ``velocity`` x the same on frame differences + ``commit`` x
-the commitment losses of the hand and object codebooks. Padded frames of short
-windows are left out.
+``L_tok`` = L1 (``recon_loss: l1``, the paper's equation 3) or smooth-L1 reconstruction
+of the normalised hand and object features (each averaged over its own dimensions, so
+the 10-d object is not drowned by the 198 hand dimensions) + ``velocity`` x the same on
+frame differences + ``commit`` x the commitment losses of the hand and object codebooks.
+Padded frames of short windows are left out.
 
 ``L_geo`` = lambda L_pen + beta L_C + gamma L_R (:func:`hoigpt_ros.core.geometry.
 geometric_loss`), computed on hand surface samples (``hand_surface``) and the 21
@@ -28,10 +28,14 @@ from torch import nn
 
 from ..core.errors import InvalidInput
 from ..core.sequence import HAND_DIM, HAND_SIDES
-from .features import Normalizer
+from .features import Normalizer, placement_of
 from .tokenizer import HOITokenizer
 
 CM = 100.0  # metres -> centimetres for the geometric terms
+RECON_LOSSES = {
+    "l1": lambda pred, target: (pred - target).abs(),
+    "smooth_l1": lambda pred, target: F.smooth_l1_loss(pred, target, reduction="none"),
+}
 
 
 @dataclass
@@ -53,6 +57,7 @@ class LossConfig:
     geo_start_step: int = 0
     mask_prob: float = 0.1
     translation: float = 1.0  # weight of the 3 translation columns in the reconstruction
+    recon_loss: str = "smooth_l1"  # "l1" (the paper's eq. 3) or "smooth_l1" (T2M-GPT)
 
     @classmethod
     def from_dict(cls, data: Optional[Mapping[str, Any]]) -> "LossConfig":
@@ -62,7 +67,12 @@ class LossConfig:
         if unknown:
             raise InvalidInput(f"unknown key(s) {unknown}", f"loss.{unknown[0]}")
         cfg = cls(**data)
+        if cfg.recon_loss not in RECON_LOSSES:
+            raise InvalidInput(f"must be one of {sorted(RECON_LOSSES)}, got {cfg.recon_loss!r}",
+                               "loss.recon_loss")
         for f in fields(cls):
+            if f.name == "recon_loss":
+                continue
             value = getattr(cfg, f.name)
             if not isinstance(value, (int, float)) or value < 0:
                 raise InvalidInput(f"must be a number >= 0, got {value!r}", f"loss.{f.name}")
@@ -100,16 +110,17 @@ def _column_weights(dim: int, translation: float, like: torch.Tensor) -> torch.T
     return cols
 
 
-def _smooth_l1_pair(pred: torch.Tensor, target: torch.Tensor, weight: torch.Tensor,
-                    translation: float = 1.0) -> Tuple[torch.Tensor, torch.Tensor]:
-    """Masked, column-weighted smooth-L1 of values and of frame-to-frame velocities."""
+def _recon_pair(pred: torch.Tensor, target: torch.Tensor, weight: torch.Tensor,
+                translation: float = 1.0, kind: str = "smooth_l1"
+                ) -> Tuple[torch.Tensor, torch.Tensor]:
+    """Masked, column-weighted ``kind`` loss of values and of frame-to-frame velocities."""
+    loss = RECON_LOSSES[kind]
     w = weight[..., None]
     cols = _column_weights(pred.shape[-1], translation, pred)
-    rec = (F.smooth_l1_loss(pred, target, reduction="none") * w * cols).sum()
+    rec = (loss(pred, target) * w * cols).sum()
     rec = rec / (w.sum() * cols.sum()).clamp_min(1.0)
     wv = w[:, 1:] * w[:, :-1]
-    vel = F.smooth_l1_loss(pred[:, 1:] - pred[:, :-1], target[:, 1:] - target[:, :-1],
-                           reduction="none")
+    vel = loss(pred[:, 1:] - pred[:, :-1], target[:, 1:] - target[:, :-1])
     vel = (vel * wv * cols).sum() / (wv.sum() * cols.sum()).clamp_min(1.0)
     return rec, vel
 
@@ -124,23 +135,33 @@ class TokenizerObjective(nn.Module):
 
     def forward(self, frames: torch.Tensor, points: torch.Tensor, mask: torch.Tensor,
                 hand_scale: torch.Tensor, gen: Optional[torch.Generator] = None,
-                use_geometry: bool = True) -> Tuple[torch.Tensor, Dict[str, torch.Tensor]]:
-        """Total loss and its parts for raw (B, T, 208) frames and (B, N, 6) points."""
+                use_geometry: bool = True, placement: Optional[torch.Tensor] = None
+                ) -> Tuple[torch.Tensor, Dict[str, torch.Tensor]]:
+        """Total loss and its parts for raw (B, T, 208) frames and (B, N, 6) points.
+
+        ``placement`` (B, 3): each window's sequence placement (default: the window's
+        own first frame).
+        """
         cfg = self.loss_cfg
-        left, right, obj = self.normalizer.normalize(frames)
-        out = self.model(left, right, obj, points, cfg.mask_prob, gen)
+        if self.normalizer.placement and placement is None:
+            placement = placement_of(frames)
+        left, right, obj = self.normalizer.normalize(frames, placement)
+        cond = (self.normalizer.placement_condition(placement)
+                if self.normalizer.placement else None)
+        out = self.model(left, right, obj, points, cfg.mask_prob, gen, cond)
         weight = mask.to(frames.dtype)
         hands_pred = torch.cat([out["left"], out["right"]], dim=0)
-        rec_h, vel_h = _smooth_l1_pair(hands_pred, torch.cat([left, right], 0),
-                                       weight.repeat(2, 1), cfg.translation)
-        rec_o, vel_o = _smooth_l1_pair(out["object"], obj, weight, cfg.translation)
+        rec_h, vel_h = _recon_pair(hands_pred, torch.cat([left, right], 0),
+                                   weight.repeat(2, 1), cfg.translation, cfg.recon_loss)
+        rec_o, vel_o = _recon_pair(out["object"], obj, weight, cfg.translation, cfg.recon_loss)
         commit = sum(out["commit"].values())
         parts = dict(recon_hand=rec_h, recon_object=rec_o, velocity=vel_h + vel_o,
                      commit=commit)
         total = (cfg.recon_hand * rec_h + cfg.recon_object * rec_o
                  + cfg.velocity * (vel_h + vel_o) + cfg.commit * commit)
         if self.geometry and use_geometry:
-            pred = self.normalizer.denormalize(out["left"], out["right"], out["object"])
+            pred = self.normalizer.denormalize(out["left"], out["right"], out["object"],
+                                               placement)
             geo = self._geometric(pred, frames, points, weight, hand_scale, gen)
             parts.update(geo)
             total = (total + cfg.penetration * geo["penetration"]

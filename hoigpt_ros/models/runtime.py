@@ -7,7 +7,14 @@ otherwise (or when ``backend="torch"``). Both give the same API::
     rt = TokenizerRuntime("models/default/tokenizer")
     tokens = rt.encode(seq)          # {"hand_left": (W,), "hand_right": (W,), "object": (W,)}
     ids = rt.layout.flatten(tokens)  # <HOI> L R O ... </HOI> for the language model
-    recon = rt.decode(tokens, seq.object_points, seq.object_normals, num_frames=seq.num_frames)
+    recon = rt.decode(tokens, seq.object_points, seq.object_normals, num_frames=seq.num_frames,
+                      placement=placement_of(seq.features()))
+
+Placement-canonical models (``placement: true``, the default checkpoint) describe the
+motion relative to where the object stands at the first frame: ``decode`` takes that
+placement ``(x0, y0, yaw0)`` (m, m, rad, world frame) — from perception on a robot, from
+the source sequence in a round trip — and uses the training mean position with heading 0
+when it is not given.
 """
 
 from __future__ import annotations
@@ -21,13 +28,14 @@ import yaml
 from ..core import rotations as rot
 from ..core.errors import MODEL_ERROR, HOIError, InvalidInput
 from ..core.sequence import FRAME_DIM, HAND_DIM, HOISequence
-from .features import Normalizer
+from .features import CONDITION_DIM, PLACEMENT_DIM, Normalizer, placement_of
 from .tokens import TokenizerConfig, TokenLayout, prepare_points
 
 ENCODER_FILE = "encoder.onnx"
 DECODER_FILE = "decoder.onnx"
 BACKENDS = ("auto", "onnx", "torch")
 FEATURE_INPUTS = ("feat_hand_left", "feat_hand_right", "feat_object")
+PLACEMENT_INPUT = "placement"  # (1, 4) normalised placement condition
 
 
 def _read_model_config(directory: str) -> TokenizerConfig:
@@ -59,17 +67,28 @@ class _OnnxBackend:
             raise HOIError(f"cannot load the ONNX graphs in {directory}: {exc}",
                            ENCODER_FILE, MODEL_ERROR) from exc
         self.keys = [o.name for o in self.encoder.get_outputs()]
+        # a graph whose model ignores the placement has no such input
+        self._takes = {name: {i.name for i in sess.get_inputs()}
+                       for name, sess in (("enc", self.encoder), ("dec", self.decoder))}
 
-    def encode(self, feats: Tuple[np.ndarray, ...], points: np.ndarray) -> Dict[str, np.ndarray]:
+    def _with_condition(self, inputs: Dict[str, np.ndarray], cond: np.ndarray,
+                        graph: str) -> Dict[str, np.ndarray]:
+        if PLACEMENT_INPUT in self._takes[graph]:
+            inputs[PLACEMENT_INPUT] = cond[None]
+        return inputs
+
+    def encode(self, feats: Tuple[np.ndarray, ...], points: np.ndarray, cond: np.ndarray
+               ) -> Dict[str, np.ndarray]:
         inputs = dict(zip(FEATURE_INPUTS, (f[None] for f in feats)), points=points[None])
-        outs = self.encoder.run(None, inputs)
+        outs = self.encoder.run(None, self._with_condition(inputs, cond, "enc"))
         return {k: v[0].astype(np.int64) for k, v in zip(self.keys, outs)}
 
-    def decode(self, ids: Mapping[str, np.ndarray], points: np.ndarray
+    def decode(self, ids: Mapping[str, np.ndarray], points: np.ndarray, cond: np.ndarray
                ) -> Tuple[np.ndarray, ...]:
         inputs = {k: np.asarray(ids[k], np.int64)[None] for k in self.keys}
         inputs["points"] = points[None]
-        return tuple(o[0] for o in self.decoder.run(None, inputs))
+        return tuple(o[0] for o in self.decoder.run(None,
+                                                    self._with_condition(inputs, cond, "dec")))
 
 
 class _TorchBackend:
@@ -83,19 +102,22 @@ class _TorchBackend:
         self.keys = list(self.model.token_keys)
         self.name = "torch"
 
-    def encode(self, feats: Tuple[np.ndarray, ...], points: np.ndarray) -> Dict[str, np.ndarray]:
+    def encode(self, feats: Tuple[np.ndarray, ...], points: np.ndarray, cond: np.ndarray
+               ) -> Dict[str, np.ndarray]:
         t = self.torch
         with t.no_grad():
             ids = self.model.encode_indices(*(t.from_numpy(f)[None] for f in feats),
-                                            t.from_numpy(points)[None])
+                                            t.from_numpy(points)[None],
+                                            t.from_numpy(cond)[None])
         return {k: v[0].numpy().astype(np.int64) for k, v in ids.items()}
 
-    def decode(self, ids: Mapping[str, np.ndarray], points: np.ndarray
+    def decode(self, ids: Mapping[str, np.ndarray], points: np.ndarray, cond: np.ndarray
                ) -> Tuple[np.ndarray, ...]:
         t = self.torch
         idx = {k: t.from_numpy(np.asarray(ids[k], np.int64))[None] for k in self.keys}
         with t.no_grad():
-            out = self.model.decode_indices(idx, t.from_numpy(points)[None])
+            out = self.model.decode_indices(idx, t.from_numpy(points)[None],
+                                            t.from_numpy(cond)[None])
         return tuple(o[0].numpy() for o in out)
 
 
@@ -140,14 +162,28 @@ class TokenizerRuntime:
         return self.config.token_keys
 
     # ------------------------------------------------------------ encode
-    def _features(self, frames: np.ndarray) -> Tuple[np.ndarray, ...]:
+    def _features(self, frames: np.ndarray, placement: np.ndarray) -> Tuple[np.ndarray, ...]:
         """Raw (T, 208) -> normalised float32 streams padded to a multiple of f."""
         f = self.config.downsample
         pad = (-len(frames)) % f
         if pad:  # repeat the last frame: padding must not invent motion
             frames = np.concatenate([frames, np.repeat(frames[-1:], pad, axis=0)])
         return tuple(np.ascontiguousarray(a, dtype=np.float32)
-                     for a in self.normalizer.normalize(frames.astype(np.float64)))
+                     for a in self.normalizer.normalize(frames.astype(np.float64), placement))
+
+    def _condition(self, placement: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(self.normalizer.placement_condition(placement),
+                                    dtype=np.float32).reshape(CONDITION_DIM)
+
+    def check_placement(self, placement: Any) -> np.ndarray:
+        """``(x0, y0, yaw0)`` as a float64 (3,) array (None: the model's default)."""
+        if placement is None:
+            return self.normalizer.default_placement()
+        arr = np.asarray(placement, dtype=np.float64)
+        if arr.shape != (PLACEMENT_DIM,) or not np.all(np.isfinite(arr)):
+            raise InvalidInput(f"must be 3 finite numbers (x0 m, y0 m, yaw0 rad), got "
+                               f"shape {arr.shape}", "placement")
+        return arr
 
     def encode(self, sequence: HOISequence) -> Dict[str, np.ndarray]:
         """Token ids (W,) per stream for ``sequence`` (W = ceil(T / downsample))."""
@@ -167,8 +203,10 @@ class TokenizerRuntime:
                                "features")
         if not np.all(np.isfinite(frames)):
             raise InvalidInput("non-finite value", "features")
-        return self._backend.encode(self._features(frames),
-                                    np.ascontiguousarray(points, dtype=np.float32))
+        place = placement_of(frames)
+        return self._backend.encode(self._features(frames, place),
+                                    np.ascontiguousarray(points, dtype=np.float32),
+                                    self._condition(place))
 
     # ------------------------------------------------------------ decode
     def _check_tokens(self, tokens: Mapping[str, Any]) -> Dict[str, np.ndarray]:
@@ -194,13 +232,18 @@ class TokenizerRuntime:
 
     def decode(self, tokens: Mapping[str, Any], object_points: np.ndarray,
                object_normals: Optional[np.ndarray] = None, num_frames: Optional[int] = None,
-               fps: float = 30.0, object_id: str = "") -> HOISequence:
-        """Token ids -> HOISequence (``num_frames`` crops the W * downsample frames)."""
+               fps: float = 30.0, object_id: str = "", placement: Any = None) -> HOISequence:
+        """Token ids -> HOISequence (``num_frames`` crops the W * downsample frames).
+
+        ``placement`` ``(x0, y0, yaw0)``: where the object stands at the first frame
+        (placement-canonical models; see the module docstring).
+        """
         ids = self._check_tokens(tokens)
+        place = self.check_placement(placement)
         points = prepare_points(object_points, object_normals, self.config.num_points)
-        left, right, obj = self._backend.decode(ids, points)
+        left, right, obj = self._backend.decode(ids, points, self._condition(place))
         frames = self.normalizer.denormalize(left.astype(np.float64), right.astype(np.float64),
-                                             obj.astype(np.float64))
+                                             obj.astype(np.float64), place)
         total = len(frames)
         if num_frames is not None:
             if not 0 < int(num_frames) <= total:
@@ -215,20 +258,25 @@ class TokenizerRuntime:
         """Encode then decode ``sequence`` (same length, same object)."""
         tokens = self.encode(sequence)
         out = self.decode(tokens, sequence.object_points, sequence.object_normals,
-                          sequence.num_frames, sequence.fps, sequence.object_id)
+                          sequence.num_frames, sequence.fps, sequence.object_id,
+                          placement_of(sequence.features()))
         out.hand_scale, out.hand_shape = sequence.hand_scale.copy(), sequence.hand_shape.copy()
         return out
 
 
 def orthonormalize_rotations(frames: np.ndarray) -> np.ndarray:
-    """Replace every 6D block of (T, 208) features by that of its Gram-Schmidt rotation."""
+    """Replace every 6D block of (T, 208) features by that of its Gram-Schmidt rotation.
+
+    (:func:`~hoigpt_ros.core.rotations.orthonormalize_6d`: no matrices are built, as this
+    runs on every decode.)
+    """
     out = np.array(frames, dtype=np.float64)
     t = len(out)
     obj = 2 * HAND_DIM
     blocks = np.concatenate([out[:, 3:HAND_DIM].reshape(t, 16, 6),
                              out[:, HAND_DIM + 3:obj].reshape(t, 16, 6),
                              out[:, obj + 3:obj + 9].reshape(t, 1, 6)], axis=1)
-    clean = rot.matrix_to_rotation_6d(rot.rotation_6d_to_matrix(blocks))  # one batched call
+    clean = rot.orthonormalize_6d(blocks)
     out[:, 3:HAND_DIM] = clean[:, :16].reshape(t, -1)
     out[:, HAND_DIM + 3:obj] = clean[:, 16:32].reshape(t, -1)
     out[:, obj + 3:obj + 9] = clean[:, 32]

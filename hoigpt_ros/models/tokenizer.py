@@ -3,7 +3,9 @@
 Architecture (``architecture: decomposed``, the paper's model):
 
 * a frozen PointNet encodes the object's canonical point cloud (1024 points with
-  normals) into a global shape feature ``c_o``;
+  normals) into a global shape feature ``c_o``; models with ``placement: true`` append
+  the object's first-frame placement condition (4 numbers, :mod:`.features`) to it, and
+  every use of ``c_o`` below sees both;
 * one temporal encoder and one EMA codebook are shared by both hands (the left hand
   is mirrored into the right-hand frame, see :mod:`.features`); learnable handedness
   embeddings are added to the encoder's hidden features and to the quantised latent
@@ -40,6 +42,7 @@ from torch import nn
 
 from ..core.errors import InvalidInput
 from ..core.sequence import HAND_DIM, OBJECT_DIM
+from .features import CONDITION_DIM
 from .layers import PointNet, TemporalDecoder, TemporalEncoder
 from .quantizer import EMACodebook
 from .tokens import (DECOMPOSED_KEYS, JOINT_KEYS, TokenizerConfig, TokenLayout,  # noqa: F401
@@ -59,13 +62,14 @@ class HOITokenizer(nn.Module):
         c = config
         arch = dict(down_t=c.down_t, depth=c.depth, growth=c.dilation_growth)
         self.pointnet = PointNet(c.pointnet_dim, c.pointnet_seed)
+        cond = c.pointnet_dim + (CONDITION_DIM if c.placement else 0)
         if c.architecture == "joint":
             dim = 2 * HAND_DIM + OBJECT_DIM
             self.joint_enc = TemporalEncoder(dim, c.width, c.code_dim, **arch)
             self.joint_dec = TemporalDecoder(c.code_dim, c.width, dim, **arch)
             self.joint_vq = EMACodebook(c.joint_codes, c.code_dim, c.ema_mu, c.reset_threshold)
-            self.shape_enc = nn.Linear(c.pointnet_dim, c.width)
-            self.shape_dec = nn.Linear(c.pointnet_dim, c.code_dim)
+            self.shape_enc = nn.Linear(cond, c.width)
+            self.shape_dec = nn.Linear(cond, c.code_dim)
             return
         self.hand_enc = TemporalEncoder(HAND_DIM, c.width, c.code_dim, **arch)
         self.hand_dec = TemporalDecoder(c.code_dim, c.width, HAND_DIM, **arch)
@@ -75,11 +79,11 @@ class HOITokenizer(nn.Module):
         self.obj_vq = EMACodebook(c.object_codes, c.code_dim, c.ema_mu, c.reset_threshold)
         self.side_enc = nn.Parameter(0.02 * torch.randn(2, c.width))
         self.side_dec = nn.Parameter(0.02 * torch.randn(2, c.code_dim))
-        self.shape_obj_enc = nn.Linear(c.pointnet_dim, c.width)
-        self.shape_obj_dec = nn.Linear(c.pointnet_dim, c.code_dim)
+        self.shape_obj_enc = nn.Linear(cond, c.width)
+        self.shape_obj_dec = nn.Linear(cond, c.code_dim)
         if c.cross_condition:
-            self.shape_hand_enc = nn.Linear(c.pointnet_dim, c.width)
-            self.shape_hand_dec = nn.Linear(c.pointnet_dim, c.code_dim)
+            self.shape_hand_enc = nn.Linear(cond, c.width)
+            self.shape_hand_dec = nn.Linear(cond, c.code_dim)
             self.obj_reenc = TemporalEncoder(OBJECT_DIM, c.width, c.code_dim, **arch)
             self.hand_fuse = nn.Conv1d(3 * c.code_dim, c.code_dim, 1)
 
@@ -95,10 +99,22 @@ class HOITokenizer(nn.Module):
             return self.joint_vq
         return self.obj_vq if key == "object" else self.hand_vq
 
-    def shape_feature(self, points: torch.Tensor) -> torch.Tensor:
-        """Frozen PointNet feature (B, pointnet_dim) of (B, N, 6) points."""
+    def shape_feature(self, points: torch.Tensor,
+                      placement: Optional[torch.Tensor] = None) -> torch.Tensor:
+        """Frozen PointNet feature of (B, N, 6) points [+ (B, 4) placement condition].
+
+        ``placement`` is the normalised condition of :meth:`.features.Normalizer.
+        placement_condition`; None means the training mean position with heading 0.
+        Models without ``placement`` ignore it.
+        """
         with torch.no_grad():
-            return self.pointnet(points)
+            shape = self.pointnet(points)
+        if not self.config.placement:
+            return shape
+        if placement is None:
+            placement = shape.new_zeros(shape.shape[0], CONDITION_DIM)
+            placement[:, 2] = 1.0  # cos 0
+        return torch.cat([shape, placement.to(shape.dtype)], dim=-1)
 
     def _check_length(self, frames: int) -> None:
         if frames % self.config.downsample:
@@ -108,7 +124,7 @@ class HOITokenizer(nn.Module):
     # -------------------------------------------------------------- encoding
     def encode_latents(self, left: torch.Tensor, right: torch.Tensor, obj: torch.Tensor,
                        shape: torch.Tensor) -> Dict[str, torch.Tensor]:
-        """Continuous latents (B, code_dim, W) per token stream, given ``c_o`` (B, D)."""
+        """Continuous latents (B, code_dim, W) per token stream, given the condition (B, D)."""
         self._check_length(left.shape[1])
         if self.config.architecture == "joint":
             x = torch.cat([left, right, obj], dim=-1).transpose(1, 2)
@@ -161,9 +177,10 @@ class HOITokenizer(nn.Module):
 
     def forward(self, left: torch.Tensor, right: torch.Tensor, obj: torch.Tensor,
                 points: torch.Tensor, mask_prob: float = 0.0,
-                gen: Optional[torch.Generator] = None) -> Dict[str, Any]:
+                gen: Optional[torch.Generator] = None,
+                placement: Optional[torch.Tensor] = None) -> Dict[str, Any]:
         """Reconstruct; in training, latent steps are zeroed with ``mask_prob`` (MAE)."""
-        shape = self.shape_feature(points)  # frozen: computed once for encoder and decoder
+        shape = self.shape_feature(points, placement)  # once for encoder and decoder
         quant, commit, indices = self.quantize(self.encode_latents(left, right, obj, shape),
                                                gen)
         if self.training and mask_prob > 0:
@@ -181,16 +198,18 @@ class HOITokenizer(nn.Module):
     # ---------------------------------------------------------------- tokens
     @torch.no_grad()
     def encode_indices(self, left: torch.Tensor, right: torch.Tensor, obj: torch.Tensor,
-                       points: torch.Tensor) -> Dict[str, torch.Tensor]:
+                       points: torch.Tensor, placement: Optional[torch.Tensor] = None
+                       ) -> Dict[str, torch.Tensor]:
         """Token ids (B, W) per stream (nearest-code look-up, no codebook update)."""
-        latents = self.encode_latents(left, right, obj, self.shape_feature(points))
+        latents = self.encode_latents(left, right, obj, self.shape_feature(points, placement))
         return {k: self.codebook(k).quantize(
             v.permute(0, 2, 1).reshape(-1, v.shape[1])).reshape(v.shape[0], -1)
             for k, v in latents.items()}
 
     @torch.no_grad()
-    def decode_indices(self, indices: Mapping[str, torch.Tensor], points: torch.Tensor
+    def decode_indices(self, indices: Mapping[str, torch.Tensor], points: torch.Tensor,
+                       placement: Optional[torch.Tensor] = None
                        ) -> Tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(B, W) token ids per stream -> normalised (left, right, object)."""
         quant = {k: self.codebook(k).decode(indices[k]) for k in self.token_keys}
-        return self.decode_latents(quant, self.shape_feature(points))
+        return self.decode_latents(quant, self.shape_feature(points, placement))

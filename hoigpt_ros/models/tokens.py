@@ -36,6 +36,9 @@ class TokenizerConfig:
     pointnet_dim: int = 256
     pointnet_seed: int = 0
     num_points: int = 1024
+    # Sequences canonicalised to the object's first-frame placement, which conditions
+    # encoder and decoder (see features.py); False: world-frame features, no condition.
+    placement: bool = False
 
     @classmethod
     def from_dict(cls, data: Optional[Mapping[str, Any]]) -> "TokenizerConfig":
@@ -63,6 +66,9 @@ class TokenizerConfig:
         if not isinstance(self.down_t, int) or not 0 <= self.down_t <= 5:
             raise InvalidInput(f"must be an integer in 0..5, got {self.down_t!r}",
                                "model.down_t")
+        if not isinstance(self.placement, bool):
+            raise InvalidInput(f"must be true or false, got {self.placement!r}",
+                               "model.placement")
         if not 0.0 < float(self.ema_mu) < 1.0:
             raise InvalidInput(f"must be in (0, 1), got {self.ema_mu}", "model.ema_mu")
         return self

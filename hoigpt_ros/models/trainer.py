@@ -31,7 +31,7 @@ import yaml
 
 from ..core.errors import HOIError, InvalidInput
 from .checkpoint import load_model_dir, read_config, save_model_dir, write_model_card
-from .features import Normalizer
+from .features import Normalizer, placement_of
 from .losses import LossConfig, TokenizerObjective
 from .tokenizer import HOITokenizer, TokenizerConfig
 
@@ -124,7 +124,11 @@ def parse_config(doc: Mapping[str, Any]) -> Tuple[TokenizerConfig, LossConfig, T
 
 # -------------------------------------------------------------------- data
 class WindowBatches:
-    """Windows of one split as batches of tensors (frames, points, mask, hand scale)."""
+    """Windows of one split as batches of tensors.
+
+    Each batch holds frames, points, mask, hand scale and ``placement``: the placement
+    of the window's *sequence* (its first frame, not the window's), as at inference.
+    """
 
     def __init__(self, sequences: List[Any], window: int, stride: int, num_points: int
                  ) -> None:
@@ -136,6 +140,8 @@ class WindowBatches:
                 raise InvalidInput(f"sequence {seq.meta.get('id', seq.object_id)!r} has no "
                                    "object point cloud", "object_points")
         self.scales = np.stack([np.asarray(s.hand_scale, np.float32) for s in sequences])
+        self.placements = np.stack([placement_of(s.features()) for s in sequences]
+                                   ).astype(np.float32)
         self.dataset = WindowDataset(sequences, split=None, window=window, stride=stride,
                                      num_points=num_points)
 
@@ -147,9 +153,11 @@ class WindowBatches:
         items = [self.dataset[int(i)] for i in indices]
         points = torch.stack([torch.cat([it["object_points"], it["object_normals"]], -1)
                               for it in items])
-        scale = torch.from_numpy(self.scales[[int(it["seq_index"]) for it in items]])
+        seqs = [int(it["seq_index"]) for it in items]
         return dict(frames=torch.stack([it["features"] for it in items]), points=points,
-                    mask=torch.stack([it["mask"] for it in items]), hand_scale=scale)
+                    mask=torch.stack([it["mask"] for it in items]),
+                    hand_scale=torch.from_numpy(self.scales[seqs]),
+                    placement=torch.from_numpy(self.placements[seqs]))
 
     def full_sequences(self) -> List[np.ndarray]:
         """Return the raw (T, 208) features of every sequence (for the statistics)."""
@@ -279,7 +287,8 @@ class TokenizerTrainer:
             self.step = int(state["step"])
         else:
             self.model = HOITokenizer(self.model_cfg)
-            self.normalizer = Normalizer.fit(self.train.full_sequences())
+            self.normalizer = Normalizer.fit(self.train.full_sequences(),
+                                             self.model_cfg.placement)
             state, self.step = None, 0
         self.model.train()
         self.objective = TokenizerObjective(self.model, self.normalizer, self.loss_cfg)
@@ -306,7 +315,7 @@ class TokenizerTrainer:
             group["lr"] = cfg.lr_at(self.step)
         use_geo = self.step >= self.loss_cfg.geo_start_step
         loss, parts = self.wrapped(batch["frames"], batch["points"], batch["mask"],
-                                   batch["hand_scale"], gen, use_geo)
+                                   batch["hand_scale"], gen, use_geo, batch["placement"])
         if not torch.isfinite(loss):
             raise HOIError(f"loss became {float(loss)} at step {self.step}", "loss")
         self.optimizer.zero_grad(set_to_none=True)
@@ -331,11 +340,14 @@ class TokenizerTrainer:
         for start in range(0, len(picks), size):
             b = self.val.batch(picks[start:start + size])
             _, parts = self.objective(b["frames"], b["points"], b["mask"], b["hand_scale"],
-                                      torch.Generator().manual_seed(start))
+                                      torch.Generator().manual_seed(start), True,
+                                      b["placement"])
             for key, value in parts.items():
                 sums[key] = sums.get(key, 0.0) + float(value) * len(b["frames"])
-            left, right, obj = self.normalizer.normalize(b["frames"])
-            for key, idx in self.model.encode_indices(left, right, obj, b["points"]).items():
+            left, right, obj = self.normalizer.normalize(b["frames"], b["placement"])
+            cond = self.normalizer.placement_condition(b["placement"])
+            for key, idx in self.model.encode_indices(left, right, obj, b["points"],
+                                                      cond).items():
                 used.setdefault(key, set()).update(idx.reshape(-1).tolist())
         self.model.train()
         out = {f"val_{k}": v / len(picks) for k, v in sums.items()}

@@ -8,8 +8,8 @@ from hoigpt_ros.core import geometry, hand, objects
 from hoigpt_ros.core.sequence import HOISequence
 from hoigpt_ros.data.captions import hand_phrase, hands_from_contact
 from hoigpt_ros.data.corpus_io import CorpusReader, write_corpus
-from hoigpt_ros.data.procedural import (CorpusConfig, VERBS, generate_sequence,
-                                        iter_sequences)
+from hoigpt_ros.data.procedural import (MAX_FRAME_PENETRATION_M, TABLE_SLACK_M, VERBS,
+                                        CorpusConfig, generate_sequence, iter_sequences)
 
 pytestmark = pytest.mark.unit
 
@@ -77,6 +77,15 @@ def test_penetration_under_2mm_in_95_percent_of_frames(corpus):
         over += int(np.sum(worst > 0.002))
         total += len(frames)
     assert over / total <= 0.05
+
+
+def test_no_frame_deep_in_the_object_or_below_the_table(corpus):
+    """Generator 1.1: single-frame spikes (release phases of 1.0) are redrawn."""
+    for seq in corpus:
+        assert seq.meta["max_penetration_m"] <= MAX_FRAME_PENETRATION_M, seq.meta["id"]
+        for side in ("left", "right"):
+            fk = hand.hand_fk_from_feature(seq.hand(side).astype(np.float64), side)
+            assert np.asarray(fk.keypoints)[..., 2].min() >= -TABLE_SLACK_M, seq.meta["id"]
 
 
 def test_contact_labels_match_geometry(corpus):

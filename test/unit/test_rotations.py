@@ -50,6 +50,9 @@ def test_6d_gram_schmidt_orthonormalises(rng):
     eye = np.broadcast_to(np.eye(3), m.shape)
     np.testing.assert_allclose(np.swapaxes(m, -1, -2) @ m, eye, atol=1e-9)
     np.testing.assert_allclose(np.linalg.det(m), 1.0, atol=1e-9)
+    clean = rot.orthonormalize_6d(noisy)  # the 6D code of that matrix, directly
+    np.testing.assert_allclose(clean, rot.matrix_to_rotation_6d(m), atol=1e-12)
+    np.testing.assert_allclose(rot.orthonormalize_6d(torch.tensor(noisy)).numpy(), clean)
 
 
 def test_torch_matches_numpy_and_is_differentiable(rng):

@@ -68,6 +68,37 @@ def test_feature_transform_is_invertible_numpy_and_torch():
     np.testing.assert_allclose(norm.denormalize(*norm.normalize(t)).numpy(), frames, atol=1e-9)
 
 
+def test_placement_transform_is_invertible_and_canonical():
+    frames = synthetic_sequence(4, 40).features().astype(np.float64)
+    place = feat.placement_of(frames)
+    norm = feat.Normalizer.fit([frames], placement=True)
+    np.testing.assert_allclose(norm.denormalize(*norm.normalize(frames), place), frames,
+                               atol=1e-9)
+    t = torch.from_numpy(frames)
+    back = norm.denormalize(*norm.normalize(t), feat.placement_of(t))
+    np.testing.assert_allclose(back.numpy(), frames, atol=1e-9)
+    left, right, obj = feat.to_model_space(frames, place)
+    np.testing.assert_allclose(obj[0, :2], 0.0, atol=1e-12)  # over the origin ...
+    assert obj[0, 4] == pytest.approx(0.0, abs=1e-12)         # ... heading 0
+    assert obj[0, 2] == pytest.approx(frames[0, 200])         # height kept
+    # rigid: hand-object distances are unchanged
+    np.testing.assert_allclose(np.linalg.norm(right[:, :3], axis=1),
+                               np.linalg.norm(frames[:, 99:102] - frames[:, 198:201], axis=1))
+    cond = norm.placement_condition(place)
+    expect = [np.cos(place[2]), np.sin(place[2])]
+    assert cond.shape == (4,) and cond[2:] == pytest.approx(expect)
+
+
+def test_placement_normalizer_file_roundtrip(tmp_path):
+    frames = synthetic_sequence(6, 24).features().astype(np.float64)
+    norm = feat.Normalizer.fit([frames], placement=True)
+    norm.save(str(tmp_path))
+    back = feat.Normalizer.load(str(tmp_path))
+    assert back.placement
+    np.testing.assert_allclose(back.placement_mean, norm.placement_mean)
+    assert not feat.Normalizer.fit([frames]).placement
+
+
 def test_hand_translation_is_relative_to_object():
     frames = synthetic_sequence(1, 8).features().astype(np.float64)
     left, right, obj = feat.to_model_space(frames)
@@ -308,6 +339,15 @@ def test_mismatched_tensor_shape_raises_naming_the_tensor(trained_run, tmp_path)
     save_file({k: v.contiguous() for k, v in wider.state_dict().items()},
               os.path.join(other, WEIGHTS_FILE))
     with pytest.raises(HOIError, match=r"model\.safetensors.*hand_vq\.codebook"):
+        load_model_dir(other)
+
+
+def test_placement_mismatch_between_config_and_statistics_is_refused(trained_run, tmp_path):
+    model, _, _ = load_model_dir(trained_run)
+    other = str(tmp_path / "other")
+    frames = synthetic_sequence(6, 24).features()
+    save_model_dir(other, model, feat.Normalizer.fit([frames], placement=True), {})
+    with pytest.raises(HOIError, match="placement"):
         load_model_dir(other)
 
 

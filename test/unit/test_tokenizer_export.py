@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from hoigpt_ros.core.errors import HOIError
+from hoigpt_ros.core.errors import HOIError, InvalidInput
 from hoigpt_ros.core.sequence import HOISequence
 from hoigpt_ros.models.checkpoint import load_model_dir
 from hoigpt_ros.models.export import export_model_dir
@@ -29,11 +29,12 @@ TINY = dict(model=dict(width=32, code_dim=32, depth=2, hand_codes=64, object_cod
             data=dict(synthetic=dict(sequences=4, frames=64)))
 
 
-@pytest.fixture(scope="module")
-def exported(tmp_path_factory):
+@pytest.fixture(scope="module", params=[False, True], ids=["world", "placement"])
+def exported(tmp_path_factory, request):
     torch.set_num_threads(1)
     out = str(tmp_path_factory.mktemp("exported"))
-    train_tokenizer(TINY, out, progress=False)
+    doc = dict(TINY, model=dict(TINY["model"], placement=request.param))
+    train_tokenizer(doc, out, progress=False)
     assert TokenizerRuntime(out).backend == "onnxruntime"  # training exports at the end
     export_model_dir(out)
     return out
@@ -45,17 +46,20 @@ def test_onnx_matches_torch_within_1e4(exported, frames):
     gen = torch.Generator().manual_seed(frames)
     feats = [torch.randn(1, frames, d, generator=gen) for d in (99, 99, 10)]
     points = torch.randn(1, 128, 6, generator=gen)
+    cond = torch.randn(1, 4, generator=gen)
+    extra = dict(placement=cond.numpy()) if model.config.placement else {}
     enc = ort.InferenceSession(os.path.join(exported, "encoder.onnx"))
     dec = ort.InferenceSession(os.path.join(exported, "decoder.onnx"))
-    inputs = dict(zip(FEATURE_INPUTS, (f.numpy() for f in feats)), points=points.numpy())
+    inputs = dict(zip(FEATURE_INPUTS, (f.numpy() for f in feats)), points=points.numpy(),
+                  **extra)
     onnx_ids = enc.run(None, inputs)
-    torch_ids = model.encode_indices(*feats, points)
+    torch_ids = model.encode_indices(*feats, points, cond)
     for key, ids in zip(model.token_keys, onnx_ids):
         np.testing.assert_array_equal(ids, torch_ids[key].numpy())
     dec_inputs = {k: torch_ids[k].numpy() for k in model.token_keys}
-    dec_inputs["points"] = points.numpy()
+    dec_inputs.update(points=points.numpy(), **extra)
     onnx_out = dec.run(None, dec_inputs)
-    torch_out = model.decode_indices(torch_ids, points)
+    torch_out = model.decode_indices(torch_ids, points, cond)
     for a, b in zip(onnx_out, torch_out):
         assert a.shape == tuple(b.shape) == (1, frames, a.shape[-1])
         np.testing.assert_allclose(a, b.numpy(), atol=1e-4, rtol=0)
@@ -75,9 +79,28 @@ def test_runtime_backends_agree(exported):
     assert (rt_onnx.backend, rt_torch.backend) == ("onnxruntime", "torch")
     a, b = rt_onnx.encode(seq), rt_torch.encode(seq)
     assert all(np.array_equal(a[k], b[k]) for k in a)
-    ra = rt_onnx.decode(a, seq.object_points, seq.object_normals, num_frames=45)
-    rb = rt_torch.decode(a, seq.object_points, seq.object_normals, num_frames=45)
+    place = [0.05, 0.3, 1.0]
+    ra = rt_onnx.decode(a, seq.object_points, seq.object_normals, num_frames=45,
+                        placement=place)
+    rb = rt_torch.decode(a, seq.object_points, seq.object_normals, num_frames=45,
+                         placement=place)
     np.testing.assert_allclose(ra.features(), rb.features(), atol=1e-4)
+
+
+def test_decode_places_the_motion_where_asked(exported):
+    seq = synthetic_sequence(5, 40)
+    rt = TokenizerRuntime(exported)
+    tokens = rt.encode(seq)
+    here = rt.decode(tokens, seq.object_points, placement=[0.0, 0.3, 0.0]).features()
+    there = rt.decode(tokens, seq.object_points, placement=[0.1, 0.2, np.pi / 2]).features()
+    if not rt.normalizer.placement:  # world-frame model: the placement is ignored
+        np.testing.assert_allclose(here, there)
+    else:  # moved (a quarter turn, 10 cm): the decoded object track goes with it
+        assert np.abs(there[:, 198:201] - here[:, 198:201]).max() > 0.05
+    for bad in ([0.0, 0.3], [0.0, np.nan, 0.0]):
+        with pytest.raises(InvalidInput) as err:
+            rt.decode(tokens, seq.object_points, placement=bad)
+        assert err.value.field == "placement"
 
 
 def test_runtime_falls_back_to_torch_without_onnx_files(exported, tmp_path):
