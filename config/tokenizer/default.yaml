@@ -36,12 +36,12 @@ loss:
   geo_frames: 4              # frames per window for the geometric terms
   geo_object_points: 256
   geo_hand_points: 256
-  geo_start_step: 4200       # reconstruction first, then the geometric terms (last 16%)
+  geo_start_step: 4200       # reconstruction first, then the geometric terms (last 400 steps)
   mask_prob: 0.1             # MAE-style zeroing of latent steps
   translation: 10.0          # weight of the translation columns (3 of 99 / 3 of 10)
   recon_loss: l1             # eq. 3; smooth-L1 (T2M-GPT) learned the translations slower
 train:
-  steps: 5000
+  steps: 4600
   batch_size: 64
   lr: 1.0e-3
   weight_decay: 0.0

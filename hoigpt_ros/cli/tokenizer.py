@@ -53,7 +53,13 @@ def _train(args: argparse.Namespace) -> int:
     doc = load_config(config_path)
     name = os.path.splitext(os.path.basename(config_path))[0]
     out = args.out or os.path.join("runs", "tokenizer", name)
-    summary = train_tokenizer(doc, out, args.data, args.resume, args.max_minutes,
+    resume = args.resume
+    if args.branch_from and not os.path.isfile(os.path.join(out, "train_state.pt")):
+        from ..models.trainer import branch_run
+        step = branch_run(args.branch_from, out, doc)
+        print(f"branched from {args.branch_from} at step {step}")
+        resume = True
+    summary = train_tokenizer(doc, out, args.data, resume, args.max_minutes,
                               args.max_steps, progress=not args.no_progress)
     if int(os.environ.get("RANK", "0")) == 0:
         print(f"{summary['status']} at step {summary['step']} in {summary['seconds']:.0f} s; "
@@ -69,6 +75,9 @@ def _register_train(subparsers: Any) -> None:
                    "else synthetic sequences)")
     p.add_argument("--out", help="run directory (default runs/tokenizer/<config name>)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
+    p.add_argument("--branch-from", metavar="RUN",
+                   help="start from RUN's checkpoint (only where this config differs in the "
+                   "geometric loss weights alone and RUN is not past geo_start_step)")
     p.add_argument("--max-minutes", type=float, help="stop (resumably) after this long")
     p.add_argument("--max-steps", type=int, help="stop (resumably) after this many steps")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -20,6 +20,7 @@ import json
 import logging
 import math
 import os
+import shutil
 import time
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any, Dict, List, Mapping, Optional, Tuple
@@ -470,6 +471,57 @@ def train_tokenizer(doc: Mapping[str, Any], out_dir: str, data_dir: Optional[str
         return trainer.run(max_minutes, max_steps)
     finally:
         trainer.close()
+
+
+# Loss weights that act only from ``geo_start_step`` on: runs that differ only in these
+# compute exactly the same steps before it, so one may branch from the other there.
+GEOMETRIC_WEIGHTS = ("penetration", "contact_approach", "contact_region")
+
+
+def branch_run(source: str, out_dir: str, doc: Mapping[str, Any]) -> int:
+    """Start ``out_dir`` (config ``doc``) from the checkpoint of run ``source``.
+
+    Exact, not an approximation: allowed only when ``doc`` differs from the source's
+    config in the geometric loss weights (and ``train.steps``) alone and the source has
+    not passed ``geo_start_step``, so the steps so far are the ones ``doc`` would have
+    computed. The Table 3 geometric ablations share their reconstruction phase this way.
+    Returns the step the branch starts at; bad combinations raise InvalidInput.
+    """
+    state_path = os.path.join(source, STATE_FILE)
+    if not os.path.isfile(state_path):
+        raise InvalidInput(f"{source} has no {STATE_FILE} to branch from", "branch_from")
+    if os.path.exists(os.path.join(out_dir, STATE_FILE)):
+        raise InvalidInput(f"{out_dir} already holds a run", "out")
+    saved = read_config(source)
+    new = {k: v for k, v in dict(doc).items() if k not in ("format", "version", "meta")}
+    old_parts, new_parts = parse_config(saved), parse_config(new)
+    old_loss, new_loss = (asdict(p[1]) for p in (old_parts, new_parts))
+    old_train, new_train = (dict(asdict(p[2]), steps=0) for p in (old_parts, new_parts))
+    same = (old_parts[0] == new_parts[0] and old_train == new_train
+            and all(old_loss[k] == new_loss[k] for k in old_loss if k not in GEOMETRIC_WEIGHTS)
+            and (saved.get("data") or {}) == (new.get("data") or {}))
+    if not same:
+        raise InvalidInput(f"{source} differs from this config in more than the geometric "
+                           f"loss weights {GEOMETRIC_WEIGHTS}", "branch_from")
+    step = int(torch.load(state_path, map_location="cpu", weights_only=True)["step"])
+    if step > new_parts[1].geo_start_step:
+        raise InvalidInput(f"{source} is at step {step}, past geo_start_step "
+                           f"{new_parts[1].geo_start_step}: the runs already differ",
+                           "branch_from")
+    model, normalizer, _ = load_model_dir(source)
+    meta = dict(saved.get("meta") or {}, branched_from=describe_run(source), step=step,
+                status="paused")
+    os.makedirs(out_dir, exist_ok=True)
+    save_model_dir(out_dir, model, normalizer, new, meta)
+    for name in (STATE_FILE, METRICS_FILE):
+        if os.path.isfile(os.path.join(source, name)):
+            shutil.copyfile(os.path.join(source, name), os.path.join(out_dir, name))
+    return step
+
+
+def describe_run(run_dir: str) -> str:
+    """Name a run by its config name (never by a local path)."""
+    return str(read_config(run_dir).get("name") or os.path.basename(os.path.normpath(run_dir)))
 
 
 def describe(doc: Mapping[str, Any]) -> Dict[str, Any]:

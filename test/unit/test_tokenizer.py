@@ -8,7 +8,7 @@ import torch
 
 from hoigpt_ros.core.errors import HOIError, InvalidInput
 from hoigpt_ros.models import features as feat
-from hoigpt_ros.models.checkpoint import WEIGHTS_FILE, load_model_dir, save_model_dir
+from hoigpt_ros.models.checkpoint import WEIGHTS_FILE, load_model_dir, read_config, save_model_dir
 from hoigpt_ros.models.losses import LossConfig, TokenizerObjective
 from hoigpt_ros.models.quantizer import EMACodebook
 from hoigpt_ros.models.runtime import TokenizerRuntime
@@ -266,6 +266,32 @@ def test_resume_continues_exactly_like_an_uninterrupted_run(tmp_path):
     for key in a:
         assert torch.equal(a[key], b[key]), key
     assert os.path.getsize(os.path.join(chunked, "train.log")) > 0
+
+
+def test_branch_matches_a_run_from_scratch_and_refuses_other_changes(tmp_path):
+    from hoigpt_ros.models.trainer import branch_run
+
+    def doc(**loss):
+        d = tiny_doc(steps=6)
+        d["loss"] = dict(d["loss"], geo_start_step=4, **loss)
+        return d
+    base, branch, scratch = (str(tmp_path / n) for n in ("base", "branch", "scratch"))
+    train_tokenizer(doc(), base, max_steps=4, progress=False)
+    assert branch_run(base, branch, doc(penetration=0.0)) == 4
+    train_tokenizer(doc(penetration=0.0), branch, resume=True, progress=False)
+    train_tokenizer(doc(penetration=0.0), scratch, progress=False)
+    a, b = load_model_dir(branch)[0].state_dict(), load_model_dir(scratch)[0].state_dict()
+    for key in a:  # the geometric weight acts from step 4 on: the branch is exact
+        assert torch.equal(a[key], b[key]), key
+    assert read_config(branch)["loss"]["penetration"] == 0.0
+    other = tiny_doc(steps=6)
+    other["train"] = dict(other["train"], lr=1e-3)
+    with pytest.raises(InvalidInput) as err:
+        branch_run(base, str(tmp_path / "x"), dict(other, loss=doc()["loss"]))
+    assert err.value.field == "branch_from"
+    train_tokenizer(doc(), base, resume=True, progress=False)  # now past geo_start_step
+    with pytest.raises(InvalidInput, match="past geo_start_step"):
+        branch_run(base, str(tmp_path / "y"), doc(contact_region=0.0))
 
 
 def test_time_budget_pauses_resumably(tmp_path):
