@@ -108,5 +108,5 @@ def format_inference(result: Mapping[str, Any]) -> str:
         f"tokenizer encode+decode, {result['frames']} frames, {result['threads']} threads",
         f"  torch (baseline)   {result['torch_ms']:8.2f} ms",
         f"  onnxruntime        {result['onnxruntime_ms']:8.2f} ms   "
-        f"({result['speedup']:.1f}x faster than torch; target < {result['target_ms']:.0f} ms:"
+        f"(torch / onnxruntime = {result['speedup']:.2f}x; target < {result['target_ms']:.0f} ms:"
         f" {'met' if result['onnxruntime_ms'] < result['target_ms'] else 'NOT met'})"])

@@ -18,6 +18,7 @@ model:
   pointnet_dim: 256
   pointnet_seed: 0
   num_points: 1024
+  placement: false
 loss:
   recon_hand: 1.0
   recon_object: 1.0
@@ -31,23 +32,24 @@ loss:
   geo_frames: 4
   geo_object_points: 256
   geo_hand_points: 256
-  geo_start_step: 1000
+  geo_start_step: 4200
   mask_prob: 0.1
   translation: 10.0
+  recon_loss: l1
 train:
-  steps: 4000
+  steps: 4600
   batch_size: 64
-  lr: 0.0002
+  lr: 0.001
   weight_decay: 0.0
-  warmup_steps: 200
+  warmup_steps: 100
   decay_at:
-  - 0.75
+  - 0.8
   decay_gamma: 0.1
   grad_clip: 1.0
-  val_every: 250
+  val_every: 500
   val_batches: 4
   ckpt_every: 250
-  log_every: 25
+  log_every: 50
   seed: 0
   window: 64
   stride: 16
@@ -58,7 +60,7 @@ data:
     sequences: 64
     frames: 128
 meta:
-  step: 2406
-  status: paused
+  step: 4600
+  status: complete
   world_size: 1
-  data: hoigpt-procedural 1.0 seed 1, 1500 sequences (corpus_train)
+  data: hoigpt-procedural 1.1 seed 1, 1500 sequences (corpus_train)
