@@ -136,10 +136,14 @@ def _detokenize(args: argparse.Namespace) -> int:
     source = _load_sequence(args.object_from, "object_from")
     rt = TokenizerRuntime(args.model, args.backend)
     tokens = {k: np.asarray(v) for k, v in doc["tokens"].items()}
-    frames = doc.get("num_frames")
-    rec = rt.decode(tokens, source.object_points, source.object_normals,
-                    int(frames) if frames else None, float(doc.get("fps", 30.0)),
-                    doc.get("object_id", source.object_id), doc.get("placement"))
+    frames, fps = doc.get("num_frames"), doc.get("fps", 30.0)
+    if frames is not None and (not isinstance(frames, int) or isinstance(frames, bool)):
+        raise InvalidInput(f"must be an integer, got {frames!r}", "tokens.num_frames")
+    if not isinstance(fps, (int, float)) or isinstance(fps, bool) or not fps > 0:
+        raise InvalidInput(f"must be a number > 0, got {fps!r}", "tokens.fps")
+    rec = rt.decode(tokens, source.object_points, source.object_normals, frames or None,
+                    float(fps), str(doc.get("object_id", source.object_id)),
+                    doc.get("placement"))
     rec.hand_scale, rec.hand_shape = source.hand_scale.copy(), source.hand_shape.copy()
     path = rec.save(args.out)
     print(f"{rec.num_frames} frames -> {path} [{rt.backend}]")

@@ -179,7 +179,11 @@ class TokenizerRuntime:
         """``(x0, y0, yaw0)`` as a float64 (3,) array (None: the model's default)."""
         if placement is None:
             return self.normalizer.default_placement()
-        arr = np.asarray(placement, dtype=np.float64)
+        try:
+            arr = np.asarray(placement, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInput(f"must be 3 numbers (x0 m, y0 m, yaw0 rad): {exc}",
+                               "placement") from exc
         if arr.shape != (PLACEMENT_DIM,) or not np.all(np.isfinite(arr)):
             raise InvalidInput(f"must be 3 finite numbers (x0 m, y0 m, yaw0 rad), got "
                                f"shape {arr.shape}", "placement")

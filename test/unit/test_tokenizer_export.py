@@ -140,3 +140,20 @@ def test_detokenize_rejects_a_bad_tokens_file(exported, tmp_path, capsys):
     code = main(["detokenize", str(bad), "--model", exported, "--object-from", seq_path,
                  "--out", str(tmp_path / "r.npz")])
     assert code == 2 and "tokens.hand_right" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("field,value", [("placement", [0.1, "x", 0.0]),
+                                         ("num_frames", "many"), ("fps", "fast")])
+def test_detokenize_names_a_bad_field_of_the_tokens_file(exported, tmp_path, capsys,
+                                                         field, value):
+    from hoigpt_ros.cli import main
+    seq = synthetic_sequence(4, 16)
+    seq_path = seq.save(str(tmp_path / "seq.npz"))
+    tokens_path = str(tmp_path / "tokens.json")
+    assert main(["tokenize", seq_path, "--model", exported, "--out", tokens_path]) == 0
+    doc = json.load(open(tokens_path))
+    doc[field] = value
+    json.dump(doc, open(tokens_path, "w"))
+    code = main(["detokenize", tokens_path, "--model", exported, "--object-from", seq_path,
+                 "--out", str(tmp_path / "r.npz")])
+    assert code == 2 and field in capsys.readouterr().err
