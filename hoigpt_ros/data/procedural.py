@@ -736,15 +736,10 @@ def _features(plan: _Plan) -> Dict[str, np.ndarray]:
     return out
 
 
-def _lowest_keypoint(plan: _Plan) -> float:
-    """Lowest z (m) of any hand keypoint over the sequence (the table is z = 0)."""
-    low = np.inf
-    for side, h in plan.hands.items():
-        rotmats = hand.full_pose(np.stack(h.rot), hand.grasp_rotmats(np.stack(h.curl),
-                                                                     side=side))
-        kp = np.asarray(hand.hand_fk(np.stack(h.pos), rotmats, side).keypoints)
-        low = min(low, float(kp[..., 2].min()))
-    return low
+def _lowest_keypoint(feats: Dict[str, np.ndarray]) -> float:
+    """Lowest z (m) of any hand keypoint in :func:`_features` output (table at z = 0)."""
+    return min(float(np.asarray(hand.hand_fk_from_feature(feats[side], side).keypoints)
+                     [..., 2].min()) for side in ("left", "right"))
 
 
 def _segments_with_hands(plan: _Plan, contact: np.ndarray) -> Optional[List[Dict[str, Any]]]:
@@ -772,7 +767,7 @@ def _attempt(index: int, attempt: int, config: CorpusConfig) -> Optional[HOISequ
     if over > 0.02 or penetration.max() > MAX_FRAME_PENETRATION_M:
         return None
     feats = _features(plan)
-    if _lowest_keypoint(plan) < -TABLE_SLACK_M:
+    if _lowest_keypoint(feats) < -TABLE_SLACK_M:
         return None
     segments = _segments_with_hands(plan, contact)
     if segments is None:

@@ -10,9 +10,9 @@ back, exactly):
    axis) is zero; z (the height above the table) is kept. The removed *placement*
    ``(x0, y0, yaw0)`` (m, m, rad) is returned separately: the networks receive it as a
    condition (:meth:`Normalizer.placement_condition`) and decoding needs it back, as it
-   needs the object's point cloud. Without it one token per step would have to encode
-   where on the table the object stands, which a 512-code book can only do to about a
-   centimetre and a small CPU-trained model did far worse (40-70 mm object error).
+   needs the object's point cloud. It frees the tokens from encoding where on the table
+   the object stands; on the procedural corpus, whose move targets are world-anchored,
+   it did not pay off in a short trial (NOTES.md), so the default models are world-frame.
 1. *Hand translation relative to the object*: each wrist translation becomes
    ``t_hand - t_object`` (world axes). Hands that hold an object then move with
    almost constant features, which a small codebook learns much more easily than
@@ -106,6 +106,12 @@ def placement_of(frames: Array) -> Array:
     return _stack([obj0[..., 0], obj0[..., 1], atan2(obj0[..., 4], obj0[..., 3])], frames)
 
 
+def _cos_sin(angle: Array) -> Tuple[Array, Array]:
+    if _is_torch(angle):
+        return torch.cos(angle), torch.sin(angle)
+    return np.cos(angle), np.sin(angle)
+
+
 def _turn(vec: Array, cos: Array, sin: Array) -> Array:
     """Rotate (..., 3) vectors about z by the angle whose cos/sin are given (..., 1)."""
     x, y = vec[..., 0:1], vec[..., 1:2]
@@ -115,8 +121,7 @@ def _turn(vec: Array, cos: Array, sin: Array) -> Array:
 def _move(frames: Array, placement: Array, inverse: bool) -> Array:
     """World <-> placement frame for raw (..., T, 208) frames and (..., 3) placements."""
     p = placement[..., None, :]  # broadcast over the time axis
-    cos = torch.cos(p[..., 2:3]) if _is_torch(p) else np.cos(p[..., 2:3])
-    sin = torch.sin(p[..., 2:3]) if _is_torch(p) else np.sin(p[..., 2:3])
+    cos, sin = _cos_sin(p[..., 2:3])
     shift = _cat([p[..., :2], 0.0 * p[..., 2:3]], p)
     sin = sin if inverse else -sin
     parts = []
@@ -228,10 +233,8 @@ class Normalizer:
         if not self.placement:
             return 0.0 * _cat([placement, placement[..., :1]], placement)
         pm, ps = _const(self.placement_mean, placement), _const(self.placement_std, placement)
-        cos = torch.cos if _is_torch(placement) else np.cos
-        sin = torch.sin if _is_torch(placement) else np.sin
-        yaw = placement[..., 2:3]
-        return _cat([(placement[..., :2] - pm) / ps, cos(yaw), sin(yaw)], placement)
+        cos, sin = _cos_sin(placement[..., 2:3])
+        return _cat([(placement[..., :2] - pm) / ps, cos, sin], placement)
 
     def normalize(self, frames: Array, placement: Optional[Array] = None
                   ) -> Tuple[Array, Array, Array]:

@@ -10,11 +10,11 @@ otherwise (or when ``backend="torch"``). Both give the same API::
     recon = rt.decode(tokens, seq.object_points, seq.object_normals, num_frames=seq.num_frames,
                       placement=placement_of(seq.features()))
 
-Placement-canonical models (``placement: true``, the default checkpoint) describe the
-motion relative to where the object stands at the first frame: ``decode`` takes that
-placement ``(x0, y0, yaw0)`` (m, m, rad, world frame) — from perception on a robot, from
-the source sequence in a round trip — and uses the training mean position with heading 0
-when it is not given.
+Placement-canonical models (``model.placement: true``; the default checkpoint is a
+world-frame model and ignores the placement) describe the motion relative to where the
+object stands at the first frame: ``decode`` takes that placement ``(x0, y0, yaw0)``
+(m, m, rad, world frame) — from perception on a robot, from the source sequence in a
+round trip — and uses the training mean position with heading 0 when it is not given.
 """
 
 from __future__ import annotations
