@@ -26,11 +26,11 @@ loss:
   velocity: 0.5
   commit: 0.02
   # lambda, beta, gamma on cm-scale terms; 0.1 made the geometric terms ~75% of the loss
-  # and hand reconstruction 5x worse within 250 steps (default run, step 1000 -> 1250),
-  # 0.01 keeps them a minority of the loss.
-  penetration: 0.01          # lambda, on squared cm
-  contact_approach: 0.01     # beta, on cm
-  contact_region: 0.01       # gamma
+  # and hand reconstruction 5x worse within 250 steps (default run, step 1000 -> 1250);
+  # 0.01 in the last 400 steps still raised test MPJPE from 26 to 59 mm (session 2).
+  penetration: 0.003         # lambda, on squared cm
+  contact_approach: 0.003    # beta, on cm
+  contact_region: 0.003      # gamma
   approach_threshold_m: 0.02 # phi
   contact_threshold_m: 0.005 # tau
   geo_frames: 4              # frames per window for the geometric terms
@@ -51,12 +51,14 @@ train:
   grad_clip: 1.0
   val_every: 500
   val_batches: 4
-  ckpt_every: 250
+  ckpt_every: 200            # 4200 = geo_start_step: the last reconstruction-only state
   log_every: 50
   seed: 0
   window: 64
   stride: 16
   threads: 0                 # 0: torch's default
+  keep_steps: [4200]         # also keep these steps' models as <out>/step_<N>/ (here:
+                             # the last one before the geometric terms)
 data:
   corpus: null               # or pass --data CORPUS_DIR; without one: synthetic sequences
   synthetic: {sequences: 64, frames: 128}

@@ -1,7 +1,7 @@
 """``hoigpt`` subcommands of the HOI tokenizer.
 
 * ``hoigpt train tokenizer --config C [--data CORPUS] [--out RUN] [--resume]
-  [--max-minutes M]`` (also under ``torchrun --nproc_per_node=N -m hoigpt_ros ...``)
+  [--init-from MODEL] [--max-minutes M]`` (also under ``torchrun --nproc_per_node=N -m hoigpt_ros ...``)
 * ``hoigpt tokenize SEQ.npz --model DIR --out tokens.json``
 * ``hoigpt detokenize tokens.json --model DIR --object-from SEQ.npz --out recon.npz``
 * ``hoigpt eval tokenizer --runs R1 R2 ... --data CORPUS --split test``
@@ -59,8 +59,12 @@ def _train(args: argparse.Namespace) -> int:
         step = branch_run(args.branch_from, out, doc)
         print(f"branched from {args.branch_from} at step {step}")
         resume = True
+    if args.init_from and resume:
+        raise InvalidInput("--init-from starts a new run; it cannot be combined with "
+                           "--resume or --branch-from", "init_from")
     summary = train_tokenizer(doc, out, args.data, resume, args.max_minutes,
-                              args.max_steps, progress=not args.no_progress)
+                              args.max_steps, progress=not args.no_progress,
+                              init_from=args.init_from)
     if int(os.environ.get("RANK", "0")) == 0:
         print(f"{summary['status']} at step {summary['step']} in {summary['seconds']:.0f} s; "
               f"model directory: {out}")
@@ -78,6 +82,9 @@ def _register_train(subparsers: Any) -> None:
     p.add_argument("--branch-from", metavar="RUN",
                    help="start from RUN's checkpoint (only where this config differs in the "
                    "geometric loss weights alone and RUN is not past geo_start_step)")
+    p.add_argument("--init-from", metavar="MODEL",
+                   help="start a new run (step 0, fresh schedule) from MODEL's weights, "
+                   "codebooks and normalisation: fine-tuning; the model section must match")
     p.add_argument("--max-minutes", type=float, help="stop (resumably) after this long")
     p.add_argument("--max-steps", type=int, help="stop (resumably) after this many steps")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

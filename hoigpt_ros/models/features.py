@@ -21,9 +21,18 @@ back, exactly):
    itself stays absolute (world frame): an LM that generates tokens from text has
    no other source for where the object is.
 2. *Left hand mirrored into the right-hand frame* (one hand codebook for both
-   hands): ``t -> M t`` and ``R -> M R M`` with ``M = diag(1, -1, 1)``. On the 6D
-   code ``[c0 | c1]`` this is a sign flip, ``c0 -> M c0`` and ``c1 -> -M c1``; the
-   map is its own inverse.
+   hands). The hand model's left hand is its right hand reflected by
+   ``M = diag(1, -1, 1)`` in the hand frame; the world is reflected by ``W``:
+   ``t -> W t``, wrist ``R -> W R M``, finger joints ``r -> M r M``. On the 6D code
+   ``[c0 | c1]`` every part is a sign flip (``c0 -> W c0``, ``c1 -> -W c1`` for the
+   wrist), so the map is its own inverse. ``W = diag(-1, 1, 1)`` (``sagittal``, the
+   default) reflects across the body's plane of symmetry (world x is the left-right
+   axis, REP 103 y points from the body to the table): a left hand at rest or
+   grasping from the left maps onto a right hand at rest or grasping from the right,
+   so both hands share one distribution. ``W = M`` (``xz``) is the transform of
+   checkpoints written before normalisation version 3; there, resting left hands
+   landed ~0.7 m from resting right hands in the shared space, and the decoder's
+   left hands were pulled towards the right's (NOTES.md).
 3. *Per-dimension normalisation* ``(x - mean) / std`` with statistics computed on
    the training split (both hands pooled after mirroring) and stored with the
    checkpoint in ``normalization.json``.
@@ -51,11 +60,24 @@ except ImportError:  # pragma: no cover
 
 Array = Any
 STATS_FILE = "normalization.json"
+STATS_VERSION = 3    # 3: the mirror is recorded (``sagittal`` by default); 1-2 were ``xz``
 MIN_STD = 1e-2  # floor: near-constant dimensions (e.g. unused 6D entries) must not blow up
 
-_MIRROR_TRANSLATION = np.array([1.0, -1.0, 1.0])
-_MIRROR_6D = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
-HAND_MIRROR_SIGNS = np.concatenate([_MIRROR_TRANSLATION, np.tile(_MIRROR_6D, 16)])
+_HAND_FRAME = np.array([1.0, -1.0, 1.0])  # M: the hand model's left/right reflection
+_WORLD = {"sagittal": np.array([-1.0, 1.0, 1.0]), "xz": _HAND_FRAME}  # W per transform
+MIRRORS = tuple(_WORLD)
+LEGACY_MIRROR = "xz"
+
+
+def hand_mirror_signs(mirror: str = "sagittal") -> np.ndarray:
+    """Sign vector (99,) of the left <-> right hand map with world reflection ``mirror``."""
+    if mirror not in _WORLD:
+        raise InvalidInput(f"unknown mirror '{mirror}' (one of {', '.join(MIRRORS)})",
+                           "mirror")
+    w = _WORLD[mirror]
+    fingers = np.tile(np.concatenate([_HAND_FRAME, -_HAND_FRAME]), 15)
+    wrist = np.concatenate([w * _HAND_FRAME[0], w * _HAND_FRAME[1]])  # W R M, column-wise
+    return np.concatenate([w, wrist, fingers])
 
 
 def _is_torch(x: Array) -> bool:
@@ -75,14 +97,14 @@ def _cat(parts: list, like: Array) -> Array:
     return np.concatenate(parts, axis=-1)
 
 
-def mirror_hand(feat: Array) -> Array:
-    """Mirror (..., 99) hand features across the x-z plane (an involution).
+def mirror_hand(feat: Array, mirror: str = "sagittal") -> Array:
+    """Map (..., 99) left-hand features into the right-hand frame (an involution).
 
-    Same map as ``hoigpt_ros.core.hand.mirror_hand_feature`` (``t -> M t``,
-    ``R -> M R M``); written as a sign vector so that it exports to ONNX and runs on
-    numpy and torch alike. The unit tests check both agree.
+    ``mirror`` names the world reflection (module docstring). With ``xz`` it is the
+    map of ``hoigpt_ros.core.hand.mirror_hand_feature``; written as a sign vector so
+    that it runs on numpy and torch alike. The unit tests check it against the hand FK.
     """
-    return feat * _const(HAND_MIRROR_SIGNS, feat)
+    return feat * _const(hand_mirror_signs(mirror), feat)
 
 
 def _with_translation(hand: Array, trans: Array) -> Array:
@@ -135,13 +157,14 @@ def _move(frames: Array, placement: Array, inverse: bool) -> Array:
     return _cat(parts, frames)
 
 
-def to_model_space(frames: Array, placement: Array = None) -> Tuple[Array, Array, Array]:
+def to_model_space(frames: Array, placement: Array = None, mirror: str = "sagittal"
+                   ) -> Tuple[Array, Array, Array]:
     """Raw (..., 208) features -> (left, right, object) before normalisation.
 
     With ``placement`` (..., 3) the (..., T, 208) frames are first moved into that
     placement's frame (see the module docstring). ``left`` is mirrored into the
-    right-hand frame; both hands carry their wrist translation relative to the
-    object's translation.
+    right-hand frame (world reflection ``mirror``); both hands carry their wrist
+    translation relative to the object's translation.
     """
     if placement is not None:
         frames = _move(frames, placement, inverse=False)
@@ -149,16 +172,16 @@ def to_model_space(frames: Array, placement: Array = None) -> Tuple[Array, Array
     obj_t = obj[..., :3]
     left = frames[..., :HAND_DIM]
     right = frames[..., HAND_DIM:2 * HAND_DIM]
-    left = mirror_hand(_with_translation(left, left[..., :3] - obj_t))
+    left = mirror_hand(_with_translation(left, left[..., :3] - obj_t), mirror)
     right = _with_translation(right, right[..., :3] - obj_t)
     return left, right, obj
 
 
-def from_model_space(left: Array, right: Array, obj: Array, placement: Array = None
-                     ) -> Array:
+def from_model_space(left: Array, right: Array, obj: Array, placement: Array = None,
+                     mirror: str = "sagittal") -> Array:
     """Exact inverse of :func:`to_model_space`: -> raw (..., 208) features."""
     obj_t = obj[..., :3]
-    left = mirror_hand(left)
+    left = mirror_hand(left, mirror)
     left = _with_translation(left, left[..., :3] + obj_t)
     right = _with_translation(right, right[..., :3] + obj_t)
     frames = _cat([left, right, obj], left)
@@ -183,6 +206,7 @@ class Normalizer:
     object_std: np.ndarray
     placement_mean: Optional[np.ndarray] = None
     placement_std: Optional[np.ndarray] = None
+    mirror: str = "sagittal"
 
     @property
     def placement(self) -> bool:
@@ -197,13 +221,14 @@ class Normalizer:
                    np.ones(OBJECT_DIM), *extra)
 
     @classmethod
-    def fit(cls, frame_arrays: Iterable[np.ndarray], placement: bool = False) -> "Normalizer":
+    def fit(cls, frame_arrays: Iterable[np.ndarray], placement: bool = False,
+            mirror: str = "sagittal") -> "Normalizer":
         """Statistics over raw (T, 208) arrays (the training split)."""
         hands, objs, places = [], [], []
         for frames in frame_arrays:
             frames = np.asarray(frames, dtype=np.float64)
             place = placement_of(frames) if placement else None
-            left, right, obj = to_model_space(frames, place)
+            left, right, obj = to_model_space(frames, place, mirror)
             hands += [left, right]
             objs.append(obj)
             if placement:
@@ -215,7 +240,7 @@ class Normalizer:
         extra = ((np.mean(places, axis=0), np.maximum(np.std(places, axis=0), MIN_STD))
                  if placement else (None, None))
         return cls(hand.mean(0), np.maximum(hand.std(0), MIN_STD), obj.mean(0),
-                   np.maximum(obj.std(0), MIN_STD), *extra)
+                   np.maximum(obj.std(0), MIN_STD), *extra, mirror=mirror)
 
     def default_placement(self) -> np.ndarray:
         """Return the training mean position with heading 0 (where generated objects stand)."""
@@ -243,7 +268,8 @@ class Normalizer:
         ``placement`` (..., 3) defaults to the frames' own (:func:`placement_of`); a
         window cut from a longer sequence must pass its sequence's placement.
         """
-        left, right, obj = to_model_space(frames, self._placement(frames, placement))
+        left, right, obj = to_model_space(frames, self._placement(frames, placement),
+                                          self.mirror)
         hm, hs = _const(self.hand_mean, frames), _const(self.hand_std, frames)
         om, os_ = _const(self.object_mean, frames), _const(self.object_std, frames)
         return (left - hm) / hs, (right - hm) / hs, (obj - om) / os_
@@ -259,17 +285,20 @@ class Normalizer:
         if self.placement and placement is None:
             placement = _const(self.default_placement(), obj)
         return from_model_space(left * hs + hm, right * hs + hm, obj * os_ + om,
-                                placement if self.placement else None)
+                                placement if self.placement else None, self.mirror)
 
     # ------------------------------------------------------------------ files
     def to_dict(self) -> Dict[str, Any]:
         """JSON-ready dictionary (with the transform it belongs to)."""
-        doc = dict(transform="hand_relative_to_object+left_mirrored", version=1,
+        transform = "hand_relative_to_object+left_mirrored"
+        if self.mirror != LEGACY_MIRROR:
+            transform += "_" + self.mirror
+        doc = dict(transform=transform, version=STATS_VERSION, mirror=self.mirror,
                    hand_mean=self.hand_mean.tolist(), hand_std=self.hand_std.tolist(),
                    object_mean=self.object_mean.tolist(),
                    object_std=self.object_std.tolist())
         if self.placement:
-            doc.update(transform="placement+" + doc["transform"], version=2,
+            doc.update(transform="placement+" + doc["transform"],
                        placement_mean=self.placement_mean.tolist(),
                        placement_std=self.placement_std.tolist())
         return doc
@@ -305,4 +334,8 @@ class Normalizer:
             arrays[key] = arr
         if any(np.any(v <= 0) for k, v in arrays.items() if k.endswith("_std")):
             raise HOIError(f"{path}: standard deviations must be > 0", STATS_FILE)
-        return cls(**arrays)
+        mirror = data.get("mirror", LEGACY_MIRROR)  # files before version 3 have none
+        if mirror not in MIRRORS:
+            raise HOIError(f"{path}: unknown 'mirror' {mirror!r} (one of "
+                           f"{', '.join(MIRRORS)})", f"{STATS_FILE}:mirror")
+        return cls(**arrays, mirror=mirror)

@@ -62,6 +62,7 @@ class TrainConfig:
     window: int = 64
     stride: int = 16
     threads: int = 0
+    keep_steps: List[int] = field(default_factory=list)
 
     @classmethod
     def from_dict(cls, data: Optional[Mapping[str, Any]]) -> "TrainConfig":
@@ -77,6 +78,11 @@ class TrainConfig:
                                    f"train.{name}")
         if not cfg.lr > 0:
             raise InvalidInput(f"must be > 0, got {cfg.lr}", "train.lr")
+        keep = cfg.keep_steps
+        if not isinstance(keep, list) or not all(
+                isinstance(k, int) and not isinstance(k, bool) and k > 0 for k in keep):
+            raise InvalidInput(f"must be a list of positive step numbers, got {keep!r}",
+                               "train.keep_steps")
         return cfg
 
     def lr_at(self, step: int) -> float:
@@ -238,13 +244,16 @@ class TokenizerTrainer:
     """One training run (see the module docstring)."""
 
     def __init__(self, doc: Mapping[str, Any], out_dir: str, data_dir: Optional[str] = None,
-                 resume: bool = False, progress: bool = True) -> None:
-        self.out_dir, self.progress = out_dir, progress
+                 resume: bool = False, progress: bool = True,
+                 init_from: Optional[str] = None) -> None:
+        self.out_dir, self.progress, self.init_from = out_dir, progress, init_from
         self.rank, self.world = setup_distributed()
         state_path = os.path.join(out_dir, STATE_FILE)
         self.resuming = resume and os.path.isfile(state_path)
         if resume and not self.resuming:
             LOGGER.warning("no %s in %s: starting a new run", STATE_FILE, out_dir)
+        if self.resuming:
+            self.init_from = None  # the run's own checkpoint wins
         if self.resuming:  # model/loss/data come from the run; the schedule may be extended
             saved = load_model_dir(out_dir)[2]
             doc = dict(saved, train=_merge(saved.get("train") or {}, doc.get("train") or {}))
@@ -286,6 +295,9 @@ class TokenizerTrainer:
             self.model, self.normalizer, _ = load_model_dir(self.out_dir)
             state = torch.load(state_path, map_location="cpu", weights_only=True)
             self.step = int(state["step"])
+        elif self.init_from:
+            self.model, self.normalizer = initial_model(self.init_from, self.model_cfg)
+            state, self.step = None, 0
         else:
             self.model = HOITokenizer(self.model_cfg)
             self.normalizer = Normalizer.fit(self.train.full_sequences(),
@@ -364,6 +376,7 @@ class TokenizerTrainer:
                     os.remove(os.path.join(self.out_dir, name))
             meta = dict(step=self.step, status=status, world_size=self.world,
                         data=describe_corpus(self.data_dir))
+            meta.update(self._lineage())
             save_model_dir(self.out_dir, self.model, self.normalizer, self.doc, meta)
             params = sum(p.numel() for p in self.model.parameters() if p.requires_grad)
             write_model_card(self.out_dir, read_config(self.out_dir), params, len(self.train))
@@ -375,13 +388,37 @@ class TokenizerTrainer:
         if self.world > 1:
             dist.barrier()
 
-    def _export(self) -> None:
-        """ONNX graphs of the final weights, so the run directory serves the runtime."""
+    def _lineage(self) -> Dict[str, Any]:
+        """``initialized_from`` (the source's own name and step) of fine-tuned runs."""
+        if self.init_from:
+            return dict(initialized_from=describe_run(self.init_from),
+                        initialized_at_step=(read_config(self.init_from).get("meta")
+                                             or {}).get("step"))
+        previous = (read_config(self.out_dir).get("meta") or {}) if self.resuming else {}
+        return {k: previous[k] for k in ("initialized_from", "initialized_at_step")
+                if k in previous}
+
+    def keep_snapshot(self) -> str:
+        """Keep this step's model as ``<out>/step_<N>/`` (a model directory with ONNX)."""
+        directory = os.path.join(self.out_dir, f"step_{self.step}")
+        if self.rank == 0:
+            os.makedirs(directory, exist_ok=True)
+            meta = dict(step=self.step, status="snapshot", world_size=self.world,
+                        data=describe_corpus(self.data_dir))
+            save_model_dir(directory, self.model, self.normalizer, self.doc, meta)
+            self._export(directory)
+            LOGGER.info("kept the step-%d model in %s", self.step, directory)
+        if self.world > 1:
+            dist.barrier()
+        return directory
+
+    def _export(self, directory: Optional[str] = None) -> None:
+        """ONNX graphs of the current weights, so the directory serves the runtime."""
         if self.rank != 0:
             return
         from .export import export_onnx
         try:
-            export_onnx(self.model.eval(), self.out_dir)
+            export_onnx(self.model.eval(), directory or self.out_dir)
         except Exception as exc:  # the weights are saved; a failed export must not lose them
             LOGGER.warning("ONNX export failed (run `hoigpt export tokenizer`): %s", exc)
         finally:
@@ -423,6 +460,8 @@ class TokenizerTrainer:
                 self._log_metrics(dict(step=self.step, **self.validate()))
             if cfg.ckpt_every and self.step % cfg.ckpt_every == 0:
                 self.save("running")
+            if self.step in cfg.keep_steps:
+                self.keep_snapshot()
             if self._out_of_time(deadline):
                 status = "paused"
                 break
@@ -464,13 +503,37 @@ def _progress(start: int, total: int, enabled: bool):
 
 def train_tokenizer(doc: Mapping[str, Any], out_dir: str, data_dir: Optional[str] = None,
                     resume: bool = False, max_minutes: Optional[float] = None,
-                    max_steps: Optional[int] = None, progress: bool = True) -> Dict[str, Any]:
-    """Train (or resume) a tokenizer run; returns a summary dict."""
-    trainer = TokenizerTrainer(doc, out_dir, data_dir, resume, progress)
+                    max_steps: Optional[int] = None, progress: bool = True,
+                    init_from: Optional[str] = None) -> Dict[str, Any]:
+    """Train (or resume) a tokenizer run; returns a summary dict.
+
+    ``init_from``: a model directory whose weights, codebooks and normalisation start a
+    new run (fine-tuning; see :func:`initial_model`). Ignored when resuming.
+    """
+    trainer = TokenizerTrainer(doc, out_dir, data_dir, resume, progress, init_from)
     try:
         return trainer.run(max_minutes, max_steps)
     finally:
         trainer.close()
+
+
+def initial_model(source: str, model_cfg: TokenizerConfig) -> Tuple[HOITokenizer, Normalizer]:
+    """Weights, codebooks and normalisation of model directory ``source`` to start a run.
+
+    The new run gets a fresh optimizer and schedule (step 0) and keeps the source's
+    normalisation, which its weights were trained with. The config's ``model`` section
+    must equal the source's; the first key that differs is named in the error.
+    """
+    if not os.path.isdir(source):
+        raise InvalidInput(f"no such model directory: {source}", "init_from")
+    model, normalizer, saved = load_model_dir(source)
+    theirs, ours = asdict(model.config), asdict(model_cfg)
+    for key in ours:
+        if theirs.get(key) != ours[key]:
+            raise InvalidInput(f"{source} has {key}={theirs.get(key)!r}, this config "
+                               f"{ours[key]!r}: fine-tuning needs the same model",
+                               f"model.{key}")
+    return model, normalizer
 
 
 # Loss weights that act only from ``geo_start_step`` on: runs that differ only in these
@@ -482,9 +545,10 @@ def branch_run(source: str, out_dir: str, doc: Mapping[str, Any]) -> int:
     """Start ``out_dir`` (config ``doc``) from the checkpoint of run ``source``.
 
     Exact, not an approximation: allowed only when ``doc`` differs from the source's
-    config in the geometric loss weights (and ``train.steps``) alone and the source has
-    not passed ``geo_start_step``, so the steps so far are the ones ``doc`` would have
-    computed. The Table 3 geometric ablations share their reconstruction phase this way.
+    config in the geometric loss weights (and ``train.steps``, ``train.keep_steps``)
+    alone and the source has not passed ``geo_start_step``, so the steps so far are the
+    ones ``doc`` would have computed. The Table 3 geometric ablations share their
+    reconstruction phase this way.
     Returns the step the branch starts at; bad combinations raise InvalidInput.
     """
     state_path = os.path.join(source, STATE_FILE)
@@ -496,7 +560,8 @@ def branch_run(source: str, out_dir: str, doc: Mapping[str, Any]) -> int:
     new = {k: v for k, v in dict(doc).items() if k not in ("format", "version", "meta")}
     old_parts, new_parts = parse_config(saved), parse_config(new)
     old_loss, new_loss = (asdict(p[1]) for p in (old_parts, new_parts))
-    old_train, new_train = (dict(asdict(p[2]), steps=0) for p in (old_parts, new_parts))
+    old_train, new_train = (dict(asdict(p[2]), steps=0, keep_steps=[])  # no effect on weights
+                            for p in (old_parts, new_parts))
     same = (old_parts[0] == new_parts[0] and old_train == new_train
             and all(old_loss[k] == new_loss[k] for k in old_loss if k not in GEOMETRIC_WEIGHTS)
             and (saved.get("data") or {}) == (new.get("data") or {}))

@@ -1,5 +1,6 @@
 """Unit tests of the HOI tokenizer: features, codebook, model, losses, training, files."""
 
+import json
 import os
 
 import numpy as np
@@ -55,8 +56,49 @@ def trained_run(tmp_path_factory):
 def test_mirror_matches_core_hand_and_is_an_involution(rng):
     from hoigpt_ros.core import hand
     x = rng.normal(size=(5, 99))
-    np.testing.assert_allclose(feat.mirror_hand(x), hand.mirror_hand_feature(x))
-    np.testing.assert_allclose(feat.mirror_hand(feat.mirror_hand(x)), x)
+    np.testing.assert_allclose(feat.mirror_hand(x, "xz"), hand.mirror_hand_feature(x))
+    for mirror in feat.MIRRORS:
+        np.testing.assert_allclose(feat.mirror_hand(feat.mirror_hand(x, mirror), mirror), x)
+    with pytest.raises(InvalidInput, match="mirror"):
+        feat.mirror_hand(x, "yz")
+
+
+@pytest.mark.parametrize("mirror,world", [("sagittal", [-1.0, 1.0, 1.0]),
+                                          ("xz", [1.0, -1.0, 1.0])])
+def test_mirrored_left_hand_is_the_reflected_left_hand(mirror, world):
+    from hoigpt_ros.core import hand
+    left = synthetic_sequence(3, 20).features()[:, :99].astype(np.float64)
+    as_left = hand.hand_fk_from_feature(left, "left", 1.1).keypoints
+    as_right = hand.hand_fk_from_feature(feat.mirror_hand(left, mirror), "right", 1.1).keypoints
+    np.testing.assert_allclose(as_right, as_left * np.array(world), atol=1e-9)
+
+
+def test_sagittal_mirror_puts_resting_hands_together():
+    """Hands resting symmetrically left and right of the object coincide in model space."""
+    frames = synthetic_sequence(1, 8).features().astype(np.float64)
+    frames[:, 198:201] = [0.05, 0.4, 0.03]
+    frames[:, 99:102] = [0.24, 0.0, 0.06]
+    frames[:, 0:3] = [-0.14, 0.0, 0.06]  # mirror image of the right hand about x = 0.05
+    left, right, _ = feat.to_model_space(frames)
+    np.testing.assert_allclose(left[:, :3], right[:, :3], atol=1e-12)
+    left_xz, right_xz, _ = feat.to_model_space(frames, mirror="xz")
+    assert np.linalg.norm(left_xz[0, :3] - right_xz[0, :3]) > 0.7
+
+
+def test_normalizer_records_its_mirror(tmp_path):
+    frames = synthetic_sequence(6, 24).features().astype(np.float64)
+    feat.Normalizer.fit([frames]).save(str(tmp_path))
+    doc = json.loads((tmp_path / feat.STATS_FILE).read_text())
+    assert doc["mirror"] == "sagittal" and doc["version"] == feat.STATS_VERSION
+    del doc["mirror"]  # a file written before version 3
+    (tmp_path / feat.STATS_FILE).write_text(json.dumps(doc))
+    old = feat.Normalizer.load(str(tmp_path))
+    assert old.mirror == "xz"
+    np.testing.assert_allclose(old.denormalize(*old.normalize(frames)), frames, atol=1e-9)
+    doc["mirror"] = "diagonal"
+    (tmp_path / feat.STATS_FILE).write_text(json.dumps(doc))
+    with pytest.raises(HOIError, match="mirror"):
+        feat.Normalizer.load(str(tmp_path))
 
 
 def test_feature_transform_is_invertible_numpy_and_torch():
@@ -104,7 +146,7 @@ def test_hand_translation_is_relative_to_object():
     left, right, obj = feat.to_model_space(frames)
     np.testing.assert_allclose(right[:, :3], frames[:, 99:102] - frames[:, 198:201])
     rel_left = frames[:, 0:3] - frames[:, 198:201]
-    np.testing.assert_allclose(left[:, :3], rel_left * np.array([1, -1, 1]))
+    np.testing.assert_allclose(left[:, :3], rel_left * np.array([-1, 1, 1]))
     np.testing.assert_allclose(obj, frames[:, 198:])
 
 
@@ -292,6 +334,51 @@ def test_branch_matches_a_run_from_scratch_and_refuses_other_changes(tmp_path):
     train_tokenizer(doc(), base, resume=True, progress=False)  # now past geo_start_step
     with pytest.raises(InvalidInput, match="past geo_start_step"):
         branch_run(base, str(tmp_path / "y"), doc(contact_region=0.0))
+
+
+def test_keep_steps_keeps_a_usable_model_of_that_step(tmp_path):
+    doc = tiny_doc(steps=4)
+    doc["train"]["keep_steps"] = [2]
+    kept_run, short_run = str(tmp_path / "kept"), str(tmp_path / "short")
+    train_tokenizer(doc, kept_run, progress=False)
+    train_tokenizer(tiny_doc(steps=4), short_run, max_steps=2, progress=False)
+    kept = os.path.join(kept_run, "step_2")
+    a, b = load_model_dir(kept)[0].state_dict(), load_model_dir(short_run)[0].state_dict()
+    for key in a:
+        assert torch.equal(a[key], b[key]), key
+    assert read_config(kept)["meta"]["step"] == 2
+    rt = TokenizerRuntime(kept)
+    assert rt.backend == "onnxruntime"
+    seq = synthetic_sequence(1, 32)
+    assert rt.reconstruct(seq).num_frames == 32
+    doc["train"]["keep_steps"] = [0]
+    with pytest.raises(InvalidInput) as err:
+        TokenizerTrainer(doc, str(tmp_path / "bad"), progress=False)
+    assert err.value.field == "train.keep_steps"
+
+
+def test_init_from_starts_a_new_run_from_a_model_and_checks_its_config(tmp_path):
+    source, tuned = str(tmp_path / "source"), str(tmp_path / "tuned")
+    train_tokenizer(tiny_doc(steps=3), source, progress=False)
+    doc = tiny_doc(steps=2)
+    doc["name"] = "tuned"
+    summary = train_tokenizer(doc, tuned, max_steps=0, progress=False, init_from=source)
+    assert summary["step"] == 0
+    a, b = load_model_dir(source)[0].state_dict(), load_model_dir(tuned)[0].state_dict()
+    for key in a:
+        assert torch.equal(a[key], b[key]), key
+    np.testing.assert_array_equal(feat.Normalizer.load(tuned).hand_mean,
+                                  feat.Normalizer.load(source).hand_mean)
+    train_tokenizer(doc, tuned, resume=True, progress=False)
+    meta = read_config(tuned)["meta"]
+    assert meta["step"] == 2 and meta["initialized_at_step"] == 3
+    assert meta["initialized_from"] == "source"  # its name (no config name: the folder)
+    trained = load_model_dir(tuned)[0].state_dict()
+    assert any(not torch.equal(trained[k], a[k]) for k in a)  # it did train on
+    other = tiny_doc(steps=2, width=24)
+    with pytest.raises(InvalidInput) as err:
+        train_tokenizer(other, str(tmp_path / "x"), progress=False, init_from=source)
+    assert err.value.field == "model.width"
 
 
 def test_time_budget_pauses_resumably(tmp_path):
