@@ -1,7 +1,8 @@
 """``hoigpt`` subcommands of the HOI tokenizer.
 
 * ``hoigpt train tokenizer --config C [--data CORPUS] [--out RUN] [--resume]
-  [--init-from MODEL] [--max-minutes M]`` (also under ``torchrun --nproc_per_node=N -m hoigpt_ros ...``)
+  [--init-from MODEL] [--max-minutes M]`` (also under
+  ``torchrun --nproc_per_node=N -m hoigpt_ros ...``)
 * ``hoigpt tokenize SEQ.npz --model DIR --out tokens.json``
 * ``hoigpt detokenize tokens.json --model DIR --object-from SEQ.npz --out recon.npz``
 * ``hoigpt eval tokenizer --runs R1 R2 ... --data CORPUS --split test``

@@ -141,6 +141,9 @@ def write_model_card(directory: str, doc: Mapping[str, Any], params: int,
         f"{train.get('window')} frames)",
         f"- Trained: {step} of {train.get('steps')} steps, batch {batch} "
         f"(about {epochs:.1f} epochs over the windows); status {meta.get('status', '?')}",
+        *([f"- Initialised from: `{meta['initialized_from']}` at its step "
+           f"{meta.get('initialized_at_step', '?')} (`--init-from`; the steps above are "
+           "this run's own)"] if meta.get("initialized_from") else []),
         "- Paper schedule: 2000 epochs on ARCTIC + GRAB, width 512, 32 A100s; this model "
         "is a small CPU-trained stand-in and is far from that schedule.",
         "- Files: model.safetensors, config.yaml, normalization.json "

@@ -373,6 +373,8 @@ def test_init_from_starts_a_new_run_from_a_model_and_checks_its_config(tmp_path)
     meta = read_config(tuned)["meta"]
     assert meta["step"] == 2 and meta["initialized_at_step"] == 3
     assert meta["initialized_from"] == "source"  # its name (no config name: the folder)
+    with open(os.path.join(tuned, "MODEL_CARD.md"), encoding="utf-8") as fh:
+        assert "Initialised from: `source` at its step 3" in fh.read()
     trained = load_model_dir(tuned)[0].state_dict()
     assert any(not torch.equal(trained[k], a[k]) for k in a)  # it did train on
     other = tiny_doc(steps=2, width=24)
@@ -416,6 +418,17 @@ def test_train_cli_rejects_a_missing_corpus(tmp_path, capsys):
                  os.path.join(REPO, "config", "tokenizer", "tiny.yaml"), "--data",
                  str(tmp_path / "nope"), "--out", str(tmp_path / "run")])
     assert code == 2 and "data" in capsys.readouterr().err
+
+
+def test_train_cli_refuses_init_from_with_resume_or_a_missing_model(tmp_path, capsys):
+    from hoigpt_ros.cli import main
+    tiny = os.path.join(REPO, "config", "tokenizer", "tiny.yaml")
+    code = main(["train", "tokenizer", "--config", tiny, "--out", str(tmp_path / "run"),
+                 "--init-from", str(tmp_path), "--resume"])
+    assert code == 2 and "init_from" in capsys.readouterr().err
+    code = main(["train", "tokenizer", "--config", tiny, "--out", str(tmp_path / "run"),
+                 "--init-from", str(tmp_path / "nope")])
+    assert code == 2 and "no such model directory" in capsys.readouterr().err
 
 
 # ----------------------------------------------------------- files / tokens
