@@ -404,7 +404,7 @@ class TokenizerTrainer:
         if self.rank == 0:
             os.makedirs(directory, exist_ok=True)
             meta = dict(step=self.step, status="snapshot", world_size=self.world,
-                        data=describe_corpus(self.data_dir))
+                        data=describe_corpus(self.data_dir), **self._lineage())
             save_model_dir(directory, self.model, self.normalizer, self.doc, meta)
             self._export(directory)
             LOGGER.info("kept the step-%d model in %s", self.step, directory)

@@ -373,6 +373,9 @@ def test_init_from_starts_a_new_run_from_a_model_and_checks_its_config(tmp_path)
     meta = read_config(tuned)["meta"]
     assert meta["step"] == 2 and meta["initialized_at_step"] == 3
     assert meta["initialized_from"] == "source"  # its name (no config name: the folder)
+    doc["train"]["keep_steps"] = [1]
+    train_tokenizer(doc, str(tmp_path / "kept"), progress=False, init_from=source)
+    assert read_config(str(tmp_path / "kept" / "step_1"))["meta"]["initialized_at_step"] == 3
     with open(os.path.join(tuned, "MODEL_CARD.md"), encoding="utf-8") as fh:
         assert "Initialised from: `source` at its step 3" in fh.read()
     trained = load_model_dir(tuned)[0].state_dict()
