@@ -50,13 +50,18 @@ def _read_model_config(directory: str) -> TokenizerConfig:
     return TokenizerConfig.from_dict(doc.get("model"))
 
 
+# onnxruntime's own default (one thread per core) was slower for these small graphs:
+# 31.4 ms with 2 threads against 16.4 ms with 1 for a 300-frame round trip on 2 cores
+# (`hoigpt bench tokenizer`, default model, 2026-12-15).
+DEFAULT_ONNX_THREADS = 1
+
+
 class _OnnxBackend:
     def __init__(self, directory: str, threads: Optional[int]) -> None:
         import onnxruntime as ort
         opts = ort.SessionOptions()
-        if threads:
-            opts.intra_op_num_threads = int(threads)
-            opts.inter_op_num_threads = 1
+        opts.intra_op_num_threads = int(threads or DEFAULT_ONNX_THREADS)
+        opts.inter_op_num_threads = 1
         self.name = "onnxruntime"
         try:
             self.encoder = ort.InferenceSession(os.path.join(directory, ENCODER_FILE), opts,
@@ -122,7 +127,11 @@ class _TorchBackend:
 
 
 class TokenizerRuntime:
-    """Tokenizer inference over a model directory (onnxruntime, torch fallback)."""
+    """Tokenizer inference over a model directory (onnxruntime, torch fallback).
+
+    ``threads``: onnxruntime intra-op threads (default :data:`DEFAULT_ONNX_THREADS`) or
+    torch threads (default: torch's own).
+    """
 
     def __init__(self, model_dir: str, backend: str = "auto",
                  threads: Optional[int] = None) -> None:
