@@ -69,15 +69,21 @@ MIRRORS = tuple(_WORLD)
 LEGACY_MIRROR = "xz"
 
 
-def hand_mirror_signs(mirror: str = "sagittal") -> np.ndarray:
-    """Sign vector (99,) of the left <-> right hand map with world reflection ``mirror``."""
-    if mirror not in _WORLD:
-        raise InvalidInput(f"unknown mirror '{mirror}' (one of {', '.join(MIRRORS)})",
-                           "mirror")
-    w = _WORLD[mirror]
+def _mirror_signs(w: np.ndarray) -> np.ndarray:
     fingers = np.tile(np.concatenate([_HAND_FRAME, -_HAND_FRAME]), 15)
     wrist = np.concatenate([w * _HAND_FRAME[0], w * _HAND_FRAME[1]])  # W R M, column-wise
     return np.concatenate([w, wrist, fingers])
+
+
+_SIGNS = {name: _mirror_signs(w) for name, w in _WORLD.items()}  # built once: hot path
+
+
+def hand_mirror_signs(mirror: str = "sagittal") -> np.ndarray:
+    """Sign vector (99,) of the left <-> right hand map with world reflection ``mirror``."""
+    if mirror not in _SIGNS:
+        raise InvalidInput(f"unknown mirror '{mirror}' (one of {', '.join(MIRRORS)})",
+                           "mirror")
+    return _SIGNS[mirror]
 
 
 def _is_torch(x: Array) -> bool:

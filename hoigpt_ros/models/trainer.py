@@ -252,10 +252,9 @@ class TokenizerTrainer:
         self.resuming = resume and os.path.isfile(state_path)
         if resume and not self.resuming:
             LOGGER.warning("no %s in %s: starting a new run", STATE_FILE, out_dir)
-        if self.resuming:
-            self.init_from = None  # the run's own checkpoint wins
         if self.resuming:  # model/loss/data come from the run; the schedule may be extended
-            saved = load_model_dir(out_dir)[2]
+            self.init_from = None  # the run's own checkpoint wins
+            saved = read_config(out_dir)  # the weights are loaded once, in _build
             doc = dict(saved, train=_merge(saved.get("train") or {}, doc.get("train") or {}))
         self.doc = {k: v for k, v in dict(doc).items() if k not in ("format", "version")}
         self.model_cfg, self.loss_cfg, self.train_cfg = parse_config(self.doc)
@@ -292,17 +291,20 @@ class TokenizerTrainer:
 
     def _build(self, state_path: str) -> None:
         if self.resuming:
-            self.model, self.normalizer, _ = load_model_dir(self.out_dir)
+            self.model, self.normalizer, saved = load_model_dir(self.out_dir)
             state = torch.load(state_path, map_location="cpu", weights_only=True)
             self.step = int(state["step"])
+            meta = saved.get("meta") or {}
+            self.lineage = {k: meta[k] for k in LINEAGE_KEYS if k in meta}
         elif self.init_from:
-            self.model, self.normalizer = initial_model(self.init_from, self.model_cfg)
+            self.model, self.normalizer, self.lineage = initial_model(self.init_from,
+                                                                      self.model_cfg)
             state, self.step = None, 0
         else:
             self.model = HOITokenizer(self.model_cfg)
             self.normalizer = Normalizer.fit(self.train.full_sequences(),
                                              self.model_cfg.placement)
-            state, self.step = None, 0
+            state, self.step, self.lineage = None, 0, {}
         self.model.train()
         self.objective = TokenizerObjective(self.model, self.normalizer, self.loss_cfg)
         self.wrapped = self.objective
@@ -374,10 +376,8 @@ class TokenizerTrainer:
             for name in ("encoder.onnx", "decoder.onnx"):  # never leave stale graphs behind
                 if os.path.exists(os.path.join(self.out_dir, name)):
                     os.remove(os.path.join(self.out_dir, name))
-            meta = dict(step=self.step, status=status, world_size=self.world,
-                        data=describe_corpus(self.data_dir))
-            meta.update(self._lineage())
-            save_model_dir(self.out_dir, self.model, self.normalizer, self.doc, meta)
+            save_model_dir(self.out_dir, self.model, self.normalizer, self.doc,
+                           self._meta(status))
             params = sum(p.numel() for p in self.model.parameters() if p.requires_grad)
             write_model_card(self.out_dir, read_config(self.out_dir), params, len(self.train))
             state = dict(step=self.step, optimizer=self.optimizer.state_dict(),
@@ -388,24 +388,18 @@ class TokenizerTrainer:
         if self.world > 1:
             dist.barrier()
 
-    def _lineage(self) -> Dict[str, Any]:
-        """``initialized_from`` (the source's own name and step) of fine-tuned runs."""
-        if self.init_from:
-            return dict(initialized_from=describe_run(self.init_from),
-                        initialized_at_step=(read_config(self.init_from).get("meta")
-                                             or {}).get("step"))
-        previous = (read_config(self.out_dir).get("meta") or {}) if self.resuming else {}
-        return {k: previous[k] for k in ("initialized_from", "initialized_at_step")
-                if k in previous}
+    def _meta(self, status: str) -> Dict[str, Any]:
+        """Return the ``meta`` section saved with the model (with its lineage if fine-tuned)."""
+        return dict(step=self.step, status=status, world_size=self.world,
+                    data=describe_corpus(self.data_dir), **self.lineage)
 
     def keep_snapshot(self) -> str:
         """Keep this step's model as ``<out>/step_<N>/`` (a model directory with ONNX)."""
         directory = os.path.join(self.out_dir, f"step_{self.step}")
         if self.rank == 0:
             os.makedirs(directory, exist_ok=True)
-            meta = dict(step=self.step, status="snapshot", world_size=self.world,
-                        data=describe_corpus(self.data_dir), **self._lineage())
-            save_model_dir(directory, self.model, self.normalizer, self.doc, meta)
+            save_model_dir(directory, self.model, self.normalizer, self.doc,
+                           self._meta("snapshot"))
             self._export(directory)
             LOGGER.info("kept the step-%d model in %s", self.step, directory)
         if self.world > 1:
@@ -517,23 +511,30 @@ def train_tokenizer(doc: Mapping[str, Any], out_dir: str, data_dir: Optional[str
         trainer.close()
 
 
-def initial_model(source: str, model_cfg: TokenizerConfig) -> Tuple[HOITokenizer, Normalizer]:
-    """Weights, codebooks and normalisation of model directory ``source`` to start a run.
+LINEAGE_KEYS = ("initialized_from", "initialized_at_step")
+
+
+def initial_model(source: str, model_cfg: TokenizerConfig
+                  ) -> Tuple[HOITokenizer, Normalizer, Dict[str, Any]]:
+    """Weights, codebooks, normalisation and lineage of model directory ``source``.
 
     The new run gets a fresh optimizer and schedule (step 0) and keeps the source's
     normalisation, which its weights were trained with. The config's ``model`` section
-    must equal the source's; the first key that differs is named in the error.
+    must equal the source's; the first key that differs is named in the error. The
+    lineage (``LINEAGE_KEYS``: the source's name and step) goes into the run's meta.
     """
     if not os.path.isdir(source):
         raise InvalidInput(f"no such model directory: {source}", "init_from")
     model, normalizer, saved = load_model_dir(source)
     theirs, ours = asdict(model.config), asdict(model_cfg)
     for key in ours:
-        if theirs.get(key) != ours[key]:
-            raise InvalidInput(f"{source} has {key}={theirs.get(key)!r}, this config "
+        if theirs[key] != ours[key]:
+            raise InvalidInput(f"{source} has {key}={theirs[key]!r}, this config "
                                f"{ours[key]!r}: fine-tuning needs the same model",
                                f"model.{key}")
-    return model, normalizer
+    lineage = dict(zip(LINEAGE_KEYS, (describe_run(source),
+                                      (saved.get("meta") or {}).get("step"))))
+    return model, normalizer, lineage
 
 
 # Loss weights that act only from ``geo_start_step`` on: runs that differ only in these
