@@ -151,11 +151,20 @@ def _detokenize(args: argparse.Namespace) -> int:
         raise InvalidInput(f"must be a number > 0, got {fps!r}", "tokens.fps")
     rec = rt.decode(tokens, source.object_points, source.object_normals, frames or None,
                     float(fps), str(doc.get("object_id", source.object_id)),
-                    doc.get("placement"))
-    rec.hand_scale, rec.hand_shape = source.hand_scale.copy(), source.hand_shape.copy()
+                    doc.get("placement"), source.hand_scale, REFINE_FLAGS[args.refine])
+    rec.hand_shape = source.hand_shape.copy()
     path = rec.save(args.out)
-    print(f"{rec.num_frames} frames -> {path} [{rt.backend}]")
+    note = ""
+    if rt.last_refine_report is not None:
+        rep = rt.last_refine_report
+        note = (f"; refined: {rep['frames_moved']:.0f} hand-frames moved (mean "
+                f"{rep['mean_push_mm']:.1f} mm), depth {rep['depth_before_mm']:.2f} -> "
+                f"{rep['depth_after_mm']:.2f} mm")
+    print(f"{rec.num_frames} frames -> {path} [{rt.backend}]{note}")
     return 0
+
+
+REFINE_FLAGS = dict(model=None, on=True, off=False)
 
 
 def _register_codec(subparsers: Any) -> None:
@@ -172,6 +181,8 @@ def _register_codec(subparsers: Any) -> None:
                    help="sequence .npz whose object point cloud (and hand scale) to use")
     p.add_argument("--out", required=True, help="sequence .npz to write")
     p.add_argument("--backend", default="auto", choices=("auto", "onnx", "torch"))
+    p.add_argument("--refine", default="model", choices=tuple(REFINE_FLAGS),
+                   help="contact refinement after decoding (model: as its config says)")
     p.set_defaults(func=_detokenize)
 
 
@@ -185,7 +196,7 @@ def _eval(args: argparse.Namespace) -> int:
         sequences = synthetic_sequences(8, 128, 200000, args.split)
     if args.max_sequences:
         sequences = sequences[:args.max_sequences]
-    rows = evaluate_runs(args.runs, sequences, args.iv_stride)
+    rows = evaluate_runs(args.runs, sequences, args.iv_stride, refine=args.refine)
     print(f"split {args.split}: {len(sequences)} sequences "
           f"({args.data or 'synthetic'})")
     print(format_table(rows))
@@ -211,6 +222,8 @@ def _register_eval_export(subparsers: Any) -> None:
     p.add_argument("--iv-stride", type=int, default=10,
                    help="interpenetration volume on every N-th frame")
     p.add_argument("--json", help="also write the rows as JSON")
+    p.add_argument("--refine", default="model", choices=("model", "off", "on", "both"),
+                   help="contact refinement after decoding (both: a row each)")
     p.set_defaults(func=_eval)
     p = group(subparsers, "export", "export models").add_parser(
         "tokenizer", help="write encoder.onnx / decoder.onnx into a model directory")

@@ -9,6 +9,7 @@ World frame is z-up with the table plane at z = 0 (REP 103).
 
 from __future__ import annotations
 
+import copy
 import json
 import os
 from dataclasses import dataclass, field
@@ -133,15 +134,18 @@ class HOISequence:
         return self.left if side == "left" else self.right
 
     def slice(self, start: int, stop: int) -> "HOISequence":
-        """Frames ``[start, stop)`` as a new sequence (time re-based to 0)."""
+        """Frames ``[start, stop)`` as a new sequence (time re-based to 0).
+
+        Its arrays are copies: writing into the slice leaves this sequence alone.
+        """
         t = self.time[start:stop]
         return HOISequence(
-            left=self.left[start:stop], right=self.right[start:stop],
-            object=self.object[start:stop], fps=self.fps, object_id=self.object_id,
-            captions=list(self.captions), contact=self.contact[start:stop],
+            left=self.left[start:stop].copy(), right=self.right[start:stop].copy(),
+            object=self.object[start:stop].copy(), fps=self.fps, object_id=self.object_id,
+            captions=list(self.captions), contact=self.contact[start:stop].copy(),
             time=t - (t[0] if len(t) else 0.0), hand_scale=self.hand_scale.copy(),
-            hand_shape=self.hand_shape.copy(), object_points=self.object_points,
-            object_normals=self.object_normals, meta=dict(self.meta))
+            hand_shape=self.hand_shape.copy(), object_points=_copy(self.object_points),
+            object_normals=_copy(self.object_normals), meta=copy.deepcopy(self.meta))
 
     # -------------------------------------------------------------- validation
     def validate(self) -> "HOISequence":
@@ -223,6 +227,10 @@ class HOISequence:
     def copy(self) -> "HOISequence":
         """Return a deep copy."""
         return self.slice(0, self.num_frames)
+
+
+def _copy(arr: Optional[np.ndarray]) -> Optional[np.ndarray]:
+    return None if arr is None else arr.copy()
 
 
 def rest_sequence(num_frames: int, fps: float = 30.0, object_id: str = "") -> HOISequence:

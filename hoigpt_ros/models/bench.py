@@ -13,6 +13,7 @@ import torch
 from .checkpoint import save_model_dir
 from .export import export_onnx
 from .features import Normalizer
+from .refine import refine_penetration
 from .runtime import TokenizerRuntime
 from .synthetic import synthetic_sequence, synthetic_sequences
 from .trainer import TokenizerTrainer, parse_config
@@ -34,12 +35,23 @@ def untrained_model_dir(doc: Mapping[str, Any], directory: str) -> str:
 
 def _time_roundtrip(rt: TokenizerRuntime, seq: Any, repeats: int) -> float:
     """Median milliseconds of encode + decode of ``seq``."""
-    rt.decode(rt.encode(seq), seq.object_points, seq.object_normals)  # warm-up
+    rt.decode(rt.encode(seq), seq.object_points, seq.object_normals, refine=False)  # warm-up
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         tokens = rt.encode(seq)
-        rt.decode(tokens, seq.object_points, seq.object_normals, seq.num_frames)
+        rt.decode(tokens, seq.object_points, seq.object_normals, seq.num_frames, refine=False)
+        times.append(1000.0 * (time.perf_counter() - t0))
+    return float(np.median(times))
+
+
+def _time_refine(rt: TokenizerRuntime, seq: Any, repeats: int) -> float:
+    """Median milliseconds of the contact refinement of ``seq``'s reconstruction."""
+    rec = rt.reconstruct(seq, refine=False)
+    times = []
+    for _ in range(max(1, repeats)):
+        t0 = time.perf_counter()
+        refine_penetration(rec, rt.refine_config)
         times.append(1000.0 * (time.perf_counter() - t0))
     return float(np.median(times))
 
@@ -54,10 +66,13 @@ def bench_inference(model_dir: Optional[str], doc: Optional[Mapping[str, Any]] =
             model_dir = _exported_copy(model_dir, os.path.join(tmp, "model"))
         seq = synthetic_sequence(1, frames, num_points=2048)
         torch.set_num_threads(threads)
-        onnx_ms = _time_roundtrip(TokenizerRuntime(model_dir, "onnx", threads), seq, repeats)
+        onnx_rt = TokenizerRuntime(model_dir, "onnx", threads)
+        onnx_ms = _time_roundtrip(onnx_rt, seq, repeats)
         torch_ms = _time_roundtrip(TokenizerRuntime(model_dir, "torch", threads), seq, repeats)
+        refine_ms = _time_refine(onnx_rt, seq, max(1, repeats // 4))
     return dict(frames=frames, threads=threads, onnxruntime_ms=onnx_ms, torch_ms=torch_ms,
-                speedup=torch_ms / onnx_ms, target_ms=TARGET_MS)
+                speedup=torch_ms / onnx_ms, target_ms=TARGET_MS, refine_ms=refine_ms,
+                refine_enabled=onnx_rt.refine_config.enabled)
 
 
 def _exported_copy(model_dir: str, directory: str) -> str:
@@ -109,4 +124,7 @@ def format_inference(result: Mapping[str, Any]) -> str:
         f"  torch (baseline)   {result['torch_ms']:8.2f} ms",
         f"  onnxruntime        {result['onnxruntime_ms']:8.2f} ms   "
         f"(torch / onnxruntime = {result['speedup']:.2f}x; target < {result['target_ms']:.0f} ms:"
-        f" {'met' if result['onnxruntime_ms'] < result['target_ms'] else 'NOT met'})"])
+        f" {'met' if result['onnxruntime_ms'] < result['target_ms'] else 'NOT met'})",
+        f"  contact refinement {result['refine_ms']:8.2f} ms   (numpy, after decoding; "
+        f"{'on' if result['refine_enabled'] else 'off'} by default for this model, not in "
+        "the encode+decode figure)"])

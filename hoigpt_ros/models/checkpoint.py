@@ -113,6 +113,11 @@ def load_model_dir(directory: str) -> Tuple[HOITokenizer, Normalizer, Dict[str, 
         raise HOIError(f"{directory}: config.yaml says placement {model.config.placement} "
                        f"but normalization.json was written for placement "
                        f"{normalizer.placement}", "normalization.json")
+    if normalizer.placement and normalizer.placement_yaw != model.config.placement_yaw:
+        raise HOIError(f"{directory}: config.yaml says placement_yaw "
+                       f"{model.config.placement_yaw} but normalization.json was written "
+                       f"for placement_yaw {normalizer.placement_yaw}",
+                       "normalization.json:placement_yaw")
     return model, normalizer, doc
 
 

@@ -34,6 +34,7 @@ from .runtime import TokenizerRuntime
 COLUMNS = (("mpjpe_mm", "MPJPE mm"), ("obj_trans_mm", "Obj.trans mm"),
            ("artic_deg", "Artic. deg"), ("iv_cm3", "IV cm3"), ("pen_mm", "Pen.depth mm"),
            ("usage_%", "Usage %"))
+REFINE_MODES = ("model", "off", "on", "both")
 FOOTER = ("FID / Diversity (paper Table 3) are not reported: they need a trained "
           "motion-text evaluator, which does not exist in this package yet.")
 
@@ -91,16 +92,21 @@ def _frame(fk: Any, t: int) -> Any:
 
 
 def evaluate_run(run_dir: str, sequences: Sequence[HOISequence], iv_stride: int = 10,
-                 backend: str = "auto") -> Dict[str, Any]:
-    """Metrics of one model directory over ``sequences`` (means over sequences)."""
+                 backend: str = "auto", refine: Optional[bool] = None) -> Dict[str, Any]:
+    """Metrics of one model directory over ``sequences`` (means over sequences).
+
+    ``refine``: decode with the contact refinement (:mod:`.refine`); None: as the model's
+    config says. The row's ``refined`` says which it was.
+    """
     rt = TokenizerRuntime(run_dir, backend=backend)
+    refined = rt.refine_config.enabled if refine is None else bool(refine)
     rows: List[Dict[str, float]] = []
     used: Dict[str, set] = {}
     for seq in sequences:
         tokens = rt.encode(seq)
         rec = rt.decode(tokens, seq.object_points, seq.object_normals, seq.num_frames,
-                        seq.fps, seq.object_id, placement_of(seq.features()))
-        rec.hand_scale = seq.hand_scale.copy()
+                        seq.fps, seq.object_id, placement_of(seq.features()),
+                        seq.hand_scale, refined)
         row = reconstruction_errors(seq, rec)
         obj = object_model(seq)
         if obj is not None:
@@ -111,7 +117,7 @@ def evaluate_run(run_dir: str, sequences: Sequence[HOISequence], iv_stride: int 
                 ids.tolist())
     sizes = dict(hand=rt.config.hand_codes, object=rt.config.object_codes,
                  joint=rt.config.joint_codes)
-    out: Dict[str, Any] = dict(run=run_dir, sequences=len(rows))
+    out: Dict[str, Any] = dict(run=run_dir, sequences=len(rows), refined=refined)
     for key, _ in COLUMNS[:-1]:
         vals = [r[key] for r in rows if key in r]
         out[key] = float(np.mean(vals)) if vals else float("nan")
@@ -131,13 +137,15 @@ def ground_truth_row(sequences: Sequence[HOISequence], iv_stride: int = 10) -> D
     return row
 
 
-def _name(run: str) -> str:
-    return os.path.basename(os.path.normpath(run)) or run
+def _name(row: Dict[str, Any]) -> str:
+    run = row["run"]
+    name = os.path.basename(os.path.normpath(run)) or run
+    return name + " +refine" if row.get("refined") else name
 
 
 def format_table(rows: Sequence[Dict[str, Any]]) -> str:
     """Format ``rows`` as a fixed-width text table with the footer."""
-    name_w = max([len("Tokenizer")] + [len(_name(r["run"])) for r in rows])
+    name_w = max([len("Tokenizer")] + [len(_name(r)) for r in rows])
     head = f"{'Tokenizer':<{name_w}}  " + "  ".join(f"{t:>12}" for _, t in COLUMNS)
     lines = [head, "-" * len(head)]
     for r in rows:
@@ -145,20 +153,31 @@ def format_table(rows: Sequence[Dict[str, Any]]) -> str:
         for key, _ in COLUMNS:
             v = r.get(key, "")
             cells.append(f"{v:>12.2f}" if isinstance(v, float) else f"{str(v):>12}")
-        lines.append(f"{_name(r['run']):<{name_w}}  " + "  ".join(cells))
+        lines.append(f"{_name(r):<{name_w}}  " + "  ".join(cells))
     lines.append("")
     lines.append("Usage % = hand/object codebook (joint ablation: its single codebook). "
                  "IV and Pen.depth are of the reconstruction.")
+    if any(r.get("refined") for r in rows):
+        lines.append("+refine: decoded with the contact refinement (hands moved out of the "
+                     "object after decoding; tokens unchanged).")
     lines.append(FOOTER)
     return "\n".join(lines)
 
 
 def evaluate_runs(runs: Sequence[str], sequences: Sequence[HOISequence], iv_stride: int = 10,
-                  with_ground_truth: bool = True) -> List[Dict[str, Any]]:
-    """Rows for every run (and optionally the ground-truth reference row)."""
+                  with_ground_truth: bool = True, refine: str = "model"
+                  ) -> List[Dict[str, Any]]:
+    """Rows for every run (and optionally the ground-truth reference row).
+
+    ``refine``: ``model`` (each model's own setting), ``off``, ``on`` or ``both`` (a row
+    without and one with the contact refinement per run).
+    """
+    if refine not in REFINE_MODES:
+        raise InvalidInput(f"must be one of {REFINE_MODES}, got {refine!r}", "refine")
     if not runs:
         raise InvalidInput("give at least one run directory", "runs")
     if not sequences:
         raise InvalidInput("the split has no sequences", "split")
     rows = [ground_truth_row(sequences, iv_stride)] if with_ground_truth else []
-    return rows + [evaluate_run(r, sequences, iv_stride) for r in runs]
+    modes = dict(model=(None,), off=(False,), on=(True,), both=(False, True))[refine]
+    return rows + [evaluate_run(r, sequences, iv_stride, refine=m) for r in runs for m in modes]

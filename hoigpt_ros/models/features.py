@@ -134,6 +134,16 @@ def placement_of(frames: Array) -> Array:
     return _stack([obj0[..., 0], obj0[..., 1], atan2(obj0[..., 4], obj0[..., 3])], frames)
 
 
+def heading_free(placement: Array, keep_yaw: bool = False) -> Array:
+    """``placement`` with its heading zeroed (translation-only canonicalisation).
+
+    ``keep_yaw`` True returns it unchanged (models that also canonicalise the heading).
+    """
+    if keep_yaw:
+        return placement
+    return _cat([placement[..., :2], 0.0 * placement[..., 2:3]], placement)
+
+
 def _cos_sin(angle: Array) -> Tuple[Array, Array]:
     if _is_torch(angle):
         return torch.cos(angle), torch.sin(angle)
@@ -213,6 +223,7 @@ class Normalizer:
     placement_mean: Optional[np.ndarray] = None
     placement_std: Optional[np.ndarray] = None
     mirror: str = "sagittal"
+    placement_yaw: bool = True  # False: only (x0, y0) is removed, the heading stays
 
     @property
     def placement(self) -> bool:
@@ -220,20 +231,21 @@ class Normalizer:
         return self.placement_mean is not None
 
     @classmethod
-    def identity(cls, placement: bool = False) -> "Normalizer":
+    def identity(cls, placement: bool = False, placement_yaw: bool = True) -> "Normalizer":
         """Zero mean, unit std (used before statistics exist)."""
         extra = (np.zeros(2), np.ones(2)) if placement else (None, None)
         return cls(np.zeros(HAND_DIM), np.ones(HAND_DIM), np.zeros(OBJECT_DIM),
-                   np.ones(OBJECT_DIM), *extra)
+                   np.ones(OBJECT_DIM), *extra, placement_yaw=placement_yaw)
 
     @classmethod
     def fit(cls, frame_arrays: Iterable[np.ndarray], placement: bool = False,
-            mirror: str = "sagittal") -> "Normalizer":
+            mirror: str = "sagittal", placement_yaw: bool = True) -> "Normalizer":
         """Statistics over raw (T, 208) arrays (the training split)."""
         hands, objs, places = [], [], []
         for frames in frame_arrays:
             frames = np.asarray(frames, dtype=np.float64)
-            place = placement_of(frames) if placement else None
+            place = (heading_free(placement_of(frames), placement_yaw)
+                     if placement else None)
             left, right, obj = to_model_space(frames, place, mirror)
             hands += [left, right]
             objs.append(obj)
@@ -246,7 +258,8 @@ class Normalizer:
         extra = ((np.mean(places, axis=0), np.maximum(np.std(places, axis=0), MIN_STD))
                  if placement else (None, None))
         return cls(hand.mean(0), np.maximum(hand.std(0), MIN_STD), obj.mean(0),
-                   np.maximum(obj.std(0), MIN_STD), *extra, mirror=mirror)
+                   np.maximum(obj.std(0), MIN_STD), *extra, mirror=mirror,
+                   placement_yaw=placement_yaw)
 
     def default_placement(self) -> np.ndarray:
         """Return the training mean position with heading 0 (where generated objects stand)."""
@@ -257,12 +270,14 @@ class Normalizer:
     def _placement(self, frames: Array, placement: Optional[Array]) -> Optional[Array]:
         if not self.placement:
             return None
-        return placement_of(frames) if placement is None else placement
+        place = placement_of(frames) if placement is None else placement
+        return heading_free(place, self.placement_yaw)
 
     def placement_condition(self, placement: Array) -> Array:
         """(..., 3) placements -> (..., 4) network condition (zeros for other models)."""
         if not self.placement:
             return 0.0 * _cat([placement, placement[..., :1]], placement)
+        placement = heading_free(placement, self.placement_yaw)
         pm, ps = _const(self.placement_mean, placement), _const(self.placement_std, placement)
         cos, sin = _cos_sin(placement[..., 2:3])
         return _cat([(placement[..., :2] - pm) / ps, cos, sin], placement)
@@ -290,6 +305,8 @@ class Normalizer:
         om, os_ = _const(self.object_mean, obj), _const(self.object_std, obj)
         if self.placement and placement is None:
             placement = _const(self.default_placement(), obj)
+        if self.placement:
+            placement = heading_free(placement, self.placement_yaw)
         return from_model_space(left * hs + hm, right * hs + hm, obj * os_ + om,
                                 placement if self.placement else None, self.mirror)
 
@@ -306,7 +323,8 @@ class Normalizer:
         if self.placement:
             doc.update(transform="placement+" + doc["transform"],
                        placement_mean=self.placement_mean.tolist(),
-                       placement_std=self.placement_std.tolist())
+                       placement_std=self.placement_std.tolist(),
+                       placement_yaw=bool(self.placement_yaw))
         return doc
 
     def save(self, directory: str) -> str:
@@ -344,4 +362,8 @@ class Normalizer:
         if mirror not in MIRRORS:
             raise HOIError(f"{path}: unknown 'mirror' {mirror!r} (one of "
                            f"{', '.join(MIRRORS)})", f"{STATS_FILE}:mirror")
-        return cls(**arrays, mirror=mirror)
+        placement_yaw = data.get("placement_yaw", True)  # files before it: heading too
+        if not isinstance(placement_yaw, bool):
+            raise HOIError(f"{path}: 'placement_yaw' must be true or false, got "
+                           f"{placement_yaw!r}", f"{STATS_FILE}:placement_yaw")
+        return cls(**arrays, mirror=mirror, placement_yaw=placement_yaw)

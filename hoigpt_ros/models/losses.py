@@ -4,7 +4,11 @@
 of the normalised hand and object features (each averaged over its own dimensions, so
 the 10-d object is not drowned by the 198 hand dimensions) + ``velocity`` x the same on
 frame differences + ``commit`` x the commitment losses of the hand and object codebooks.
-Padded frames of short windows are left out.
+Padded frames of short windows are left out. ``keypoints`` x the mean distance (cm)
+between the 21 world-frame keypoints (hand FK, the sequence's hand scale) of the decoded
+and of the original hands on ``keypoint_frames`` random real frames per window (0: all)
+puts each rotation's weight where the metric (MPJPE) has it: a wrist rotation moves
+every fingertip, a fingertip flexion only one point. It is not in the paper's eq. 3.
 
 ``L_geo`` = lambda L_pen + beta L_C + gamma L_R (:func:`hoigpt_ros.core.geometry.
 geometric_loss`), computed on hand surface samples (``hand_surface``) and the 21
@@ -26,6 +30,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from ..core.config import section_from_mapping
 from ..core.errors import InvalidInput
 from ..core.sequence import HAND_DIM, HAND_SIDES
 from .features import Normalizer, placement_of
@@ -58,15 +63,13 @@ class LossConfig:
     mask_prob: float = 0.1
     translation: float = 1.0  # weight of the 3 translation columns in the reconstruction
     recon_loss: str = "smooth_l1"  # "l1" (the paper's eq. 3) or "smooth_l1" (T2M-GPT)
+    keypoints: float = 0.0  # weight of the world keypoint distance (cm)
+    keypoint_frames: int = 0  # random real frames per window for it; 0: all frames
 
     @classmethod
     def from_dict(cls, data: Optional[Mapping[str, Any]]) -> "LossConfig":
         """Build from a mapping; unknown keys and negative weights raise InvalidInput."""
-        data = dict(data or {})
-        unknown = sorted(set(data) - {f.name for f in fields(cls)})
-        if unknown:
-            raise InvalidInput(f"unknown key(s) {unknown}", f"loss.{unknown[0]}")
-        cfg = cls(**data)
+        cfg = section_from_mapping(cls, data, "loss")
         if cfg.recon_loss not in RECON_LOSSES:
             raise InvalidInput(f"must be one of {sorted(RECON_LOSSES)}, got {cfg.recon_loss!r}",
                                "loss.recon_loss")
@@ -76,6 +79,11 @@ class LossConfig:
             value = getattr(cfg, f.name)
             if not isinstance(value, (int, float)) or value < 0:
                 raise InvalidInput(f"must be a number >= 0, got {value!r}", f"loss.{f.name}")
+        for name in ("geo_frames", "geo_object_points", "geo_hand_points", "geo_start_step",
+                     "keypoint_frames"):
+            if not isinstance(getattr(cfg, name), int) or isinstance(getattr(cfg, name), bool):
+                raise InvalidInput(f"must be an integer, got {getattr(cfg, name)!r}",
+                                   f"loss.{name}")
         if cfg.mask_prob >= 1.0:
             raise InvalidInput(f"must be < 1, got {cfg.mask_prob}", "loss.mask_prob")
         return cfg
@@ -125,6 +133,18 @@ def _recon_pair(pred: torch.Tensor, target: torch.Tensor, weight: torch.Tensor,
     return rec, vel
 
 
+def _pick(pred: torch.Tensor, frames: torch.Tensor, weight: torch.Tensor, count: int,
+          gen: Optional[torch.Generator]) -> Tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """``count`` random frames per window (real frames first): (B, F, 208) x 2, valid."""
+    b, t, dim = frames.shape
+    count = max(1, min(count, t))
+    score = torch.rand(b, t, generator=gen) + 2.0 * weight
+    idx = score.topk(count, dim=1).indices
+    gather = idx[..., None].expand(-1, -1, dim)
+    return (torch.gather(pred, 1, gather), torch.gather(frames, 1, gather),
+            torch.gather(weight, 1, idx) > 0)
+
+
 class TokenizerObjective(nn.Module):
     """The tokenizer plus its loss, as one module (what DDP wraps)."""
 
@@ -159,9 +179,16 @@ class TokenizerObjective(nn.Module):
                      commit=commit)
         total = (cfg.recon_hand * rec_h + cfg.recon_object * rec_o
                  + cfg.velocity * (vel_h + vel_o) + cfg.commit * commit)
-        if self.geometry and use_geometry:
+        pred = None
+        if cfg.keypoints > 0:
             pred = self.normalizer.denormalize(out["left"], out["right"], out["object"],
                                                placement)
+            parts["keypoints"] = self._keypoints(pred, frames, weight, hand_scale, gen)
+            total = total + cfg.keypoints * parts["keypoints"]
+        if self.geometry and use_geometry:
+            if pred is None:
+                pred = self.normalizer.denormalize(out["left"], out["right"], out["object"],
+                                                   placement)
             geo = self._geometric(pred, frames, points, weight, hand_scale, gen)
             parts.update(geo)
             total = (total + cfg.penetration * geo["penetration"]
@@ -170,24 +197,34 @@ class TokenizerObjective(nn.Module):
         parts["total"] = total
         return total, parts
 
+    # ------------------------------------------------------------ keypoints
+    def _keypoints(self, pred: torch.Tensor, frames: torch.Tensor, weight: torch.Tensor,
+                   hand_scale: torch.Tensor, gen: Optional[torch.Generator]) -> torch.Tensor:
+        """Mean world keypoint distance (cm) of both decoded hands over real frames."""
+        from ..core import hand
+        count = self.loss_cfg.keypoint_frames
+        if count > 0:
+            pred, frames, valid = _pick(pred, frames, weight, count, gen)
+            weight = valid.to(pred.dtype)
+        total = pred.new_zeros(())
+        for s, side in enumerate(HAND_SIDES):
+            cols = slice(s * HAND_DIM, (s + 1) * HAND_DIM)
+            scale = hand_scale[:, s:s + 1].expand(-1, pred.shape[1])
+            with torch.no_grad():
+                target = hand.hand_fk_from_feature(frames[..., cols], side, scale).keypoints
+            keypoints = hand.hand_fk_from_feature(pred[..., cols], side, scale).keypoints
+            dist = (keypoints - target).norm(dim=-1).mean(-1)  # (B, T) per frame
+            total = total + (dist * weight).sum() / weight.sum().clamp_min(1.0)
+        return CM * total / len(HAND_SIDES)
+
     # ------------------------------------------------------------ geometry
-    def _pick(self, pred: torch.Tensor, frames: torch.Tensor, weight: torch.Tensor,
-              gen: Optional[torch.Generator]):
-        """``geo_frames`` random frames per window (real frames first): (B, F, 208) x 2."""
-        b, t, dim = frames.shape
-        count = max(1, min(self.loss_cfg.geo_frames, t))
-        score = torch.rand(b, t, generator=gen) + 2.0 * weight
-        idx = score.topk(count, dim=1).indices
-        gather = idx[..., None].expand(-1, -1, dim)
-        return (torch.gather(pred, 1, gather), torch.gather(frames, 1, gather),
-                torch.gather(weight, 1, idx) > 0)
 
     def _geometric(self, pred: torch.Tensor, frames: torch.Tensor, points: torch.Tensor,
                    weight: torch.Tensor, hand_scale: torch.Tensor,
                    gen: Optional[torch.Generator]) -> Dict[str, torch.Tensor]:
         from ..core import geometry, hand
         cfg = self.loss_cfg
-        pred_f, gt_f, valid = self._pick(pred, frames, weight, gen)
+        pred_f, gt_f, valid = _pick(pred, frames, weight, cfg.geo_frames, gen)
         pidx = torch.randperm(points.shape[1], generator=gen)[:cfg.geo_object_points]
         obj_pts, obj_nrm = geometry.transform_object_points(
             points[:, pidx, :3], pred_f[..., 2 * HAND_DIM:], normals=points[:, pidx, 3:])

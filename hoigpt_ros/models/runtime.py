@@ -29,6 +29,7 @@ from ..core import rotations as rot
 from ..core.errors import MODEL_ERROR, HOIError, InvalidInput
 from ..core.sequence import FRAME_DIM, HAND_DIM, HOISequence
 from .features import CONDITION_DIM, PLACEMENT_DIM, Normalizer, placement_of
+from .refine import RefineConfig, refine_penetration
 from .tokens import TokenizerConfig, TokenLayout, prepare_points
 
 ENCODER_FILE = "encoder.onnx"
@@ -38,7 +39,7 @@ FEATURE_INPUTS = ("feat_hand_left", "feat_hand_right", "feat_object")
 PLACEMENT_INPUT = "placement"  # (1, 4) normalised placement condition
 
 
-def _read_model_config(directory: str) -> TokenizerConfig:
+def _read_model_config(directory: str) -> Tuple[TokenizerConfig, RefineConfig]:
     path = os.path.join(directory, "config.yaml")
     try:
         with open(path, encoding="utf-8") as fh:
@@ -47,7 +48,7 @@ def _read_model_config(directory: str) -> TokenizerConfig:
         raise HOIError(f"cannot read {path}: {exc}", "config.yaml", MODEL_ERROR) from exc
     if not isinstance(doc, dict) or doc.get("format") != "hoigpt-tokenizer":
         raise HOIError(f"{path} is not a hoigpt-tokenizer config", "config.yaml", MODEL_ERROR)
-    return TokenizerConfig.from_dict(doc.get("model"))
+    return TokenizerConfig.from_dict(doc.get("model")), RefineConfig.from_dict(doc.get("refine"))
 
 
 # onnxruntime's own default (one thread per core) was slower for these small graphs:
@@ -140,9 +141,10 @@ class TokenizerRuntime:
         if not os.path.isdir(model_dir):
             raise InvalidInput(f"no such model directory: {model_dir}", "model")
         self.model_dir = model_dir
-        self.config = _read_model_config(model_dir)
+        self.config, self.refine_config = _read_model_config(model_dir)
         self.normalizer = Normalizer.load(model_dir)
         self.layout = TokenLayout.for_config(self.config)
+        self.last_refine_report: Optional[Dict[str, float]] = None
         have_onnx = all(os.path.isfile(os.path.join(model_dir, f))
                         for f in (ENCODER_FILE, DECODER_FILE))
         if backend == "onnx" and not have_onnx:
@@ -245,11 +247,16 @@ class TokenizerRuntime:
 
     def decode(self, tokens: Mapping[str, Any], object_points: np.ndarray,
                object_normals: Optional[np.ndarray] = None, num_frames: Optional[int] = None,
-               fps: float = 30.0, object_id: str = "", placement: Any = None) -> HOISequence:
+               fps: float = 30.0, object_id: str = "", placement: Any = None,
+               hand_scale: Any = None, refine: Optional[bool] = None) -> HOISequence:
         """Token ids -> HOISequence (``num_frames`` crops the W * downsample frames).
 
         ``placement`` ``(x0, y0, yaw0)``: where the object stands at the first frame
-        (placement-canonical models; see the module docstring).
+        (placement-canonical models; see the module docstring). ``hand_scale`` (2,):
+        the hands' size factors (left, right; default 1). ``refine``: move the decoded
+        hands out of the object (:mod:`.refine`; needs ``object_normals``); None uses
+        the model's ``refine.enabled``. The report of the last refinement is kept in
+        :attr:`last_refine_report`.
         """
         ids = self._check_tokens(tokens)
         place = self.check_placement(placement)
@@ -263,18 +270,37 @@ class TokenizerRuntime:
                 raise InvalidInput(f"must be in 1..{total}, got {num_frames}", "num_frames")
             frames = frames[:int(num_frames)]
         frames = orthonormalize_rotations(frames)
-        return HOISequence.from_features(frames, fps=fps, object_id=object_id,
-                                         object_points=object_points,
-                                         object_normals=object_normals)
+        seq = HOISequence.from_features(frames, fps=fps, object_id=object_id,
+                                        object_points=object_points,
+                                        object_normals=object_normals)
+        if hand_scale is not None:
+            seq.hand_scale = _check_hand_scale(hand_scale)
+        self.last_refine_report = None
+        if self.refine_config.enabled if refine is None else refine:
+            if object_normals is None:
+                raise InvalidInput("refining needs the object's normals", "object_normals")
+            seq, self.last_refine_report = refine_penetration(seq, self.refine_config)
+        return seq
 
-    def reconstruct(self, sequence: HOISequence) -> HOISequence:
-        """Encode then decode ``sequence`` (same length, same object)."""
+    def reconstruct(self, sequence: HOISequence, refine: Optional[bool] = None) -> HOISequence:
+        """Encode then decode ``sequence`` (same length, same object, same hand sizes)."""
         tokens = self.encode(sequence)
         out = self.decode(tokens, sequence.object_points, sequence.object_normals,
                           sequence.num_frames, sequence.fps, sequence.object_id,
-                          placement_of(sequence.features()))
-        out.hand_scale, out.hand_shape = sequence.hand_scale.copy(), sequence.hand_shape.copy()
+                          placement_of(sequence.features()), sequence.hand_scale, refine)
+        out.hand_shape = sequence.hand_shape.copy()
         return out
+
+
+def _check_hand_scale(value: Any) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=np.float32).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInput(f"must be two numbers, got {value!r}", "hand_scale") from exc
+    if arr.shape != (2,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise InvalidInput(f"must be two positive numbers (left, right), got {value!r}",
+                           "hand_scale")
+    return arr
 
 
 def orthonormalize_rotations(frames: np.ndarray) -> np.ndarray:

@@ -5,11 +5,12 @@ See :mod:`hoigpt_ros.models.tokenizer` for the layout ``<HOI> H1L H1R O1 ... </H
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..core.config import section_from_mapping
 from ..core.errors import InvalidInput
 
 DECOMPOSED_KEYS = ("hand_left", "hand_right", "object")
@@ -39,16 +40,14 @@ class TokenizerConfig:
     # Sequences canonicalised to the object's first-frame placement, which conditions
     # encoder and decoder (see features.py); False: world-frame features, no condition.
     placement: bool = False
+    # With placement: also canonicalise the first-frame heading (yaw); False removes only
+    # (x0, y0), so hands keep their world axes (and the left/right mirror symmetry).
+    placement_yaw: bool = True
 
     @classmethod
     def from_dict(cls, data: Optional[Mapping[str, Any]]) -> "TokenizerConfig":
         """Build from a mapping; unknown keys and bad values raise InvalidInput."""
-        data = dict(data or {})
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise InvalidInput(f"unknown key(s) {unknown}", f"model.{unknown[0]}")
-        cfg = cls(**data)
+        cfg = section_from_mapping(cls, data, "model")
         cfg.validate()
         return cfg
 
@@ -66,9 +65,10 @@ class TokenizerConfig:
         if not isinstance(self.down_t, int) or not 0 <= self.down_t <= 5:
             raise InvalidInput(f"must be an integer in 0..5, got {self.down_t!r}",
                                "model.down_t")
-        if not isinstance(self.placement, bool):
-            raise InvalidInput(f"must be true or false, got {self.placement!r}",
-                               "model.placement")
+        for name in ("placement", "placement_yaw", "cross_condition"):
+            if not isinstance(getattr(self, name), bool):
+                raise InvalidInput(f"must be true or false, got {getattr(self, name)!r}",
+                                   f"model.{name}")
         if not 0.0 < float(self.ema_mu) < 1.0:
             raise InvalidInput(f"must be in (0, 1), got {self.ema_mu}", "model.ema_mu")
         return self

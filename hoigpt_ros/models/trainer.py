@@ -22,7 +22,7 @@ import math
 import os
 import shutil
 import time
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
@@ -30,10 +30,12 @@ import torch
 import torch.distributed as dist
 import yaml
 
+from ..core.config import section_from_mapping
 from ..core.errors import HOIError, InvalidInput
 from .checkpoint import load_model_dir, read_config, save_model_dir, write_model_card
 from .features import Normalizer, placement_of
 from .losses import LossConfig, TokenizerObjective
+from .refine import RefineConfig
 from .tokenizer import HOITokenizer, TokenizerConfig
 
 STATE_FILE = "train_state.pt"
@@ -67,11 +69,7 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, data: Optional[Mapping[str, Any]]) -> "TrainConfig":
         """Build from a mapping; unknown keys and bad values raise InvalidInput."""
-        data = dict(data or {})
-        unknown = sorted(set(data) - {f.name for f in fields(cls)})
-        if unknown:
-            raise InvalidInput(f"unknown key(s) {unknown}", f"train.{unknown[0]}")
-        cfg = cls(**data)
+        cfg = section_from_mapping(cls, data, "train")
         for name in ("steps", "batch_size", "window", "stride"):
             if not isinstance(getattr(cfg, name), int) or getattr(cfg, name) < 1:
                 raise InvalidInput(f"must be a positive integer, got {getattr(cfg, name)!r}",
@@ -121,10 +119,11 @@ def load_config(path: str) -> Dict[str, Any]:
 def parse_config(doc: Mapping[str, Any]) -> Tuple[TokenizerConfig, LossConfig, TrainConfig]:
     """Validate the ``model``, ``loss`` and ``train`` sections."""
     allowed = {"model", "loss", "train", "data", "name", "description", "format", "version",
-               "meta"}
+               "meta", "refine"}
     unknown = sorted(set(doc) - allowed)
     if unknown:
         raise InvalidInput(f"unknown section(s) {unknown}", unknown[0])
+    RefineConfig.from_dict(doc.get("refine"))  # used by the runtime, checked here
     return (TokenizerConfig.from_dict(doc.get("model")), LossConfig.from_dict(doc.get("loss")),
             TrainConfig.from_dict(doc.get("train")))
 
@@ -303,7 +302,8 @@ class TokenizerTrainer:
         else:
             self.model = HOITokenizer(self.model_cfg)
             self.normalizer = Normalizer.fit(self.train.full_sequences(),
-                                             self.model_cfg.placement)
+                                             self.model_cfg.placement,
+                                             placement_yaw=self.model_cfg.placement_yaw)
             state, self.step, self.lineage = None, 0, {}
         self.model.train()
         self.objective = TokenizerObjective(self.model, self.normalizer, self.loss_cfg)

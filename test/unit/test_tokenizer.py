@@ -131,6 +131,45 @@ def test_placement_transform_is_invertible_and_canonical():
     assert cond.shape == (4,) and cond[2:] == pytest.approx(expect)
 
 
+def test_translation_only_placement_keeps_the_heading_and_world_axes():
+    frames = synthetic_sequence(4, 40).features().astype(np.float64)
+    place = feat.placement_of(frames)
+    assert abs(place[2]) > 1e-3  # the test needs a turned object
+    norm = feat.Normalizer.fit([frames], placement=True, placement_yaw=False)
+    for x in (frames, torch.from_numpy(frames)):
+        p = feat.placement_of(x)
+        back = norm.denormalize(*norm.normalize(x, p), p)
+        np.testing.assert_allclose(np.asarray(back), frames, atol=1e-9)
+    left, right, obj = feat.to_model_space(frames, feat.heading_free(place))
+    np.testing.assert_allclose(obj[0, :2], 0.0, atol=1e-12)      # over the origin ...
+    np.testing.assert_allclose(obj[:, 3:10], frames[:, 201:208])  # ... rotation untouched
+    np.testing.assert_allclose(right[:, :3], frames[:, 99:102] - frames[:, 198:201])
+    raw_left, _, _ = feat.to_model_space(frames)
+    np.testing.assert_allclose(left, raw_left)  # hands in world axes, mirrored as before
+    cond = norm.placement_condition(place)
+    assert cond[2:] == pytest.approx([1.0, 0.0])  # the heading is no condition
+
+
+def test_placement_yaw_is_recorded_and_checked_against_the_config(tmp_path, trained_run):
+    frames = synthetic_sequence(6, 24).features().astype(np.float64)
+    feat.Normalizer.fit([frames], placement=True, placement_yaw=False).save(str(tmp_path))
+    assert feat.Normalizer.load(str(tmp_path)).placement_yaw is False
+    data = json.load(open(tmp_path / feat.STATS_FILE))
+    del data["placement_yaw"]  # files written before the option: heading canonical too
+    json.dump(data, open(tmp_path / feat.STATS_FILE, "w"))
+    assert feat.Normalizer.load(str(tmp_path)).placement_yaw is True
+    data["placement_yaw"] = "no"
+    json.dump(data, open(tmp_path / feat.STATS_FILE, "w"))
+    with pytest.raises(HOIError, match="placement_yaw"):
+        feat.Normalizer.load(str(tmp_path))
+    model = HOITokenizer(TokenizerConfig(**TINY_MODEL, placement=True))
+    other = str(tmp_path / "other")
+    save_model_dir(other, model, feat.Normalizer.fit([frames], placement=True,
+                                                     placement_yaw=False), {})
+    with pytest.raises(HOIError, match="placement_yaw"):
+        load_model_dir(other)
+
+
 def test_placement_normalizer_file_roundtrip(tmp_path):
     frames = synthetic_sequence(6, 24).features().astype(np.float64)
     norm = feat.Normalizer.fit([frames], placement=True)
@@ -277,6 +316,37 @@ def test_geometric_losses_reach_the_hand_decoder():
     total.backward()
     grad = model.hand_dec.head[-1].weight.grad
     assert grad is not None and grad.abs().sum() > 0
+
+
+def test_keypoint_loss_is_the_world_keypoint_distance_and_trains_the_decoder():
+    torch.manual_seed(0)
+    seqs = synthetic_sequences(2, 16)
+    frames = torch.from_numpy(np.stack([s.features() for s in seqs]))
+    pts = torch.randn(2, 128, 6)
+    model = HOITokenizer(TokenizerConfig(**TINY_MODEL)).train()
+    norm = feat.Normalizer.fit([s.features() for s in seqs])
+    only_kp = LossConfig(recon_hand=0, recon_object=0, velocity=0, commit=0, penetration=0,
+                         contact_approach=0, contact_region=0, mask_prob=0, keypoints=1.0)
+    objective = TokenizerObjective(model, norm, only_kp)
+    mask = torch.ones(2, 16, dtype=torch.bool)
+    mask[1, 8:] = False  # padded frames do not count
+    total, parts = objective(frames, pts, mask, torch.ones(2, 2))
+    assert float(total.detach()) == float(parts["keypoints"].detach()) > 0
+    total.backward()
+    grad = model.hand_dec.head[-1].weight.grad
+    assert grad is not None and grad.abs().sum() > 0
+    # zero for a perfect reconstruction; a 1 cm wrist shift on real frames costs 1 cm
+    shifted = frames.clone()
+    shifted[..., 99:102] += torch.tensor([0.01, 0.0, 0.0], dtype=frames.dtype)
+    shifted[1, 8:, 99:102] += 0.5  # padded frames: ignored
+    dist = objective._keypoints(shifted, frames, mask.to(frames.dtype), torch.ones(2, 2), None)
+    assert float(dist) == pytest.approx(0.5, abs=1e-6)  # mean of left 0 and right 1 cm
+    objective.loss_cfg.keypoint_frames = 4
+    dist = objective._keypoints(shifted, frames, mask.to(frames.dtype), torch.ones(2, 2),
+                                torch.Generator().manual_seed(0))
+    assert float(dist) == pytest.approx(0.5, abs=1e-6)
+    with pytest.raises(InvalidInput, match="loss.keypoint_frames"):
+        LossConfig.from_dict(dict(keypoint_frames=2.5))
 
 
 # ------------------------------------------------------------------ training
@@ -510,3 +580,40 @@ def test_runtime_encode_decode_api(trained_run):
         bad = seq.copy()
         bad.object_points = None
         rt.encode(bad)
+
+
+def test_eval_table_rows_with_and_without_refinement(trained_run):
+    from hoigpt_ros.models.evaluate import evaluate_runs, format_table
+    seqs = synthetic_sequences(2, 32, seed=300)
+    rows = evaluate_runs([trained_run], seqs, iv_stride=16, refine="both")
+    assert [r.get("refined") for r in rows] == [None, False, True]
+    gt, plain, refined = rows
+    assert gt["mpjpe_mm"] == 0.0 and plain["mpjpe_mm"] > 0.0
+    assert refined["pen_mm"] <= plain["pen_mm"] + 1e-9
+    assert plain["usage_%"] == refined["usage_%"]  # the same tokens
+    table = format_table(rows)
+    name = os.path.basename(trained_run)
+    assert f"{name} +refine" in table and "contact refinement" in table
+    with pytest.raises(InvalidInput, match="refine"):
+        evaluate_runs([trained_run], seqs, refine="sometimes")
+
+
+def test_runtime_decode_refines_on_request_and_keeps_the_hand_scale(trained_run):
+    rt = TokenizerRuntime(trained_run, backend="torch")
+    assert rt.refine_config.enabled is False  # the tiny run's config has no refine section
+    seq = synthetic_sequence(78, 32)
+    seq.hand_scale[:] = (0.9, 1.1)
+    tokens = rt.encode(seq)
+    args = (tokens, seq.object_points, seq.object_normals, 32, 30.0, "", None)
+    plain = rt.decode(*args, seq.hand_scale)
+    assert rt.last_refine_report is None
+    np.testing.assert_allclose(plain.hand_scale, [0.9, 1.1])
+    refined = rt.decode(*args, seq.hand_scale, refine=True)
+    report = rt.last_refine_report
+    assert report is not None and report["depth_after_mm"] <= report["depth_before_mm"]
+    np.testing.assert_array_equal(refined.right[:, 3:], plain.right[:, 3:])
+    np.testing.assert_array_equal(refined.object, plain.object)
+    with pytest.raises(InvalidInput, match="hand_scale"):
+        rt.decode(*args, (1.0, -1.0))
+    with pytest.raises(InvalidInput, match="object_normals"):
+        rt.decode(tokens, seq.object_points, None, refine=True)

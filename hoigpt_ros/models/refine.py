@@ -1,0 +1,182 @@
+"""Decode-time contact refinement: move decoded hands out of the object they enter.
+
+A tokenizer reconstruction that is a few millimetres off puts fingers a few millimetres
+into the object in contact frames, although the original did not. The geometric training
+losses (eq. 4-7) trade that against reconstruction error (NOTES.md); this step leaves the
+tokens and the decoder alone and corrects the decoded motion instead, in the spirit of
+Text2HOI's refiner but without a network: per frame, each hand whose surface samples lie
+inside the object's point cloud (posed by the *decoded* object) is translated along the
+depth-weighted mean outward normal of the cloud at those samples, by the deepest
+sample's depth. A move that does not make the frame shallower is undone, and a frame
+whose inside samples face opposite ways (fingers on both sides of a thin part) is left
+as it is. Only wrist translations change; rotations, the object and the tokens do not.
+
+The inside test is :func:`hoigpt_ros.core.geometry.inside_by_vote`'s unanimous vote of
+the ``k`` nearest cloud samples, on the same canonical cloud the decoder was given (the
+corpus clouds carry no part labels, so articulation is not applied, as in the losses).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any, Dict, Mapping, Optional, Tuple
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..core import geometry, hand
+from ..core.config import section_from_mapping
+from ..core.errors import InvalidInput
+from ..core.sequence import HAND_SIDES, HOISequence
+
+MIN_AGREEMENT = 0.3  # |mean normal| below this: inside samples face opposite ways
+
+
+@dataclass
+class RefineConfig:
+    """Settings of :func:`refine_penetration` (the ``refine:`` section of a tokenizer config).
+
+    ``enabled``: whether :class:`~.runtime.TokenizerRuntime` refines every decode by default.
+    """
+
+    enabled: bool = False
+    iterations: int = 3
+    max_push_m: float = 0.03  # largest move of one hand in one iteration
+    vote_k: int = geometry.INSIDE_VOTE_K
+
+    @classmethod
+    def from_dict(cls, data: Optional[Mapping[str, Any]]) -> "RefineConfig":
+        """Build from a mapping; unknown keys and bad values raise InvalidInput."""
+        return section_from_mapping(cls, data, "refine").validate()
+
+    def to_dict(self) -> Dict[str, Any]:
+        """Plain dictionary."""
+        return asdict(self)
+
+    def validate(self) -> "RefineConfig":
+        """Raise InvalidInput naming the field for values out of range."""
+        if not isinstance(self.enabled, bool):
+            raise InvalidInput(f"must be true or false, got {self.enabled!r}", "refine.enabled")
+        if not isinstance(self.iterations, int) or self.iterations < 0:
+            raise InvalidInput(f"must be an integer >= 0, got {self.iterations!r}",
+                               "refine.iterations")
+        if not isinstance(self.vote_k, int) or self.vote_k < 1:
+            raise InvalidInput(f"must be a positive integer, got {self.vote_k!r}",
+                               "refine.vote_k")
+        if (not isinstance(self.max_push_m, (int, float)) or isinstance(self.max_push_m, bool)
+                or not np.isfinite(self.max_push_m) or self.max_push_m <= 0):
+            raise InvalidInput(f"must be > 0, got {self.max_push_m!r}", "refine.max_push_m")
+        return self
+
+
+class _Cloud:
+    """The object's canonical cloud with a k-d tree, for depth queries of world points."""
+
+    def __init__(self, points: np.ndarray, normals: np.ndarray, k: int) -> None:
+        self.points, self.normals = points, normals
+        self.tree = cKDTree(points)
+        self.k = min(k, len(points))
+        self.centre = points.mean(0)
+        self.radius = float(np.linalg.norm(points - self.centre, axis=1).max())
+
+    def depth(self, world: np.ndarray, obj: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Depth (T, P) of world points (T, P, 3) behind the cloud (0 outside).
+
+        Also returns the outward normals (T, P, 3, canonical frame) of their nearest samples.
+        """
+        local = geometry.to_object_frame(world, obj)
+        t, p, _ = local.shape
+        flat = local.reshape(-1, 3)
+        depth = np.zeros(t * p)
+        normals = np.zeros((t * p, 3))
+        # outside the cloud's bounding sphere nothing is inside; of the rest, only points
+        # behind their nearest sample's plane can be: the vote of the k nearest
+        # (unanimous, as geometry.inside_by_vote) runs on those alone
+        cand = np.flatnonzero(np.linalg.norm(flat - self.centre, axis=1) < self.radius)
+        behind = np.zeros(0)
+        if len(cand):
+            _, near = self.tree.query(flat[cand], k=1)
+            behind = ((self.points[near] - flat[cand]) * self.normals[near]).sum(-1)
+            normals[cand] = self.normals[near]
+            keep = behind > 0
+            cand, behind = cand[keep], behind[keep]
+        if len(cand) and self.k > 1:
+            _, idx = self.tree.query(flat[cand], k=self.k)
+            votes = ((self.points[idx] - flat[cand, None]) * self.normals[idx]).sum(-1)
+            keep = np.all(votes > 0, axis=-1)
+            cand, behind = cand[keep], behind[keep]
+        depth[cand] = behind
+        return depth.reshape(t, p), normals.reshape(t, p, 3)
+
+
+def _surface(feats: np.ndarray, side: str, scale: float) -> np.ndarray:
+    return hand.hand_surface(hand.hand_fk_from_feature(feats, side, scale), side)[0]
+
+
+def _push(depth: np.ndarray, normals: np.ndarray, obj: np.ndarray, cap: float) -> np.ndarray:
+    """World translations (T, 3) that move each frame's hand out along its mean normal."""
+    weight = depth[..., None]
+    mean = (weight * normals).sum(1) / np.maximum(weight.sum(1), 1e-12)
+    length = np.linalg.norm(mean, axis=-1, keepdims=True)
+    ok = (depth.max(1, keepdims=True) > 0) & (length > MIN_AGREEMENT)
+    direction = np.where(ok, mean / np.maximum(length, 1e-12), 0.0)
+    amount = np.minimum(depth.max(1, keepdims=True), cap)
+    rotation, _, _ = geometry.object_transform(obj)
+    return np.einsum("tij,tj->ti", rotation, direction * amount)
+
+
+def refine_penetration(sequence: HOISequence, config: RefineConfig = RefineConfig()
+                       ) -> Tuple[HOISequence, Dict[str, float]]:
+    """Return a copy of ``sequence`` with its hands moved out of the object, and a report.
+
+    Needs the sequence's canonical ``object_points``/``object_normals``. The report has
+    ``frames_moved`` (hand-frames changed), ``mean_push_mm`` (over them) and
+    ``max_push_mm``, and the per-frame maximum depth before and after
+    (``depth_before_mm``, ``depth_after_mm``, means over frames, as the cloud sees it).
+    """
+    config.validate()
+    if sequence.object_points is None or len(sequence.object_points) == 0:
+        raise InvalidInput("the sequence has no object point cloud", "object_points")
+    if sequence.object_normals is None or len(sequence.object_normals) != len(
+            sequence.object_points):
+        raise InvalidInput("needs one normal per object point", "object_normals")
+    cloud = _Cloud(np.asarray(sequence.object_points, np.float64),
+                   np.asarray(sequence.object_normals, np.float64), config.vote_k)
+    out = sequence.copy()
+    obj = np.asarray(out.object, np.float64)
+    moved, pushes, before, after = 0, [], [], []
+    for s, side in enumerate(HAND_SIDES):
+        feats = np.array(out.hand(side), np.float64)
+        scale = float(out.hand_scale[s])
+        depth, normals = cloud.depth(_surface(feats, side, scale), obj)
+        before.append(depth.max(1))
+        total = np.zeros((len(feats), 3))
+        for _ in range(config.iterations):
+            rows = np.flatnonzero(depth.max(1) > 0)  # frames still inside
+            step = _push(depth[rows], normals[rows], obj[rows], config.max_push_m)
+            keep = np.any(step != 0, axis=1)
+            rows, step = rows[keep], step[keep]
+            if not len(rows):
+                break
+            trial = feats[rows].copy()
+            trial[:, :3] += step
+            new_depth, new_normals = cloud.depth(_surface(trial, side, scale), obj[rows])
+            better = new_depth.max(1) < depth[rows].max(1)
+            if not better.any():
+                break
+            done = rows[better]
+            feats[done, :3] = trial[better, :3]
+            total[done] += step[better]
+            depth[done], normals[done] = new_depth[better], new_normals[better]
+        after.append(depth.max(1))
+        norms = np.linalg.norm(total, axis=-1)
+        moved += int(np.count_nonzero(norms))
+        pushes.append(norms[norms > 0])
+        getattr(out, side)[:] = feats.astype(getattr(out, side).dtype)
+    pushed = np.concatenate(pushes)
+    report = dict(frames_moved=float(moved),
+                  mean_push_mm=1000.0 * float(pushed.mean()) if len(pushed) else 0.0,
+                  max_push_mm=1000.0 * float(pushed.max()) if len(pushed) else 0.0,
+                  depth_before_mm=1000.0 * float(np.max(before, axis=0).mean()),
+                  depth_after_mm=1000.0 * float(np.max(after, axis=0).mean()))
+    return out, report

@@ -1,0 +1,67 @@
+"""Unit tests of the decode-time contact refinement (hoigpt_ros.models.refine)."""
+
+import numpy as np
+import pytest
+
+from hoigpt_ros.core.errors import InvalidInput
+from hoigpt_ros.models.evaluate import object_model, plausibility
+from hoigpt_ros.models.refine import RefineConfig, refine_penetration
+from hoigpt_ros.models.synthetic import synthetic_sequence
+
+pytestmark = pytest.mark.unit
+
+
+def pushed_in(seed: int, frames: int = 24, inside: int = 12):
+    """A synthetic sequence whose hands are moved 60% of the way to the object's centre
+    in the first ``inside`` frames (deep in the object), and the object's exact model."""
+    seq = synthetic_sequence(seed, frames, num_points=1024)
+    obj = object_model(seq)
+    lo, hi = obj.bounding_box()
+    centre = seq.object[:, :3] + np.array([0.0, 0.0, 0.5 * (hi - lo)[2]])
+    for side in ("left", "right"):
+        hand = getattr(seq, side)
+        hand[:inside, :3] += 0.6 * (centre[:inside] - hand[:inside, :3])
+    return seq, obj
+
+
+@pytest.mark.parametrize("seed", [0, 3, 5])
+def test_refinement_moves_hands_out_of_the_object_and_only_their_translations(seed):
+    seq, obj = pushed_in(seed)
+    before = plausibility(seq, obj, iv_stride=4)
+    assert before["pen_mm"] > 10.0  # the planted penetration, by the exact SDF
+    out, report = refine_penetration(seq)
+    after = plausibility(out, obj, iv_stride=4)
+    assert after["pen_mm"] < 0.5 and after["iv_cm3"] < 0.2 * before["iv_cm3"]
+    assert report["depth_before_mm"] > 10.0 and report["depth_after_mm"] < 0.5
+    assert report["frames_moved"] >= 12 and 0 < report["mean_push_mm"] <= report["max_push_mm"]
+    for side in ("left", "right"):
+        new, old = getattr(out, side), getattr(seq, side)
+        np.testing.assert_array_equal(new[:, 3:], old[:, 3:])  # rotations untouched
+        np.testing.assert_array_equal(new[12:], old[12:])      # frames outside untouched
+    np.testing.assert_array_equal(out.object, seq.object)
+    assert not np.shares_memory(out.right, seq.right)  # a copy; the input is unchanged
+
+
+def test_a_sequence_without_penetration_is_returned_unchanged():
+    seq = synthetic_sequence(1, 24, num_points=1024)
+    out, report = refine_penetration(seq)
+    if report["depth_before_mm"] == 0.0:
+        np.testing.assert_array_equal(out.features(), seq.features())
+        assert report["frames_moved"] == 0 and report["max_push_mm"] == 0.0
+    out0, report0 = refine_penetration(pushed_in(1)[0], RefineConfig(iterations=0))
+    assert report0["frames_moved"] == 0  # zero iterations: nothing moves
+
+
+def test_refine_config_errors_name_the_field():
+    with pytest.raises(InvalidInput, match="refine.iterations"):
+        RefineConfig(iterations=-1).validate()
+    with pytest.raises(InvalidInput, match="refine.max_push_m"):
+        RefineConfig.from_dict(dict(max_push_m=0))
+    with pytest.raises(InvalidInput, match="refine.enabled"):
+        RefineConfig.from_dict(dict(enabled="yes"))
+    with pytest.raises(InvalidInput, match="refine.bogus"):
+        RefineConfig.from_dict(dict(bogus=1))
+    seq = synthetic_sequence(1, 8)
+    seq.object_normals = seq.object_normals[:-1]
+    with pytest.raises(InvalidInput, match="object_normals"):
+        refine_penetration(seq)
