@@ -8,7 +8,8 @@ Padded frames of short windows are left out. ``keypoints`` x the mean distance (
 between the 21 world-frame keypoints (hand FK, the sequence's hand scale) of the decoded
 and of the original hands on ``keypoint_frames`` random real frames per window (0: all)
 puts each rotation's weight where the metric (MPJPE) has it: a wrist rotation moves
-every fingertip, a fingertip flexion only one point. It is not in the paper's eq. 3.
+every fingertip, a fingertip flexion only one point. It reaches the hand streams only
+(the decoded object is detached there). It is not in the paper's eq. 3.
 
 ``L_geo`` = lambda L_pen + beta L_C + gamma L_R (:func:`hoigpt_ros.core.geometry.
 geometric_loss`), computed on hand surface samples (``hand_surface``) and the 21
@@ -179,16 +180,17 @@ class TokenizerObjective(nn.Module):
                      commit=commit)
         total = (cfg.recon_hand * rec_h + cfg.recon_object * rec_o
                  + cfg.velocity * (vel_h + vel_o) + cfg.commit * commit)
-        pred = None
         if cfg.keypoints > 0:
-            pred = self.normalizer.denormalize(out["left"], out["right"], out["object"],
-                                               placement)
-            parts["keypoints"] = self._keypoints(pred, frames, weight, hand_scale, gen)
+            # the decoded object is detached: hands sit on it (features relative to it),
+            # and without the detach this term moved the object to hide hand errors
+            # (object error 10.8 -> 15.3 mm in 2000 fine-tuning steps, NOTES.md)
+            on_object = self.normalizer.denormalize(out["left"], out["right"],
+                                                    out["object"].detach(), placement)
+            parts["keypoints"] = self._keypoints(on_object, frames, weight, hand_scale, gen)
             total = total + cfg.keypoints * parts["keypoints"]
         if self.geometry and use_geometry:
-            if pred is None:
-                pred = self.normalizer.denormalize(out["left"], out["right"], out["object"],
-                                                   placement)
+            pred = self.normalizer.denormalize(out["left"], out["right"], out["object"],
+                                               placement)
             geo = self._geometric(pred, frames, points, weight, hand_scale, gen)
             parts.update(geo)
             total = (total + cfg.penetration * geo["penetration"]

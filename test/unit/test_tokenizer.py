@@ -335,6 +335,13 @@ def test_keypoint_loss_is_the_world_keypoint_distance_and_trains_the_decoder():
     total.backward()
     grad = model.hand_dec.head[-1].weight.grad
     assert grad is not None and grad.abs().sum() > 0
+    # the decoded object pose is detached: without the cross-conditioning path nothing
+    # of this term reaches the object decoder (it is trained by its own loss)
+    naive = HOITokenizer(TokenizerConfig(**TINY_MODEL, cross_condition=False)).train()
+    TokenizerObjective(naive, norm, only_kp)(frames, pts, mask, torch.ones(2, 2))[0].backward()
+    obj_grad = naive.obj_dec.head[-1].weight.grad
+    assert obj_grad is None or float(obj_grad.abs().sum()) == 0.0
+    assert float(naive.hand_dec.head[-1].weight.grad.abs().sum()) > 0
     # zero for a perfect reconstruction; a 1 cm wrist shift on real frames costs 1 cm
     shifted = frames.clone()
     shifted[..., 99:102] += torch.tensor([0.01, 0.0, 0.0], dtype=frames.dtype)
