@@ -62,3 +62,8 @@ train:
 data:
   corpus: null               # or pass --data CORPUS_DIR; without one: synthetic sequences
   synthetic: {sequences: 64, frames: 128}
+refine:                      # decode-time contact refinement (hoigpt_ros/models/refine.py)
+  enabled: true              # the runtime refines every decode unless told otherwise
+  iterations: 3              # push-out rounds per hand
+  max_push_m: 0.03           # largest move of one hand in one round (m)
+  vote_k: 8                  # nearest cloud samples that must agree a point is inside

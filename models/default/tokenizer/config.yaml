@@ -1,8 +1,7 @@
 format: hoigpt-tokenizer
 version: 1
 name: default
-description: HOI-decomposed VQ-VAE with geometric losses (HOI Tokenizer, ours), stage
-  2
+description: 'HOI-decomposed VQ-VAE (HOI Tokenizer, ours), stage 3: keypoint loss'
 model:
   architecture: decomposed
   cross_condition: true
@@ -20,6 +19,7 @@ model:
   pointnet_seed: 0
   num_points: 1024
   placement: false
+  placement_yaw: true
 loss:
   recon_hand: 1.0
   recon_object: 1.0
@@ -33,21 +33,23 @@ loss:
   geo_frames: 4
   geo_object_points: 256
   geo_hand_points: 256
-  geo_start_step: 3200
+  geo_start_step: 100000
   mask_prob: 0.1
   translation: 10.0
   recon_loss: l1
+  keypoints: 0.05
+  keypoint_frames: 16
 train:
-  steps: 3600
+  steps: 2800
   batch_size: 64
   lr: 0.0005
   weight_decay: 0.0
   warmup_steps: 100
   decay_at:
-  - 0.75
+  - 0.7
   decay_gamma: 0.1
   grad_clip: 1.0
-  val_every: 500
+  val_every: 1000
   val_batches: 4
   ckpt_every: 200
   log_every: 50
@@ -56,16 +58,22 @@ train:
   stride: 16
   threads: 0
   keep_steps:
-  - 3200
+  - 2000
+  - 2400
 data:
   corpus: null
   synthetic:
     sequences: 64
     frames: 128
 meta:
-  step: 3200
-  status: snapshot
+  step: 2800
+  status: complete
   world_size: 1
   data: hoigpt-procedural 1.1 seed 1, 1500 sequences (corpus_train)
   initialized_from: default
-  initialized_at_step: 4200
+  initialized_at_step: 2000
+refine:
+  enabled: true
+  iterations: 3
+  max_push_m: 0.03
+  vote_k: 8
