@@ -57,10 +57,11 @@ class RefineConfig:
         """Raise InvalidInput naming the field for values out of range."""
         if not isinstance(self.enabled, bool):
             raise InvalidInput(f"must be true or false, got {self.enabled!r}", "refine.enabled")
-        if not isinstance(self.iterations, int) or self.iterations < 0:
+        if (not isinstance(self.iterations, int) or isinstance(self.iterations, bool)
+                or self.iterations < 0):
             raise InvalidInput(f"must be an integer >= 0, got {self.iterations!r}",
                                "refine.iterations")
-        if not isinstance(self.vote_k, int) or self.vote_k < 1:
+        if not isinstance(self.vote_k, int) or isinstance(self.vote_k, bool) or self.vote_k < 1:
             raise InvalidInput(f"must be a positive integer, got {self.vote_k!r}",
                                "refine.vote_k")
         if (not isinstance(self.max_push_m, (int, float)) or isinstance(self.max_push_m, bool)
@@ -109,6 +110,17 @@ class _Cloud:
         return depth.reshape(t, p), normals.reshape(t, p, 3)
 
 
+def _checked_cloud(values: Optional[np.ndarray], name: str) -> np.ndarray:
+    if values is None:
+        raise InvalidInput("the sequence has none", name)
+    arr = np.asarray(values, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 3 or len(arr) == 0:
+        raise InvalidInput(f"must have shape (N, 3) with N > 0, got {arr.shape}", name)
+    if not np.all(np.isfinite(arr)):
+        raise InvalidInput("contains non-finite values", name)
+    return arr
+
+
 def _surface(feats: np.ndarray, side: str, scale: float) -> np.ndarray:
     return hand.hand_surface(hand.hand_fk_from_feature(feats, side, scale), side)[0]
 
@@ -135,13 +147,12 @@ def refine_penetration(sequence: HOISequence, config: RefineConfig = RefineConfi
     (``depth_before_mm``, ``depth_after_mm``, means over frames, as the cloud sees it).
     """
     config.validate()
-    if sequence.object_points is None or len(sequence.object_points) == 0:
-        raise InvalidInput("the sequence has no object point cloud", "object_points")
-    if sequence.object_normals is None or len(sequence.object_normals) != len(
-            sequence.object_points):
-        raise InvalidInput("needs one normal per object point", "object_normals")
-    cloud = _Cloud(np.asarray(sequence.object_points, np.float64),
-                   np.asarray(sequence.object_normals, np.float64), config.vote_k)
+    points = _checked_cloud(sequence.object_points, "object_points")
+    normals = _checked_cloud(sequence.object_normals, "object_normals")
+    if len(normals) != len(points):
+        raise InvalidInput(f"needs one normal per object point ({len(points)}), got "
+                           f"{len(normals)}", "object_normals")
+    cloud = _Cloud(points, normals, config.vote_k)
     out = sequence.copy()
     obj = np.asarray(out.object, np.float64)
     moved, pushes, before, after = 0, [], [], []

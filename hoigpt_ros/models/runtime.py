@@ -19,6 +19,7 @@ round trip — and uses the training mean position with heading 0 when it is not
 
 from __future__ import annotations
 
+import logging
 import os
 from typing import Any, Dict, Mapping, Optional, Tuple
 
@@ -32,6 +33,7 @@ from .features import CONDITION_DIM, PLACEMENT_DIM, Normalizer, placement_of
 from .refine import RefineConfig, refine_penetration
 from .tokens import TokenizerConfig, TokenLayout, prepare_points
 
+LOG = logging.getLogger(__name__)
 ENCODER_FILE = "encoder.onnx"
 DECODER_FILE = "decoder.onnx"
 BACKENDS = ("auto", "onnx", "torch")
@@ -276,9 +278,12 @@ class TokenizerRuntime:
         if hand_scale is not None:
             seq.hand_scale = _check_hand_scale(hand_scale)
         self.last_refine_report = None
+        if refine and object_normals is None:
+            raise InvalidInput("refining needs the object's normals", "object_normals")
         if self.refine_config.enabled if refine is None else refine:
-            if object_normals is None:
-                raise InvalidInput("refining needs the object's normals", "object_normals")
+            if object_normals is None:  # the model's default cannot apply: decode as is
+                LOG.warning("no object normals: decoded without the contact refinement")
+                return seq
             seq, self.last_refine_report = refine_penetration(seq, self.refine_config)
         return seq
 

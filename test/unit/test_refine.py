@@ -44,12 +44,14 @@ def test_refinement_moves_hands_out_of_the_object_and_only_their_translations(se
 
 def test_a_sequence_without_penetration_is_returned_unchanged():
     seq = synthetic_sequence(1, 24, num_points=1024)
+    for side in ("left", "right"):
+        getattr(seq, side)[:, 2] += 0.5  # hands half a metre above everything
     out, report = refine_penetration(seq)
-    if report["depth_before_mm"] == 0.0:
-        np.testing.assert_array_equal(out.features(), seq.features())
-        assert report["frames_moved"] == 0 and report["max_push_mm"] == 0.0
+    assert report["depth_before_mm"] == 0.0 and report["frames_moved"] == 0
+    assert report["max_push_mm"] == 0.0
+    np.testing.assert_array_equal(out.features(), seq.features())
     out0, report0 = refine_penetration(pushed_in(1)[0], RefineConfig(iterations=0))
-    assert report0["frames_moved"] == 0  # zero iterations: nothing moves
+    assert report0["depth_before_mm"] > 0 and report0["frames_moved"] == 0
 
 
 def test_refine_config_errors_name_the_field():
@@ -61,7 +63,17 @@ def test_refine_config_errors_name_the_field():
         RefineConfig.from_dict(dict(enabled="yes"))
     with pytest.raises(InvalidInput, match="refine.bogus"):
         RefineConfig.from_dict(dict(bogus=1))
+    with pytest.raises(InvalidInput, match="refine.iterations"):
+        RefineConfig(iterations=True).validate()
     seq = synthetic_sequence(1, 8)
     seq.object_normals = seq.object_normals[:-1]
+    with pytest.raises(InvalidInput, match="object_normals"):
+        refine_penetration(seq)
+    seq = synthetic_sequence(1, 8)
+    seq.object_points = seq.object_points[:, :2]
+    with pytest.raises(InvalidInput, match="object_points"):
+        refine_penetration(seq)
+    seq = synthetic_sequence(1, 8)
+    seq.object_normals[0, 0] = np.nan
     with pytest.raises(InvalidInput, match="object_normals"):
         refine_penetration(seq)

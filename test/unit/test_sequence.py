@@ -97,14 +97,14 @@ def test_rest_sequence_is_valid():
 
 def test_copy_and_slice_do_not_share_memory_with_the_original(rng):
     seq = random_sequence(rng, 12)
+    seq.object_points = rng.normal(size=(16, 3))
     seq.meta["spec"] = {"radius": 0.03}
     for other in (seq.copy(), seq.slice(2, 8)):
         other.left[:] = 7.0
         other.object[:] = 7.0
         other.contact[:] = True
-        if other.object_points is not None:
-            other.object_points[:] = 7.0
+        other.object_points[:] = 7.0
         other.meta["spec"]["radius"] = 1.0
     assert not np.any(seq.left == 7.0) and not np.any(seq.object == 7.0)
-    assert seq.object_points is None or not np.any(seq.object_points == 7.0)
+    assert not np.any(seq.object_points == 7.0)
     assert seq.meta["spec"]["radius"] == 0.03

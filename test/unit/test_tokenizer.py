@@ -617,9 +617,19 @@ def test_runtime_decode_refines_on_request_and_keeps_the_hand_scale(trained_run)
     np.testing.assert_allclose(plain.hand_scale, [0.9, 1.1])
     refined = rt.decode(*args, seq.hand_scale, refine=True)
     report = rt.last_refine_report
-    assert report is not None and report["depth_after_mm"] <= report["depth_before_mm"]
+    assert report is not None
+    moved = sum(int(np.count_nonzero(np.any(getattr(refined, s) != getattr(plain, s), 1)))
+                for s in ("left", "right"))
+    assert moved == report["frames_moved"]  # the report says what changed
     np.testing.assert_array_equal(refined.right[:, 3:], plain.right[:, 3:])
     np.testing.assert_array_equal(refined.object, plain.object)
+    # a model whose config turns the refinement on decodes without normals unrefined
+    rt.refine_config.enabled = True
+    assert rt.decode(tokens, seq.object_points, None, 32).num_frames == 32
+    assert rt.last_refine_report is None
+    rt.decode(*args, seq.hand_scale)
+    assert rt.last_refine_report is not None
+    rt.refine_config.enabled = False
     with pytest.raises(InvalidInput, match="hand_scale"):
         rt.decode(*args, (1.0, -1.0))
     with pytest.raises(InvalidInput, match="object_normals"):
