@@ -125,6 +125,34 @@ def _surface(feats: np.ndarray, side: str, scale: float) -> np.ndarray:
     return hand.hand_surface(hand.hand_fk_from_feature(feats, side, scale), side)[0]
 
 
+def hand_reach(side: str = "right") -> float:
+    """Largest wrist-to-surface-sample distance (m, unit scale) of the flat rest hand.
+
+    The fingers are longest straight; callers add a margin for joint-limit overextension.
+    """
+    rest = np.zeros((1, 99))
+    rest[:, 3:] = np.tile([1.0, 0.0, 0.0, 0.0, 1.0, 0.0], 16)
+    return float(np.linalg.norm(_surface(rest, side, 1.0)[0], axis=-1).max())
+
+
+REACH_MARGIN = 1.2
+_REACH = {side: REACH_MARGIN * hand_reach(side) for side in HAND_SIDES}
+
+
+def _initial_depth(cloud: "_Cloud", feats: np.ndarray, side: str, scale: float,
+                   obj: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """:meth:`_Cloud.depth` of every frame, with FK only where the hand can reach the cloud."""
+    t = len(feats)
+    count = hand.surface_layout()[0].shape[0]
+    depth, normals = np.zeros((t, count)), np.zeros((t, count, 3))
+    wrist = geometry.to_object_frame(feats[:, None, :3], obj)[:, 0]
+    near = np.linalg.norm(wrist - cloud.centre, axis=-1) < cloud.radius + scale * _REACH[side]
+    rows = np.flatnonzero(near)
+    if len(rows):
+        depth[rows], normals[rows] = cloud.depth(_surface(feats[rows], side, scale), obj[rows])
+    return depth, normals
+
+
 def _push(depth: np.ndarray, normals: np.ndarray, obj: np.ndarray, cap: float) -> np.ndarray:
     """World translations (T, 3) that move each frame's hand out along its mean normal."""
     weight = depth[..., None]
@@ -159,7 +187,7 @@ def refine_penetration(sequence: HOISequence, config: RefineConfig = RefineConfi
     for s, side in enumerate(HAND_SIDES):
         feats = np.array(out.hand(side), np.float64)
         scale = float(out.hand_scale[s])
-        depth, normals = cloud.depth(_surface(feats, side, scale), obj)
+        depth, normals = _initial_depth(cloud, feats, side, scale, obj)
         before.append(depth.max(1))
         total = np.zeros((len(feats), 3))
         for _ in range(config.iterations):

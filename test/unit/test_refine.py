@@ -77,3 +77,15 @@ def test_refine_config_errors_name_the_field():
     seq.object_normals[0, 0] = np.nan
     with pytest.raises(InvalidInput, match="object_normals"):
         refine_penetration(seq)
+
+
+def test_frames_out_of_reach_are_skipped_without_changing_the_result(monkeypatch):
+    from hoigpt_ros.models import refine
+    seq, _ = pushed_in(2, frames=32, inside=10)
+    for side in ("left", "right"):
+        getattr(seq, side)[20:, 2] += 0.5  # far above the object: skipped by the reach test
+    fast, fast_report = refine_penetration(seq)
+    monkeypatch.setattr(refine, "_REACH", dict(left=1e9, right=1e9))  # every frame
+    full, full_report = refine_penetration(seq)
+    np.testing.assert_array_equal(fast.features(), full.features())
+    assert fast_report == full_report and fast_report["frames_moved"] >= 10
