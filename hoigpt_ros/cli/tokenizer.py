@@ -222,7 +222,7 @@ def _register_eval_export(subparsers: Any) -> None:
     p.add_argument("--iv-stride", type=int, default=10,
                    help="interpenetration volume on every N-th frame")
     p.add_argument("--json", help="also write the rows as JSON")
-    p.add_argument("--refine", default="model", choices=("model", "off", "on", "both"),
+    p.add_argument("--refine", default="model", choices=(*REFINE_FLAGS, "both"),
                    help="contact refinement after decoding (both: a row each)")
     p.set_defaults(func=_eval)
     p = group(subparsers, "export", "export models").add_parser(

@@ -34,7 +34,8 @@ from .runtime import TokenizerRuntime
 COLUMNS = (("mpjpe_mm", "MPJPE mm"), ("obj_trans_mm", "Obj.trans mm"),
            ("artic_deg", "Artic. deg"), ("iv_cm3", "IV cm3"), ("pen_mm", "Pen.depth mm"),
            ("usage_%", "Usage %"))
-REFINE_MODES = ("model", "off", "on", "both")
+# --refine of `hoigpt eval tokenizer`: the refine flags of each run's rows (None: the model's)
+REFINE_MODES = dict(model=(None,), off=(False,), on=(True,), both=(False, True))
 FOOTER = ("FID / Diversity (paper Table 3) are not reported: they need a trained "
           "motion-text evaluator, which does not exist in this package yet.")
 
@@ -173,11 +174,11 @@ def evaluate_runs(runs: Sequence[str], sequences: Sequence[HOISequence], iv_stri
     without and one with the contact refinement per run).
     """
     if refine not in REFINE_MODES:
-        raise InvalidInput(f"must be one of {REFINE_MODES}, got {refine!r}", "refine")
+        raise InvalidInput(f"must be one of {tuple(REFINE_MODES)}, got {refine!r}", "refine")
     if not runs:
         raise InvalidInput("give at least one run directory", "runs")
     if not sequences:
         raise InvalidInput("the split has no sequences", "split")
     rows = [ground_truth_row(sequences, iv_stride)] if with_ground_truth else []
-    modes = dict(model=(None,), off=(False,), on=(True,), both=(False, True))[refine]
-    return rows + [evaluate_run(r, sequences, iv_stride, refine=m) for r in runs for m in modes]
+    return rows + [evaluate_run(r, sequences, iv_stride, refine=m)
+                   for r in runs for m in REFINE_MODES[refine]]

@@ -183,7 +183,7 @@ class TokenizerObjective(nn.Module):
         if cfg.keypoints > 0:
             # the decoded object is detached: hands sit on it (features relative to it),
             # and without the detach this term moved the object to hide hand errors
-            # (object error 10.8 -> 15.3 mm in 2000 fine-tuning steps, NOTES.md)
+            # (object error 11.2 -> 15.3 mm in 2000 fine-tuning steps, 20 test sequences, NOTES.md)
             on_object = self.normalizer.denormalize(out["left"], out["right"],
                                                     out["object"].detach(), placement)
             parts["keypoints"] = self._keypoints(on_object, frames, weight, hand_scale, gen)

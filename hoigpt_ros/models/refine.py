@@ -96,10 +96,11 @@ class _Cloud:
         cand = np.flatnonzero(np.linalg.norm(flat - self.centre, axis=1) < self.radius)
         behind = np.zeros(0)
         if len(cand):
-            _, near = self.tree.query(flat[cand], k=1)
+            _, sign, near = geometry.point_cloud_distance(flat[cand], self.points,
+                                                          self.normals, workers=1)
             behind = ((self.points[near] - flat[cand]) * self.normals[near]).sum(-1)
             normals[cand] = self.normals[near]
-            keep = behind > 0
+            keep = sign < 0
             cand, behind = cand[keep], behind[keep]
         if len(cand) and self.k > 1:
             _, idx = self.tree.query(flat[cand], k=self.k)

@@ -278,13 +278,14 @@ class TokenizerRuntime:
         if hand_scale is not None:
             seq.hand_scale = _check_hand_scale(hand_scale)
         self.last_refine_report = None
-        if refine and object_normals is None:
-            raise InvalidInput("refining needs the object's normals", "object_normals")
-        if self.refine_config.enabled if refine is None else refine:
-            if object_normals is None:  # the model's default cannot apply: decode as is
-                LOG.warning("no object normals: decoded without the contact refinement")
-                return seq
+        if not (self.refine_config.enabled if refine is None else refine):
+            return seq
+        if object_normals is not None:
             seq, self.last_refine_report = refine_penetration(seq, self.refine_config)
+        elif refine:
+            raise InvalidInput("refining needs the object's normals", "object_normals")
+        else:  # the model's default cannot apply: decode as is
+            LOG.warning("no object normals: decoded without the contact refinement")
         return seq
 
     def reconstruct(self, sequence: HOISequence, refine: Optional[bool] = None) -> HOISequence:
