@@ -61,6 +61,10 @@ class LossConfig:
     geo_object_points: int = 256
     geo_hand_points: int = 256
     geo_start_step: int = 0
+    # steps that train encoders and decoders with the codebooks bypassed; at this step
+    # the codebooks are fitted by k-means to the encoders' latents (0: quantise from the
+    # start, codebooks drawn from the first batch)
+    quantize_start_step: int = 0
     mask_prob: float = 0.1
     translation: float = 1.0  # weight of the 3 translation columns in the reconstruction
     recon_loss: str = "smooth_l1"  # "l1" (the paper's eq. 3) or "smooth_l1" (T2M-GPT)
@@ -81,7 +85,7 @@ class LossConfig:
             if not isinstance(value, (int, float)) or value < 0:
                 raise InvalidInput(f"must be a number >= 0, got {value!r}", f"loss.{f.name}")
         for name in ("geo_frames", "geo_object_points", "geo_hand_points", "geo_start_step",
-                     "keypoint_frames"):
+                     "keypoint_frames", "quantize_start_step"):
             if not isinstance(getattr(cfg, name), int) or isinstance(getattr(cfg, name), bool):
                 raise InvalidInput(f"must be an integer, got {getattr(cfg, name)!r}",
                                    f"loss.{name}")
@@ -156,12 +160,12 @@ class TokenizerObjective(nn.Module):
 
     def forward(self, frames: torch.Tensor, points: torch.Tensor, mask: torch.Tensor,
                 hand_scale: torch.Tensor, gen: Optional[torch.Generator] = None,
-                use_geometry: bool = True, placement: Optional[torch.Tensor] = None
-                ) -> Tuple[torch.Tensor, Dict[str, torch.Tensor]]:
+                use_geometry: bool = True, placement: Optional[torch.Tensor] = None,
+                quantize: bool = True) -> Tuple[torch.Tensor, Dict[str, torch.Tensor]]:
         """Total loss and its parts for raw (B, T, 208) frames and (B, N, 6) points.
 
         ``placement`` (B, 3): each window's sequence placement (default: the window's
-        own first frame).
+        own first frame). ``quantize`` False bypasses the codebooks (warm-up).
         """
         cfg = self.loss_cfg
         if self.normalizer.placement and placement is None:
@@ -169,7 +173,7 @@ class TokenizerObjective(nn.Module):
         left, right, obj = self.normalizer.normalize(frames, placement)
         cond = (self.normalizer.placement_condition(placement)
                 if self.normalizer.placement else None)
-        out = self.model(left, right, obj, points, cfg.mask_prob, gen, cond)
+        out = self.model(left, right, obj, points, cfg.mask_prob, gen, cond, quantize)
         weight = mask.to(frames.dtype)
         hands_pred = torch.cat([out["left"], out["right"]], dim=0)
         rec_h, vel_h = _recon_pair(hands_pred, torch.cat([left, right], 0),

@@ -101,6 +101,36 @@ class EMACodebook(nn.Module):
         quant = flat + (quant - flat).detach()
         return (quant.reshape(b, t, d).permute(0, 2, 1), commit, indices.reshape(b, t))
 
+    @torch.no_grad()
+    def fit(self, vectors: torch.Tensor, per_batch: float, iterations: int = 20,
+            gen: Optional[torch.Generator] = None) -> None:
+        """Set the codebook to k-means centroids of ``vectors`` (N, dim).
+
+        ``per_batch``: latent vectors one training step quantises; the EMA counts start
+        at each code's share of them, so a fitted code is not reset as dead at the next
+        step. Empty clusters are reseeded with random vectors. Under DDP rank 0's fit
+        is broadcast.
+        """
+        flat = vectors.reshape(-1, self.dim).to(self.codebook.dtype)
+        codes = self._candidates(flat, gen)
+        for _ in range(iterations):
+            nearest = torch.cdist(flat, codes).argmin(dim=1)
+            count = torch.bincount(nearest, minlength=self.num_codes).to(flat.dtype)
+            total = torch.zeros_like(codes).index_add_(0, nearest, flat)
+            empty = count == 0
+            codes = torch.where(empty[:, None], self._candidates(flat, gen),
+                                total / count.clamp_min(1.0)[:, None])
+        count = torch.bincount(torch.cdist(flat, codes).argmin(dim=1),
+                               minlength=self.num_codes).to(flat.dtype)
+        if _distributed():
+            dist.broadcast(codes, src=0)
+            dist.broadcast(count, src=0)
+        share = count * (float(per_batch) / flat.shape[0])
+        self.codebook.copy_(codes)
+        self.code_count.copy_(share)
+        self.code_sum.copy_(codes * share[:, None])
+        self.initialized.fill_(True)
+
     def decode(self, indices: torch.Tensor) -> torch.Tensor:
         """Code vectors of (B, T) indices as a (B, dim, T) latent."""
         return self.lookup(indices).permute(0, 2, 1)

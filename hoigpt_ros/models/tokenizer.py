@@ -178,11 +178,20 @@ class HOITokenizer(nn.Module):
     def forward(self, left: torch.Tensor, right: torch.Tensor, obj: torch.Tensor,
                 points: torch.Tensor, mask_prob: float = 0.0,
                 gen: Optional[torch.Generator] = None,
-                placement: Optional[torch.Tensor] = None) -> Dict[str, Any]:
-        """Reconstruct; in training, latent steps are zeroed with ``mask_prob`` (MAE)."""
+                placement: Optional[torch.Tensor] = None,
+                quantize: bool = True) -> Dict[str, Any]:
+        """Reconstruct; in training, latent steps are zeroed with ``mask_prob`` (MAE).
+
+        ``quantize`` False bypasses the codebooks (the continuous warm-up of
+        ``loss.quantize_start_step``): no commitment, no codebook update, no indices.
+        """
         shape = self.shape_feature(points, placement)  # once for encoder and decoder
-        quant, commit, indices = self.quantize(self.encode_latents(left, right, obj, shape),
-                                               gen)
+        latents = self.encode_latents(left, right, obj, shape)
+        if quantize:
+            quant, commit, indices = self.quantize(latents, gen)
+        else:
+            quant, indices = latents, {}
+            commit = {"none": latents[next(iter(latents))].new_zeros(())}
         if self.training and mask_prob > 0:
             quant = {k: v * self._keep_mask(v, mask_prob, gen) for k, v in quant.items()}
         rec_l, rec_r, rec_o = self.decode_latents(quant, shape)

@@ -238,6 +238,12 @@ def _step_generator(seed: int, step: int, rank: int) -> torch.Generator:
     return torch.Generator().manual_seed((seed * 7919 + step) * 64 + rank)
 
 
+# Codebook fit at ``loss.quantize_start_step``: 1200 windows of 64 frames give 38k hand
+# latents (4x down-sampling), enough for 512 codes (a 20-iteration k-means, ~30 s on CPU).
+FIT_WINDOWS = 1200
+FIT_ITERATIONS = 20
+
+
 # ----------------------------------------------------------------- trainer
 class TokenizerTrainer:
     """One training run (see the module docstring)."""
@@ -329,8 +335,11 @@ class TokenizerTrainer:
         for group in self.optimizer.param_groups:
             group["lr"] = cfg.lr_at(self.step)
         use_geo = self.step >= self.loss_cfg.geo_start_step
+        if self.step == self.loss_cfg.quantize_start_step > 0:
+            self.fit_codebooks()
         loss, parts = self.wrapped(batch["frames"], batch["points"], batch["mask"],
-                                   batch["hand_scale"], gen, use_geo, batch["placement"])
+                                   batch["hand_scale"], gen, use_geo, batch["placement"],
+                                   self.quantizing)
         if not torch.isfinite(loss):
             raise HOIError(f"loss became {float(loss)} at step {self.step}", "loss")
         self.optimizer.zero_grad(set_to_none=True)
@@ -340,6 +349,42 @@ class TokenizerTrainer:
         self.optimizer.step()
         self.step += 1
         return {k: float(v.detach()) for k, v in parts.items()}
+
+    @property
+    def quantizing(self) -> bool:
+        """False during the continuous warm-up (``loss.quantize_start_step``)."""
+        return self.step >= self.loss_cfg.quantize_start_step
+
+    @torch.no_grad()
+    def fit_codebooks(self) -> None:
+        """Fit every codebook by k-means to the encoders' latents of training windows.
+
+        ``FIT_WINDOWS`` windows spread over the split (the same on every rank), encoded
+        by the current weights; each EMA count starts at its code's share of a batch.
+        """
+        self.model.eval()
+        cfg = self.train_cfg
+        picks = np.linspace(0, len(self.train) - 1, min(len(self.train), FIT_WINDOWS))
+        latents: Dict[str, List[torch.Tensor]] = {}
+        for start in range(0, len(picks), cfg.batch_size):
+            b = self.train.batch(picks[start:start + cfg.batch_size].astype(int).tolist())
+            left, right, obj = self.normalizer.normalize(b["frames"], b["placement"])
+            shape = self.model.shape_feature(
+                b["points"], self.normalizer.placement_condition(b["placement"]))
+            for key, z in self.model.encode_latents(left, right, obj, shape).items():
+                latents.setdefault(key, []).append(z.permute(0, 2, 1).reshape(-1, z.shape[1]))
+        self.model.train()
+        per_window = cfg.window // self.model_cfg.downsample
+        gen = torch.Generator().manual_seed(cfg.seed + self.step)
+        if "hand_left" in latents:  # one codebook for both hands
+            latents["hand"] = latents.pop("hand_left") + latents.pop("hand_right")
+        for key, parts in latents.items():
+            codebook = self.model.hand_vq if key == "hand" else self.model.codebook(key)
+            streams = 2 if key == "hand" else 1
+            codebook.fit(torch.cat(parts), streams * cfg.batch_size * per_window,
+                         FIT_ITERATIONS, gen)
+        LOGGER.info("step %d: codebooks fitted by k-means to the latents of %d windows",
+                    self.step, len(picks))
 
     @torch.no_grad()
     def validate(self) -> Dict[str, float]:
@@ -356,7 +401,7 @@ class TokenizerTrainer:
             b = self.val.batch(picks[start:start + size])
             _, parts = self.objective(b["frames"], b["points"], b["mask"], b["hand_scale"],
                                       torch.Generator().manual_seed(start), True,
-                                      b["placement"])
+                                      b["placement"], self.quantizing)
             for key, value in parts.items():
                 sums[key] = sums.get(key, 0.0) + float(value) * len(b["frames"])
             left, right, obj = self.normalizer.normalize(b["frames"], b["placement"])
@@ -520,7 +565,9 @@ def initial_model(source: str, model_cfg: TokenizerConfig
 
     The new run gets a fresh optimizer and schedule (step 0) and keeps the source's
     normalisation, which its weights were trained with. The config's ``model`` section
-    must equal the source's; the first key that differs is named in the error. The
+    must equal the source's but for ``CODEBOOK_UPDATE_KEYS`` (the codebooks' EMA decay
+    and dead-code threshold, which the new run uses); the first other key that differs
+    is named in the error. The
     lineage (``LINEAGE_KEYS``: the source's name and step) goes into the run's meta.
     """
     if not os.path.isdir(source):
@@ -528,13 +575,22 @@ def initial_model(source: str, model_cfg: TokenizerConfig
     model, normalizer, saved = load_model_dir(source)
     theirs, ours = asdict(model.config), asdict(model_cfg)
     for key in ours:
-        if theirs[key] != ours[key]:
+        if theirs[key] != ours[key] and key not in CODEBOOK_UPDATE_KEYS:
             raise InvalidInput(f"{source} has {key}={theirs[key]!r}, this config "
                                f"{ours[key]!r}: fine-tuning needs the same model",
                                f"model.{key}")
+    model.config = model_cfg  # equal but for the codebook updates, which take the new
+    for key in ("hand", "obj", "joint"):
+        codebook = getattr(model, f"{key}_vq", None)
+        if codebook is not None:
+            codebook.mu, codebook.reset_threshold = model_cfg.ema_mu, model_cfg.reset_threshold
     lineage = dict(zip(LINEAGE_KEYS, (describe_run(source),
                                       (saved.get("meta") or {}).get("step"))))
     return model, normalizer, lineage
+
+
+# Model keys a fine-tune may change: how the EMA codebooks update, not what they hold.
+CODEBOOK_UPDATE_KEYS = ("ema_mu", "reset_threshold")
 
 
 # Loss weights that act only from ``geo_start_step`` on: runs that differ only in these

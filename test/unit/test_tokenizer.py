@@ -15,7 +15,8 @@ from hoigpt_ros.models.quantizer import EMACodebook
 from hoigpt_ros.models.runtime import TokenizerRuntime
 from hoigpt_ros.models.synthetic import synthetic_sequence, synthetic_sequences
 from hoigpt_ros.models.tokenizer import HOITokenizer, TokenizerConfig, TokenLayout
-from hoigpt_ros.models.trainer import TokenizerTrainer, load_config, train_tokenizer
+from hoigpt_ros.models.trainer import (TokenizerTrainer, initial_model, load_config,
+                                       parse_config, train_tokenizer)
 
 # Tiny models: the shared one_thread fixture avoids OpenMP oversubscription.
 pytestmark = [pytest.mark.unit, pytest.mark.usefixtures("one_thread")]
@@ -210,6 +211,23 @@ def test_ema_codebook_moves_used_codes_and_resets_dead_ones():
         vq(target, gen)
     # the one code in use converged to it; every dead code was reset onto the batch
     np.testing.assert_allclose(vq.codebook.numpy(), 3.0, atol=1e-3)
+
+
+def test_codebook_fit_finds_the_clusters_and_keeps_its_codes_alive():
+    gen = torch.Generator().manual_seed(0)
+    centres = 10.0 * torch.randn(4, 3, generator=gen)
+    points = (centres.repeat_interleave(50, 0) + 0.01 * torch.randn(200, 3, generator=gen))
+    vq = EMACodebook(4, 3).train()
+    vq.fit(points, per_batch=40, iterations=10, gen=gen)
+    dist = torch.cdist(centres, vq.codebook).min(dim=1).values
+    assert bool(vq.initialized) and float(dist.max()) < 0.05  # one code per cluster
+    np.testing.assert_allclose(vq.code_count.numpy(), 10.0)  # 40 per batch, 1/4 each
+    before = vq.codebook.clone()
+    vq(points[:40].T[None], gen)  # a training step: fitted codes are not reset as dead
+    assert float((vq.codebook - before).abs().max()) < 0.05
+    many = EMACodebook(8, 3).train()  # more codes than clusters: none left empty
+    many.fit(points, per_batch=40, iterations=10, gen=gen)
+    assert len(set(many.quantize(points).tolist())) == 8
 
 
 def test_quantizer_straight_through_gradient_and_commitment():
@@ -461,6 +479,36 @@ def test_init_from_starts_a_new_run_from_a_model_and_checks_its_config(tmp_path)
     with pytest.raises(InvalidInput) as err:
         train_tokenizer(other, str(tmp_path / "x"), progress=False, init_from=source)
     assert err.value.field == "model.width"
+    # the codebooks' update settings may change: same weights, the new EMA and threshold
+    relaxed = tiny_doc(steps=1, reset_threshold=0.25, ema_mu=0.95)
+    model = initial_model(source, parse_config(relaxed)[0])[0]
+    assert (model.hand_vq.reset_threshold, model.obj_vq.reset_threshold) == (0.25, 0.25)
+    assert model.hand_vq.mu == model.obj_vq.mu == 0.95 and model.config.ema_mu == 0.95
+    for key, value in model.state_dict().items():
+        assert torch.equal(value, a[key]), key
+
+
+def test_quantize_start_step_warms_up_without_codebooks_then_fits_them(tmp_path):
+    doc = tiny_doc(steps=3)
+    doc["loss"]["quantize_start_step"] = 2
+    trainer = TokenizerTrainer(doc, str(tmp_path / "run"), progress=False)
+    try:
+        for _ in range(2):  # warm-up: the codebooks are untouched (never initialised)
+            parts = trainer.train_step()
+            assert parts["commit"] == 0.0 and not bool(trainer.model.hand_vq.initialized)
+        trainer.train_step()  # fits the codebooks by k-means, then quantises
+        for key in ("hand_left", "object"):
+            vq = trainer.model.codebook(key)
+            assert bool(vq.initialized) and float(vq.code_count.sum()) > 0
+        assert trainer.model.hand_vq.codebook.abs().sum() > 0
+        assert trainer.quantizing
+    finally:
+        trainer.close()
+    bad = tiny_doc()
+    bad["loss"]["quantize_start_step"] = 1.5
+    with pytest.raises(InvalidInput) as err:
+        TokenizerTrainer(bad, str(tmp_path / "bad"), progress=False)
+    assert err.value.field == "loss.quantize_start_step"
 
 
 def test_time_budget_pauses_resumably(tmp_path):
