@@ -1,7 +1,8 @@
 format: hoigpt-tokenizer
 version: 1
 name: default
-description: 'HOI-decomposed VQ-VAE (HOI Tokenizer, ours), stage 3: keypoint loss'
+description: 'HOI-decomposed VQ-VAE (HOI Tokenizer, ours), stage 4: continuous warm-up,
+  k-means codebooks, keypoint loss'
 model:
   architecture: decomposed
   cross_condition: true
@@ -14,7 +15,7 @@ model:
   object_codes: 512
   joint_codes: 512
   ema_mu: 0.99
-  reset_threshold: 1.0
+  reset_threshold: 0.2
   pointnet_dim: 256
   pointnet_seed: 0
   num_points: 1024
@@ -22,7 +23,7 @@ model:
   placement_yaw: true
 loss:
   recon_hand: 1.0
-  recon_object: 1.0
+  recon_object: 2.0
   velocity: 0.5
   commit: 0.02
   penetration: 0.003
@@ -34,19 +35,20 @@ loss:
   geo_object_points: 256
   geo_hand_points: 256
   geo_start_step: 100000
-  mask_prob: 0.1
+  mask_prob: 0.0
   translation: 10.0
   recon_loss: l1
-  keypoints: 0.05
-  keypoint_frames: 16
+  keypoints: 0.1
+  keypoint_frames: 32
+  quantize_start_step: 300
 train:
-  steps: 2800
+  steps: 1500
   batch_size: 64
-  lr: 0.0005
+  lr: 0.0002
   weight_decay: 0.0
-  warmup_steps: 100
+  warmup_steps: 50
   decay_at:
-  - 0.7
+  - 0.75
   decay_gamma: 0.1
   grad_clip: 1.0
   val_every: 1000
@@ -56,24 +58,25 @@ train:
   seed: 0
   window: 64
   stride: 16
-  threads: 0
+  threads: 1
   keep_steps:
-  - 2000
-  - 2400
+  - 300
+  - 1100
+  - 1300
 data:
   corpus: null
   synthetic:
     sequences: 64
     frames: 128
-meta:
-  step: 2800
-  status: complete
-  world_size: 1
-  data: hoigpt-procedural 1.1 seed 1, 1500 sequences (corpus_train)
-  initialized_from: default
-  initialized_at_step: 2000
 refine:
   enabled: true
   iterations: 3
   max_push_m: 0.03
   vote_k: 8
+meta:
+  step: 1500
+  status: complete
+  world_size: 1
+  data: hoigpt-procedural 1.1 seed 1, 1500 sequences (corpus_train)
+  initialized_from: default
+  initialized_at_step: 1800
