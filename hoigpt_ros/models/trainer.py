@@ -376,13 +376,12 @@ class TokenizerTrainer:
         self.model.train()
         per_window = cfg.window // self.model_cfg.downsample
         gen = torch.Generator().manual_seed(cfg.seed + self.step)
-        if "hand_left" in latents:  # one codebook for both hands
-            latents["hand"] = latents.pop("hand_left") + latents.pop("hand_right")
+        if "hand_right" in latents:  # one codebook for both hands
+            latents["hand_left"] += latents.pop("hand_right")
         for key, parts in latents.items():
-            codebook = self.model.hand_vq if key == "hand" else self.model.codebook(key)
-            streams = 2 if key == "hand" else 1
-            codebook.fit(torch.cat(parts), streams * cfg.batch_size * per_window,
-                         FIT_ITERATIONS, gen)
+            streams = 2 if key == "hand_left" else 1
+            self.model.codebook(key).fit(torch.cat(parts), streams * cfg.batch_size * per_window,
+                                         FIT_ITERATIONS, gen)
         LOGGER.info("step %d: codebooks fitted by k-means to the latents of %d windows",
                     self.step, len(picks))
 
@@ -567,8 +566,8 @@ def initial_model(source: str, model_cfg: TokenizerConfig
     normalisation, which its weights were trained with. The config's ``model`` section
     must equal the source's but for ``CODEBOOK_UPDATE_KEYS`` (the codebooks' EMA decay
     and dead-code threshold, which the new run uses); the first other key that differs
-    is named in the error. The
-    lineage (``LINEAGE_KEYS``: the source's name and step) goes into the run's meta.
+    is named in the error. The lineage (``LINEAGE_KEYS``: the source's name and step)
+    goes into the run's meta.
     """
     if not os.path.isdir(source):
         raise InvalidInput(f"no such model directory: {source}", "init_from")
@@ -579,11 +578,10 @@ def initial_model(source: str, model_cfg: TokenizerConfig
             raise InvalidInput(f"{source} has {key}={theirs[key]!r}, this config "
                                f"{ours[key]!r}: fine-tuning needs the same model",
                                f"model.{key}")
-    model.config = model_cfg  # equal but for the codebook updates, which take the new
-    for key in ("hand", "obj", "joint"):
-        codebook = getattr(model, f"{key}_vq", None)
-        if codebook is not None:
-            codebook.mu, codebook.reset_threshold = model_cfg.ema_mu, model_cfg.reset_threshold
+    model.config = model_cfg  # the codebooks update as the new config says
+    for key in model.token_keys:
+        codebook = model.codebook(key)
+        codebook.mu, codebook.reset_threshold = model_cfg.ema_mu, model_cfg.reset_threshold
     lineage = dict(zip(LINEAGE_KEYS, (describe_run(source),
                                       (saved.get("meta") or {}).get("step"))))
     return model, normalizer, lineage
