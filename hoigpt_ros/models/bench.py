@@ -14,7 +14,7 @@ from .checkpoint import save_model_dir
 from .export import export_onnx
 from .features import Normalizer
 from .refine import refine_penetration
-from .runtime import TokenizerRuntime
+from .runtime import ONNX_FILES, TokenizerRuntime
 from .synthetic import synthetic_sequence, synthetic_sequences
 from .trainer import TokenizerTrainer, parse_config
 
@@ -38,6 +38,7 @@ def _time_roundtrip(rt: TokenizerRuntime, seq: Any, repeats: int) -> float:
     rt.decode(rt.encode(seq), seq.object_points, seq.object_normals, refine=False)  # warm-up
     times = []
     for _ in range(repeats):
+        rt.forget_object()  # each round trip computes the object condition once
         t0 = time.perf_counter()
         tokens = rt.encode(seq)
         rt.decode(tokens, seq.object_points, seq.object_normals, seq.num_frames, refine=False)
@@ -62,7 +63,7 @@ def bench_inference(model_dir: Optional[str], doc: Optional[Mapping[str, Any]] =
     with tempfile.TemporaryDirectory() as tmp:
         if model_dir is None:
             model_dir = untrained_model_dir(doc or {}, os.path.join(tmp, "model"))
-        elif not os.path.isfile(os.path.join(model_dir, "encoder.onnx")):
+        elif not all(os.path.isfile(os.path.join(model_dir, f)) for f in ONNX_FILES):
             model_dir = _exported_copy(model_dir, os.path.join(tmp, "model"))
         seq = synthetic_sequence(1, frames, num_points=2048)
         torch.set_num_threads(threads)

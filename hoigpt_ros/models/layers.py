@@ -4,10 +4,14 @@ The temporal networks follow the T2M-GPT VQ-VAE: each down-sampling stage is a
 stride-2 convolution followed by a stack of dilated residual blocks (dilation
 ``growth**i``); the decoder mirrors it with nearest-neighbour up-sampling and the
 dilations reversed. ``down_t`` stages give a ``2**down_t`` temporal reduction.
+
+:func:`planar_copy` gives the same network with every 1-D block run as a 2-D one of
+height 1, for the ONNX export (see :class:`Planar`).
 """
 
 from __future__ import annotations
 
+import copy
 from typing import Optional
 
 import torch
@@ -55,8 +59,8 @@ class TemporalEncoder(nn.Module):
     def forward(self, x: torch.Tensor, cond: Optional[torch.Tensor] = None) -> torch.Tensor:
         """``cond`` (B, width) is added to every frame after the input convolution."""
         h = self.inp(x)
-        if cond is not None:
-            h = h + cond[:, :, None]
+        if cond is not None:  # (B, C, T), or (B, C, 1, T) in a Planar copy
+            h = h + cond.reshape(cond.shape + (1,) * (h.dim() - 2))
         return self.out(self.body(self.act(h)))
 
 
@@ -81,6 +85,10 @@ class TemporalDecoder(nn.Module):
         return self.head(self.body(self.act(self.inp(z))))
 
 
+class PointMLP(nn.Sequential):
+    """The per-point layers of :class:`PointNet`: (B, 6, N) -> (B, out_dim, N)."""
+
+
 class PointNet(nn.Module):
     """Shared per-point MLP over (x, y, z, nx, ny, nz) followed by a max pool.
 
@@ -95,11 +103,69 @@ class PointNet(nn.Module):
         super().__init__()
         gen_state = torch.random.get_rng_state()
         torch.manual_seed(seed)  # fixed, reproducible "pretrained" weights
-        self.mlp = nn.Sequential(nn.Conv1d(6, 64, 1), nn.ReLU(), nn.Conv1d(64, 128, 1),
-                                 nn.ReLU(), nn.Conv1d(128, out_dim, 1))
+        self.mlp = PointMLP(nn.Conv1d(6, 64, 1), nn.ReLU(), nn.Conv1d(64, 128, 1),
+                            nn.ReLU(), nn.Conv1d(128, out_dim, 1))
         torch.random.set_rng_state(gen_state)
         for param in self.parameters():
             param.requires_grad_(False)
 
     def forward(self, points: torch.Tensor) -> torch.Tensor:
         return self.mlp(points.transpose(1, 2)).amax(dim=-1)
+
+
+# --------------------------------------------------------------- export form
+class Planar(nn.Module):
+    """A channels-first 1-D network run as a 2-D one of height 1: (B, C, T) in and out.
+
+    The same arithmetic, for the ONNX export: onnxruntime's blocked-layout (NCHWc) CPU
+    kernels take only 2-D convolutions, and with a whole block in 2-D the layout is
+    converted once at its input and once at its output, not around every convolution.
+    """
+
+    def __init__(self, net: nn.Module) -> None:
+        super().__init__()
+        self.net = _conv2d_twin(net)
+
+    def forward(self, x: torch.Tensor, *args: torch.Tensor) -> torch.Tensor:
+        return self.net(x.unsqueeze(2), *args).squeeze(2)
+
+
+PLANAR_BLOCKS = (TemporalEncoder, TemporalDecoder, PointMLP, nn.Conv1d)
+
+
+def planar_copy(model: nn.Module) -> nn.Module:
+    """Return a deep copy of ``model`` with every ``PLANAR_BLOCKS`` child in a Planar."""
+    twin = copy.deepcopy(model)
+    for parent in list(twin.modules()):
+        for name, child in list(parent.named_children()):
+            if isinstance(child, PLANAR_BLOCKS) and not isinstance(parent, Planar):
+                setattr(parent, name, Planar(child))
+    return twin
+
+
+def _conv2d_twin(net: nn.Module) -> nn.Module:
+    """``net`` with each Conv1d as a (1, k) Conv2d and each Upsample scaled (1, s)."""
+    if isinstance(net, nn.Conv1d):
+        return _conv2d_of(net)
+    for parent in list(net.modules()):
+        for name, child in list(parent.named_children()):
+            if isinstance(child, nn.Conv1d):
+                setattr(parent, name, _conv2d_of(child))
+            elif isinstance(child, nn.Upsample):
+                setattr(parent, name, nn.Upsample(scale_factor=(1.0, float(child.scale_factor)),
+                                                  mode=child.mode))
+    return net
+
+
+def _conv2d_of(conv: nn.Conv1d) -> nn.Conv2d:
+    if conv.padding_mode != "zeros" or isinstance(conv.padding, str):
+        raise ValueError(f"cannot run {conv} as a 2-D convolution")
+    out = nn.Conv2d(conv.in_channels, conv.out_channels, (1, conv.kernel_size[0]),
+                    stride=(1, conv.stride[0]), padding=(0, conv.padding[0]),
+                    dilation=(1, conv.dilation[0]), groups=conv.groups,
+                    bias=conv.bias is not None)
+    with torch.no_grad():
+        out.weight.copy_(conv.weight[:, :, None, :])
+        if conv.bias is not None:
+            out.bias.copy_(conv.bias)
+    return out.requires_grad_(False)

@@ -65,6 +65,9 @@ class LossConfig:
     # the codebooks are fitted by k-means to the encoders' latents (0: quantise from the
     # start, codebooks drawn from the first batch)
     quantize_start_step: int = 0
+    # from this step on the codebooks stay fixed (no EMA update, no dead-code reset):
+    # the decoders adapt to the codes they will be given (0: never)
+    codebook_freeze_step: int = 0
     mask_prob: float = 0.1
     translation: float = 1.0  # weight of the 3 translation columns in the reconstruction
     recon_loss: str = "smooth_l1"  # "l1" (the paper's eq. 3) or "smooth_l1" (T2M-GPT)
@@ -85,10 +88,14 @@ class LossConfig:
             if not isinstance(value, (int, float)) or value < 0:
                 raise InvalidInput(f"must be a number >= 0, got {value!r}", f"loss.{f.name}")
         for name in ("geo_frames", "geo_object_points", "geo_hand_points", "geo_start_step",
-                     "keypoint_frames", "quantize_start_step"):
+                     "keypoint_frames", "quantize_start_step", "codebook_freeze_step"):
             if not isinstance(getattr(cfg, name), int) or isinstance(getattr(cfg, name), bool):
                 raise InvalidInput(f"must be an integer, got {getattr(cfg, name)!r}",
                                    f"loss.{name}")
+        if 0 < cfg.codebook_freeze_step <= cfg.quantize_start_step:
+            raise InvalidInput(f"must be 0 or after loss.quantize_start_step "
+                               f"({cfg.quantize_start_step}), got {cfg.codebook_freeze_step}",
+                               "loss.codebook_freeze_step")
         if cfg.mask_prob >= 1.0:
             raise InvalidInput(f"must be < 1, got {cfg.mask_prob}", "loss.mask_prob")
         return cfg

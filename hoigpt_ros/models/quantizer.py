@@ -30,6 +30,7 @@ class EMACodebook(nn.Module):
         super().__init__()
         self.num_codes, self.dim, self.mu = int(num_codes), int(dim), float(mu)
         self.reset_threshold = float(reset_threshold)
+        self.frozen = False  # True: training no longer moves or resets the codes
         self.register_buffer("codebook", torch.zeros(num_codes, dim))
         self.register_buffer("code_sum", torch.zeros(num_codes, dim))
         self.register_buffer("code_count", torch.zeros(num_codes))
@@ -87,14 +88,15 @@ class EMACodebook(nn.Module):
 
         Returns the straight-through quantised latent (B, dim, T), the commitment loss
         ``|z - sg[z_q]|^2`` (scalar) and the code indices (B, T). In training mode the
-        codebook is initialised from the first batch and updated by EMA.
+        codebook is initialised from the first batch and updated by EMA (unless
+        :attr:`frozen`).
         """
         b, d, t = latent.shape
         flat = latent.permute(0, 2, 1).reshape(-1, d)
         if self.training and not bool(self.initialized):
             self._init_codebook(flat.detach(), gen)
         indices = self.quantize(flat.detach())
-        if self.training:
+        if self.training and not self.frozen:
             self._ema_update(flat.detach(), indices, gen)
         quant = self.lookup(indices)
         commit = F.mse_loss(flat, quant.detach())

@@ -34,11 +34,14 @@ from .refine import RefineConfig, refine_penetration
 from .tokens import TokenizerConfig, TokenLayout, prepare_points
 
 LOG = logging.getLogger(__name__)
+SHAPE_FILE = "shape.onnx"
 ENCODER_FILE = "encoder.onnx"
 DECODER_FILE = "decoder.onnx"
+ONNX_FILES = (SHAPE_FILE, ENCODER_FILE, DECODER_FILE)
 BACKENDS = ("auto", "onnx", "torch")
 FEATURE_INPUTS = ("feat_hand_left", "feat_hand_right", "feat_object")
 PLACEMENT_INPUT = "placement"  # (1, 4) normalised placement condition
+SHAPE_INPUT = "shape"  # (1, D) object condition c_o, the output of shape.onnx
 
 
 def _read_model_config(directory: str) -> Tuple[TokenizerConfig, RefineConfig]:
@@ -67,36 +70,35 @@ class _OnnxBackend:
         opts.inter_op_num_threads = 1
         self.name = "onnxruntime"
         try:
-            self.encoder = ort.InferenceSession(os.path.join(directory, ENCODER_FILE), opts,
-                                                providers=["CPUExecutionProvider"])
-            self.decoder = ort.InferenceSession(os.path.join(directory, DECODER_FILE), opts,
-                                                providers=["CPUExecutionProvider"])
+            self.shape_graph, self.encoder, self.decoder = (
+                ort.InferenceSession(os.path.join(directory, name), opts,
+                                     providers=["CPUExecutionProvider"])
+                for name in ONNX_FILES)
         except Exception as exc:  # onnxruntime raises its own exception types
             raise HOIError(f"cannot load the ONNX graphs in {directory}: {exc}",
                            ENCODER_FILE, MODEL_ERROR) from exc
         self.keys = [o.name for o in self.encoder.get_outputs()]
         # a graph whose model ignores the placement has no such input
-        self._takes = {name: {i.name for i in sess.get_inputs()}
-                       for name, sess in (("enc", self.encoder), ("dec", self.decoder))}
+        self._takes_placement = PLACEMENT_INPUT in {i.name for i in
+                                                    self.shape_graph.get_inputs()}
 
-    def _with_condition(self, inputs: Dict[str, np.ndarray], cond: np.ndarray,
-                        graph: str) -> Dict[str, np.ndarray]:
-        if PLACEMENT_INPUT in self._takes[graph]:
+    def shape(self, points: np.ndarray, cond: np.ndarray) -> np.ndarray:
+        inputs = dict(points=points[None])
+        if self._takes_placement:
             inputs[PLACEMENT_INPUT] = cond[None]
-        return inputs
+        return self.shape_graph.run(None, inputs)[0][0]
 
-    def encode(self, feats: Tuple[np.ndarray, ...], points: np.ndarray, cond: np.ndarray
+    def encode(self, feats: Tuple[np.ndarray, ...], shape: np.ndarray
                ) -> Dict[str, np.ndarray]:
-        inputs = dict(zip(FEATURE_INPUTS, (f[None] for f in feats)), points=points[None])
-        outs = self.encoder.run(None, self._with_condition(inputs, cond, "enc"))
+        inputs = dict(zip(FEATURE_INPUTS, (f[None] for f in feats)), shape=shape[None])
+        outs = self.encoder.run(None, inputs)
         return {k: v[0].astype(np.int64) for k, v in zip(self.keys, outs)}
 
-    def decode(self, ids: Mapping[str, np.ndarray], points: np.ndarray, cond: np.ndarray
+    def decode(self, ids: Mapping[str, np.ndarray], shape: np.ndarray
                ) -> Tuple[np.ndarray, ...]:
         inputs = {k: np.asarray(ids[k], np.int64)[None] for k in self.keys}
-        inputs["points"] = points[None]
-        return tuple(o[0] for o in self.decoder.run(None,
-                                                    self._with_condition(inputs, cond, "dec")))
+        inputs[SHAPE_INPUT] = shape[None]
+        return tuple(o[0] for o in self.decoder.run(None, inputs))
 
 
 class _TorchBackend:
@@ -110,22 +112,28 @@ class _TorchBackend:
         self.keys = list(self.model.token_keys)
         self.name = "torch"
 
-    def encode(self, feats: Tuple[np.ndarray, ...], points: np.ndarray, cond: np.ndarray
+    def shape(self, points: np.ndarray, cond: np.ndarray) -> np.ndarray:
+        t = self.torch
+        with t.no_grad():
+            out = self.model.shape_feature(t.from_numpy(points)[None],
+                                           t.from_numpy(cond)[None])
+        return out[0].numpy()
+
+    def encode(self, feats: Tuple[np.ndarray, ...], shape: np.ndarray
                ) -> Dict[str, np.ndarray]:
         t = self.torch
         with t.no_grad():
-            ids = self.model.encode_indices(*(t.from_numpy(f)[None] for f in feats),
-                                            t.from_numpy(points)[None],
-                                            t.from_numpy(cond)[None])
+            latents = self.model.encode_latents(*(t.from_numpy(f)[None] for f in feats),
+                                                t.from_numpy(shape)[None])
+            ids = self.model.nearest_indices(latents)
         return {k: v[0].numpy().astype(np.int64) for k, v in ids.items()}
 
-    def decode(self, ids: Mapping[str, np.ndarray], points: np.ndarray, cond: np.ndarray
+    def decode(self, ids: Mapping[str, np.ndarray], shape: np.ndarray
                ) -> Tuple[np.ndarray, ...]:
         t = self.torch
         idx = {k: t.from_numpy(np.asarray(ids[k], np.int64))[None] for k in self.keys}
         with t.no_grad():
-            out = self.model.decode_indices(idx, t.from_numpy(points)[None],
-                                            t.from_numpy(cond)[None])
+            out = self.model.decode_codes(idx, t.from_numpy(shape)[None])
         return tuple(o[0].numpy() for o in out)
 
 
@@ -147,12 +155,12 @@ class TokenizerRuntime:
         self.normalizer = Normalizer.load(model_dir)
         self.layout = TokenLayout.for_config(self.config)
         self.last_refine_report: Optional[Dict[str, float]] = None
-        have_onnx = all(os.path.isfile(os.path.join(model_dir, f))
-                        for f in (ENCODER_FILE, DECODER_FILE))
-        if backend == "onnx" and not have_onnx:
-            raise HOIError(f"{model_dir} has no {ENCODER_FILE}/{DECODER_FILE}; run "
-                           "`hoigpt export tokenizer`", ENCODER_FILE, MODEL_ERROR)
-        self._backend = self._open(backend, have_onnx, threads)
+        missing = [f for f in ONNX_FILES if not os.path.isfile(os.path.join(model_dir, f))]
+        if backend == "onnx" and missing:
+            raise HOIError(f"{model_dir} has no {'/'.join(missing)}; run "
+                           "`hoigpt export tokenizer`", missing[0], MODEL_ERROR)
+        self._backend = self._open(backend, not missing, threads)
+        self._last_shape: Optional[Tuple[Tuple[bytes, bytes], np.ndarray]] = None
 
     def _open(self, backend: str, have_onnx: bool, threads: Optional[int]):
         if backend == "torch" or not have_onnx:
@@ -173,6 +181,24 @@ class TokenizerRuntime:
     def token_keys(self) -> Tuple[str, ...]:
         """Names of the token streams."""
         return self.config.token_keys
+
+    def object_condition(self, points: np.ndarray, cond: np.ndarray) -> np.ndarray:
+        """c_o (D,) of a prepared (N, 6) float32 cloud and placement condition.
+
+        The last one is kept: decoding after encoding with the same object (a round
+        trip, or a stream of plans for one object) runs the PointNet once.
+        """
+        points = np.ascontiguousarray(points, dtype=np.float32)
+        key = (points.tobytes(), cond.tobytes() if self.config.placement else b"")
+        last = self._last_shape
+        if last is None or last[0] != key:
+            last = (key, self._backend.shape(points, cond))
+            self._last_shape = last
+        return last[1]
+
+    def forget_object(self) -> None:
+        """Drop the kept object condition (the next call computes it again)."""
+        self._last_shape = None
 
     # ------------------------------------------------------------ encode
     def _features(self, frames: np.ndarray, placement: np.ndarray) -> Tuple[np.ndarray, ...]:
@@ -222,8 +248,7 @@ class TokenizerRuntime:
             raise InvalidInput("non-finite value", "features")
         place = placement_of(frames)
         return self._backend.encode(self._features(frames, place),
-                                    np.ascontiguousarray(points, dtype=np.float32),
-                                    self._condition(place))
+                                    self.object_condition(points, self._condition(place)))
 
     # ------------------------------------------------------------ decode
     def _check_tokens(self, tokens: Mapping[str, Any]) -> Dict[str, np.ndarray]:
@@ -263,7 +288,8 @@ class TokenizerRuntime:
         ids = self._check_tokens(tokens)
         place = self.check_placement(placement)
         points = prepare_points(object_points, object_normals, self.config.num_points)
-        left, right, obj = self._backend.decode(ids, points, self._condition(place))
+        left, right, obj = self._backend.decode(ids, self.object_condition(
+            points, self._condition(place)))
         frames = self.normalizer.denormalize(left.astype(np.float64), right.astype(np.float64),
                                              obj.astype(np.float64), place)
         total = len(frames)

@@ -210,7 +210,11 @@ class HOITokenizer(nn.Module):
                        points: torch.Tensor, placement: Optional[torch.Tensor] = None
                        ) -> Dict[str, torch.Tensor]:
         """Token ids (B, W) per stream (nearest-code look-up, no codebook update)."""
-        latents = self.encode_latents(left, right, obj, self.shape_feature(points, placement))
+        return self.nearest_indices(
+            self.encode_latents(left, right, obj, self.shape_feature(points, placement)))
+
+    def nearest_indices(self, latents: Mapping[str, torch.Tensor]) -> Dict[str, torch.Tensor]:
+        """(B, code_dim, W) latents per stream -> (B, W) nearest-code ids."""
         return {k: self.codebook(k).quantize(
             v.permute(0, 2, 1).reshape(-1, v.shape[1])).reshape(v.shape[0], -1)
             for k, v in latents.items()}
@@ -220,5 +224,10 @@ class HOITokenizer(nn.Module):
                        placement: Optional[torch.Tensor] = None
                        ) -> Tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(B, W) token ids per stream -> normalised (left, right, object)."""
+        return self.decode_codes(indices, self.shape_feature(points, placement))
+
+    def decode_codes(self, indices: Mapping[str, torch.Tensor], shape: torch.Tensor
+                     ) -> Tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(B, W) token ids per stream + condition (B, D) -> normalised features."""
         quant = {k: self.codebook(k).decode(indices[k]) for k in self.token_keys}
-        return self.decode_latents(quant, self.shape_feature(points, placement))
+        return self.decode_latents(quant, shape)

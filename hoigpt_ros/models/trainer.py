@@ -35,7 +35,9 @@ from ..core.errors import HOIError, InvalidInput
 from .checkpoint import load_model_dir, read_config, save_model_dir, write_model_card
 from .features import Normalizer, placement_of
 from .losses import LossConfig, TokenizerObjective
+from .quantizer import EMACodebook
 from .refine import RefineConfig
+from .runtime import ONNX_FILES
 from .tokenizer import HOITokenizer, TokenizerConfig
 
 STATE_FILE = "train_state.pt"
@@ -302,8 +304,8 @@ class TokenizerTrainer:
             meta = saved.get("meta") or {}
             self.lineage = {k: meta[k] for k in LINEAGE_KEYS if k in meta}
         elif self.init_from:
-            self.model, self.normalizer, self.lineage = initial_model(self.init_from,
-                                                                      self.model_cfg)
+            self.model, self.normalizer, self.lineage = initial_model(
+                self.init_from, self.model_cfg, self.loss_cfg.quantize_start_step > 0)
             state, self.step = None, 0
         else:
             self.model = HOITokenizer(self.model_cfg)
@@ -337,6 +339,7 @@ class TokenizerTrainer:
         use_geo = self.step >= self.loss_cfg.geo_start_step
         if self.step == self.loss_cfg.quantize_start_step > 0:
             self.fit_codebooks()
+        self._freeze_codebooks(0 < self.loss_cfg.codebook_freeze_step <= self.step)
         loss, parts = self.wrapped(batch["frames"], batch["points"], batch["mask"],
                                    batch["hand_scale"], gen, use_geo, batch["placement"],
                                    self.quantizing)
@@ -349,6 +352,10 @@ class TokenizerTrainer:
         self.optimizer.step()
         self.step += 1
         return {k: float(v.detach()) for k, v in parts.items()}
+
+    def _freeze_codebooks(self, frozen: bool) -> None:
+        for key in self.model.token_keys:
+            self.model.codebook(key).frozen = frozen
 
     @property
     def quantizing(self) -> bool:
@@ -417,7 +424,7 @@ class TokenizerTrainer:
     def save(self, status: str) -> None:
         """Write the model directory and the resume state (rank 0 only)."""
         if self.rank == 0:
-            for name in ("encoder.onnx", "decoder.onnx"):  # never leave stale graphs behind
+            for name in ONNX_FILES:  # never leave stale graphs behind
                 if os.path.exists(os.path.join(self.out_dir, name)):
                     os.remove(os.path.join(self.out_dir, name))
             save_model_dir(self.out_dir, self.model, self.normalizer, self.doc,
@@ -558,26 +565,33 @@ def train_tokenizer(doc: Mapping[str, Any], out_dir: str, data_dir: Optional[str
 LINEAGE_KEYS = ("initialized_from", "initialized_at_step")
 
 
-def initial_model(source: str, model_cfg: TokenizerConfig
+def initial_model(source: str, model_cfg: TokenizerConfig, refit_codebooks: bool = False
                   ) -> Tuple[HOITokenizer, Normalizer, Dict[str, Any]]:
     """Weights, codebooks, normalisation and lineage of model directory ``source``.
 
     The new run gets a fresh optimizer and schedule (step 0) and keeps the source's
     normalisation, which its weights were trained with. The config's ``model`` section
     must equal the source's but for ``CODEBOOK_UPDATE_KEYS`` (the codebooks' EMA decay
-    and dead-code threshold, which the new run uses); the first other key that differs
-    is named in the error. The lineage (``LINEAGE_KEYS``: the source's name and step)
-    goes into the run's meta.
+    and dead-code threshold, which the new run uses) and, when the new run refits its
+    codebooks by k-means (``refit_codebooks``: ``loss.quantize_start_step`` > 0), for
+    ``CODEBOOK_SIZE_KEYS``: a codebook whose size changes starts empty and is fitted at
+    that step. The first other key that differs is named in the error. The lineage
+    (``LINEAGE_KEYS``: the source's name and step) goes into the run's meta.
     """
     if not os.path.isdir(source):
         raise InvalidInput(f"no such model directory: {source}", "init_from")
     model, normalizer, saved = load_model_dir(source)
     theirs, ours = asdict(model.config), asdict(model_cfg)
+    free = CODEBOOK_UPDATE_KEYS + (CODEBOOK_SIZE_KEYS if refit_codebooks else ())
     for key in ours:
-        if theirs[key] != ours[key] and key not in CODEBOOK_UPDATE_KEYS:
+        if theirs[key] != ours[key] and key not in free:
+            hint = (" (a codebook size may change only with loss.quantize_start_step > 0)"
+                    if key in CODEBOOK_SIZE_KEYS else "")
             raise InvalidInput(f"{source} has {key}={theirs[key]!r}, this config "
-                               f"{ours[key]!r}: fine-tuning needs the same model",
+                               f"{ours[key]!r}: fine-tuning needs the same model{hint}",
                                f"model.{key}")
+    if any(theirs[key] != ours[key] for key in CODEBOOK_SIZE_KEYS):
+        model = _resized_codebooks(model, model_cfg)
     model.config = model_cfg  # the codebooks update as the new config says
     for key in model.token_keys:
         codebook = model.codebook(key)
@@ -587,8 +601,25 @@ def initial_model(source: str, model_cfg: TokenizerConfig
     return model, normalizer, lineage
 
 
+def _resized_codebooks(source: HOITokenizer, model_cfg: TokenizerConfig) -> HOITokenizer:
+    """Build a ``model_cfg`` model holding ``source``'s weights and same-size codebooks.
+
+    The resized codebooks stay uninitialised (they are fitted before use).
+    """
+    model = HOITokenizer(model_cfg)
+    old = dict(source.named_modules())
+    resized = tuple(f"{name}." for name, module in model.named_modules()
+                    if isinstance(module, EMACodebook) and module.num_codes != old[name].num_codes)
+    theirs = source.state_dict()
+    model.load_state_dict({k: v if k.startswith(resized) else theirs[k]
+                           for k, v in model.state_dict().items()})
+    return model.train(source.training)
+
+
 # Model keys a fine-tune may change: how the EMA codebooks update, not what they hold.
 CODEBOOK_UPDATE_KEYS = ("ema_mu", "reset_threshold")
+# ... and, when it refits them by k-means, how many codes they hold.
+CODEBOOK_SIZE_KEYS = ("hand_codes", "object_codes", "joint_codes")
 
 
 # Loss weights that act only from ``geo_start_step`` on: runs that differ only in these

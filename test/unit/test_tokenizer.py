@@ -511,6 +511,52 @@ def test_quantize_start_step_warms_up_without_codebooks_then_fits_them(tmp_path)
     assert err.value.field == "loss.quantize_start_step"
 
 
+def test_codebook_freeze_step_stops_the_codebook_updates(tmp_path):
+    doc = tiny_doc(steps=4)
+    doc["loss"].update(quantize_start_step=1, codebook_freeze_step=2)
+    trainer = TokenizerTrainer(doc, str(tmp_path / "run"), progress=False)
+    try:
+        trainer.train_step()
+        trainer.train_step()  # step 1: fitted, then one EMA update
+        before = {k: v.clone() for k, v in trainer.model.hand_vq.state_dict().items()}
+        encoder = trainer.model.hand_enc.inp.weight.clone()
+        trainer.train_step()  # step 2: frozen
+        for key, value in trainer.model.hand_vq.state_dict().items():
+            assert torch.equal(value, before[key]), key
+        assert not torch.equal(trainer.model.hand_enc.inp.weight, encoder)  # still trains
+    finally:
+        trainer.close()
+    bad = tiny_doc()
+    bad["loss"].update(quantize_start_step=3, codebook_freeze_step=3)
+    with pytest.raises(InvalidInput) as err:
+        TokenizerTrainer(bad, str(tmp_path / "bad"), progress=False)
+    assert err.value.field == "loss.codebook_freeze_step"
+
+
+def test_init_from_may_resize_codebooks_that_it_refits(trained_run, tmp_path):
+    bigger = tiny_doc(steps=2, hand_codes=128)
+    with pytest.raises(InvalidInput, match="quantize_start_step") as err:
+        TokenizerTrainer(bigger, str(tmp_path / "no"), progress=False, init_from=trained_run)
+    assert err.value.field == "model.hand_codes"
+    bigger["loss"]["quantize_start_step"] = 1
+    trainer = TokenizerTrainer(bigger, str(tmp_path / "run"), progress=False,
+                               init_from=trained_run)
+    try:
+        source = load_model_dir(trained_run)[0].state_dict()
+        state = trainer.model.state_dict()
+        assert state["hand_vq.codebook"].shape == (128, 32)
+        assert not bool(trainer.model.hand_vq.initialized)
+        for key, value in source.items():  # all else carried over, the object codebook too
+            if not key.startswith("hand_vq."):
+                assert torch.equal(state[key], value), key
+        trainer.train_step()
+        trainer.train_step()  # fitted by k-means to the carried-over encoder's latents
+        assert bool(trainer.model.hand_vq.initialized)
+        assert trainer.model.hand_vq.codebook.abs().sum() > 0
+    finally:
+        trainer.close()
+
+
 def test_time_budget_pauses_resumably(tmp_path):
     out = str(tmp_path / "run")
     summary = train_tokenizer(tiny_doc(steps=50), out, max_minutes=1e-9, progress=False)

@@ -12,7 +12,7 @@ from hoigpt_ros.core.errors import HOIError, InvalidInput
 from hoigpt_ros.core.sequence import HOISequence
 from hoigpt_ros.models.checkpoint import load_model_dir
 from hoigpt_ros.models.export import export_model_dir
-from hoigpt_ros.models.runtime import FEATURE_INPUTS, TokenizerRuntime
+from hoigpt_ros.models.runtime import FEATURE_INPUTS, ONNX_FILES, TokenizerRuntime
 from hoigpt_ros.models.synthetic import synthetic_sequence
 from hoigpt_ros.models.trainer import train_tokenizer
 
@@ -47,18 +47,19 @@ def test_onnx_matches_torch_within_1e4(exported, frames):
     feats = [torch.randn(1, frames, d, generator=gen) for d in (99, 99, 10)]
     points = torch.randn(1, 128, 6, generator=gen)
     cond = torch.randn(1, 4, generator=gen)
+    graphs = {name: ort.InferenceSession(os.path.join(exported, f"{name}.onnx"))
+              for name in ("shape", "encoder", "decoder")}
     extra = dict(placement=cond.numpy()) if model.config.placement else {}
-    enc = ort.InferenceSession(os.path.join(exported, "encoder.onnx"))
-    dec = ort.InferenceSession(os.path.join(exported, "decoder.onnx"))
-    inputs = dict(zip(FEATURE_INPUTS, (f.numpy() for f in feats)), points=points.numpy(),
-                  **extra)
-    onnx_ids = enc.run(None, inputs)
+    shape = graphs["shape"].run(None, dict(points=points.numpy(), **extra))[0]
+    torch_shape = model.shape_feature(points, cond)
+    np.testing.assert_allclose(shape, torch_shape.numpy(), atol=1e-5, rtol=0)
+    inputs = dict(zip(FEATURE_INPUTS, (f.numpy() for f in feats)), shape=shape)
+    onnx_ids = graphs["encoder"].run(None, inputs)
     torch_ids = model.encode_indices(*feats, points, cond)
     for key, ids in zip(model.token_keys, onnx_ids):
         np.testing.assert_array_equal(ids, torch_ids[key].numpy())
     dec_inputs = {k: torch_ids[k].numpy() for k in model.token_keys}
-    dec_inputs.update(points=points.numpy(), **extra)
-    onnx_out = dec.run(None, dec_inputs)
+    onnx_out = graphs["decoder"].run(None, dict(dec_inputs, shape=shape))
     torch_out = model.decode_indices(torch_ids, points, cond)
     for a, b in zip(onnx_out, torch_out):
         assert a.shape == tuple(b.shape) == (1, frames, a.shape[-1])
@@ -70,6 +71,16 @@ def test_onnx_opset_and_dynamic_time_axis(exported):
     assert max(o.version for o in graph.opset_import if o.domain in ("", "ai.onnx")) >= 17
     dims = graph.graph.input[0].type.tensor_type.shape.dim
     assert dims[1].dim_param == "frames"
+
+
+def test_every_convolution_is_exported_as_2d(exported):
+    for name in ONNX_FILES:  # onnxruntime's NCHWc kernels take 2-D
+        graph = onnx.load(os.path.join(exported, name)).graph
+        convs = [n for n in graph.node if n.op_type == "Conv"]
+        kernels = [list(onnx.helper.get_attribute_value(a)) for n in convs
+                   for a in n.attribute if a.name == "kernel_shape"]
+        assert len(kernels) == len(convs) >= 3
+        assert all(len(k) == 2 and k[0] == 1 for k in kernels), name
 
 
 def test_runtime_backends_agree(exported):
@@ -106,11 +117,32 @@ def test_decode_places_the_motion_where_asked(exported):
 def test_runtime_falls_back_to_torch_without_onnx_files(exported, tmp_path):
     bare = str(tmp_path / "bare")
     shutil.copytree(exported, bare)
-    for name in ("encoder.onnx", "decoder.onnx"):
-        os.remove(os.path.join(bare, name))
+    os.remove(os.path.join(bare, "shape.onnx"))  # any of the three missing
     assert TokenizerRuntime(bare).backend == "torch"
-    with pytest.raises(HOIError, match="encoder.onnx"):
+    with pytest.raises(HOIError, match="shape.onnx"):
         TokenizerRuntime(bare, backend="onnx")
+
+
+def test_a_round_trip_computes_the_object_condition_once(exported):
+    rt = TokenizerRuntime(exported)
+    calls = []
+    shape = rt._backend.shape
+    rt._backend.shape = lambda *a: calls.append(1) or shape(*a)
+    seq, other = synthetic_sequence(2, 40), synthetic_sequence(3, 40)
+    first = rt.reconstruct(seq)
+    assert len(calls) == 1
+    tokens = rt.encode(seq)  # the same object: kept
+    assert len(calls) == 1
+    # another object is not decoded with the kept condition of the first
+    moved = rt.decode(tokens, other.object_points * 1.5, other.object_normals)
+    assert len(calls) == 2
+    fresh = TokenizerRuntime(exported).decode(tokens, other.object_points * 1.5,
+                                              other.object_normals)
+    np.testing.assert_allclose(moved.features(), fresh.features(), atol=1e-6)
+    assert not np.allclose(first.features(), moved.features(), atol=1e-6)
+    rt.forget_object()
+    rt.decode(tokens, other.object_points * 1.5, other.object_normals)
+    assert len(calls) == 3
 
 
 def test_tokenize_detokenize_cli_roundtrip(exported, tmp_path):
