@@ -226,7 +226,7 @@ def _register_eval_export(subparsers: Any) -> None:
                    help="contact refinement after decoding (both: a row each)")
     p.set_defaults(func=_eval)
     p = group(subparsers, "export", "export models").add_parser(
-        "tokenizer", help="write encoder.onnx / decoder.onnx into a model directory")
+        "tokenizer", help="write shape.onnx / encoder.onnx / decoder.onnx into a model directory")
     p.add_argument("--model", required=True, help="tokenizer model directory")
     p.set_defaults(func=_export)
 

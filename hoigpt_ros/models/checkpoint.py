@@ -2,10 +2,10 @@
 
 A model directory holds ``model.safetensors`` (every parameter and buffer, the EMA
 codebooks included), ``config.yaml`` (the ``model``/``loss``/``train`` sections it
-was trained with) and ``normalization.json``; ``encoder.onnx``/``decoder.onnx``
-are added by :mod:`.export`. Nothing in it is loaded through pickle. A truncated or
-corrupt file, a missing or extra tensor or a tensor of the wrong shape raises
-:class:`HOIError` naming the file and the tensor.
+was trained with) and ``normalization.json``; ``shape.onnx``/``encoder.onnx``/
+``decoder.onnx`` are added by :mod:`.export`. Nothing in it is loaded through pickle.
+A truncated or corrupt file, a missing or extra tensor or a tensor of the wrong shape
+raises :class:`HOIError` naming the file and the tensor.
 """
 
 from __future__ import annotations
@@ -152,7 +152,8 @@ def write_model_card(directory: str, doc: Mapping[str, Any], params: int,
         "- Paper schedule: 2000 epochs on ARCTIC + GRAB, width 512, 32 A100s; this model "
         "is a small CPU-trained stand-in and is far from that schedule.",
         "- Files: model.safetensors, config.yaml, normalization.json "
-        "(+ encoder.onnx/decoder.onnx after `hoigpt export tokenizer`); no pickle.",
+        "(+ shape.onnx/encoder.onnx/decoder.onnx after `hoigpt export tokenizer`); "
+        "no pickle.",
         "- Evaluate: `hoigpt eval tokenizer --runs DIR --data CORPUS --split test`.", ""]
     path = os.path.join(directory, CARD_FILE)
     with open(path, "w", encoding="utf-8") as fh:
