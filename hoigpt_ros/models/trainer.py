@@ -67,12 +67,14 @@ class TrainConfig:
     stride: int = 16
     threads: int = 0
     keep_steps: List[int] = field(default_factory=list)
+    # windows whose latents the k-means codebook fit at loss.quantize_start_step uses
+    fit_windows: int = 1200
 
     @classmethod
     def from_dict(cls, data: Optional[Mapping[str, Any]]) -> "TrainConfig":
         """Build from a mapping; unknown keys and bad values raise InvalidInput."""
         cfg = section_from_mapping(cls, data, "train")
-        for name in ("steps", "batch_size", "window", "stride"):
+        for name in ("steps", "batch_size", "window", "stride", "fit_windows"):
             if not isinstance(getattr(cfg, name), int) or getattr(cfg, name) < 1:
                 raise InvalidInput(f"must be a positive integer, got {getattr(cfg, name)!r}",
                                    f"train.{name}")
@@ -240,9 +242,9 @@ def _step_generator(seed: int, step: int, rank: int) -> torch.Generator:
     return torch.Generator().manual_seed((seed * 7919 + step) * 64 + rank)
 
 
-# Codebook fit at ``loss.quantize_start_step``: 1200 windows of 64 frames give 38k hand
-# latents (4x down-sampling), enough for 512 codes (a 20-iteration k-means, ~30 s on CPU).
-FIT_WINDOWS = 1200
+# Codebook fit at ``loss.quantize_start_step``: ``train.fit_windows`` (default 1200)
+# windows of 64 frames give 38k hand latents (4x down-sampling), enough for 512 codes
+# (a 20-iteration k-means, ~30 s on CPU).
 FIT_ITERATIONS = 20
 
 
@@ -366,12 +368,12 @@ class TokenizerTrainer:
     def fit_codebooks(self) -> None:
         """Fit every codebook by k-means to the encoders' latents of training windows.
 
-        ``FIT_WINDOWS`` windows spread over the split (the same on every rank), encoded
+        ``train.fit_windows`` windows spread over the split (the same on every rank), encoded
         by the current weights; each EMA count starts at its code's share of a batch.
         """
         self.model.eval()
         cfg = self.train_cfg
-        picks = np.linspace(0, len(self.train) - 1, min(len(self.train), FIT_WINDOWS))
+        picks = np.linspace(0, len(self.train) - 1, min(len(self.train), cfg.fit_windows))
         latents: Dict[str, List[torch.Tensor]] = {}
         for start in range(0, len(picks), cfg.batch_size):
             b = self.train.batch(picks[start:start + cfg.batch_size].astype(int).tolist())

@@ -491,6 +491,7 @@ def test_init_from_starts_a_new_run_from_a_model_and_checks_its_config(tmp_path)
 def test_quantize_start_step_warms_up_without_codebooks_then_fits_them(tmp_path):
     doc = tiny_doc(steps=3)
     doc["loss"]["quantize_start_step"] = 2
+    doc["train"]["fit_windows"] = 3  # of the tiny set's 4 windows
     trainer = TokenizerTrainer(doc, str(tmp_path / "run"), progress=False)
     try:
         for _ in range(2):  # warm-up: the codebooks are untouched (never initialised)
@@ -509,6 +510,11 @@ def test_quantize_start_step_warms_up_without_codebooks_then_fits_them(tmp_path)
     with pytest.raises(InvalidInput) as err:
         TokenizerTrainer(bad, str(tmp_path / "bad"), progress=False)
     assert err.value.field == "loss.quantize_start_step"
+    bad = tiny_doc()
+    bad["train"]["fit_windows"] = 0
+    with pytest.raises(InvalidInput) as err:
+        TokenizerTrainer(bad, str(tmp_path / "bad2"), progress=False)
+    assert err.value.field == "train.fit_windows"
 
 
 def test_codebook_freeze_step_stops_the_codebook_updates(tmp_path):
