@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 import tempfile
 import time
-from typing import Any, Dict, Mapping, Optional
+from typing import Any, Dict, Mapping, Optional, Tuple
 
 import numpy as np
 import torch
@@ -33,8 +33,8 @@ def untrained_model_dir(doc: Mapping[str, Any], directory: str) -> str:
     return directory
 
 
-def _time_roundtrip(rt: TokenizerRuntime, seq: Any, repeats: int) -> float:
-    """Median milliseconds of encode + decode of ``seq``."""
+def _time_roundtrip(rt: TokenizerRuntime, seq: Any, repeats: int) -> Tuple[float, float]:
+    """Median and fastest milliseconds of encode + decode of ``seq``."""
     rt.decode(rt.encode(seq), seq.object_points, seq.object_normals, refine=False)  # warm-up
     times = []
     for _ in range(repeats):
@@ -43,7 +43,7 @@ def _time_roundtrip(rt: TokenizerRuntime, seq: Any, repeats: int) -> float:
         tokens = rt.encode(seq)
         rt.decode(tokens, seq.object_points, seq.object_normals, seq.num_frames, refine=False)
         times.append(1000.0 * (time.perf_counter() - t0))
-    return float(np.median(times))
+    return float(np.median(times)), float(np.min(times))
 
 
 def _time_refine(rt: TokenizerRuntime, seq: Any, repeats: int) -> float:
@@ -68,10 +68,12 @@ def bench_inference(model_dir: Optional[str], doc: Optional[Mapping[str, Any]] =
         seq = synthetic_sequence(1, frames, num_points=2048)
         torch.set_num_threads(threads)
         onnx_rt = TokenizerRuntime(model_dir, "onnx", threads)
-        onnx_ms = _time_roundtrip(onnx_rt, seq, repeats)
-        torch_ms = _time_roundtrip(TokenizerRuntime(model_dir, "torch", threads), seq, repeats)
+        onnx_ms, onnx_min = _time_roundtrip(onnx_rt, seq, repeats)
+        torch_ms, torch_min = _time_roundtrip(TokenizerRuntime(model_dir, "torch", threads),
+                                              seq, repeats)
         refine_ms = _time_refine(onnx_rt, seq, max(1, repeats // 4))
     return dict(frames=frames, threads=threads, onnxruntime_ms=onnx_ms, torch_ms=torch_ms,
+                onnxruntime_min_ms=onnx_min, torch_min_ms=torch_min,
                 speedup=torch_ms / onnx_ms, target_ms=TARGET_MS, refine_ms=refine_ms,
                 refine_enabled=onnx_rt.refine_config.enabled)
 
@@ -122,8 +124,10 @@ def format_inference(result: Mapping[str, Any]) -> str:
     """Human-readable lines for :func:`bench_inference`."""
     return "\n".join([
         f"tokenizer encode+decode, {result['frames']} frames, {result['threads']} threads",
-        f"  torch (baseline)   {result['torch_ms']:8.2f} ms",
+        "  (medians of the repeats; the fastest in brackets: this machine's timings vary)",
+        f"  torch (baseline)   {result['torch_ms']:8.2f} ms   ({result['torch_min_ms']:.2f})",
         f"  onnxruntime        {result['onnxruntime_ms']:8.2f} ms   "
+        f"({result['onnxruntime_min_ms']:.2f}) "
         f"(torch / onnxruntime = {result['speedup']:.2f}x; target < {result['target_ms']:.0f} ms:"
         f" {'met' if result['onnxruntime_ms'] < result['target_ms'] else 'NOT met'})",
         f"  contact refinement {result['refine_ms']:8.2f} ms   (numpy, after decoding; "
