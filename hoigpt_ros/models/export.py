@@ -29,8 +29,7 @@ from ..core.sequence import HAND_DIM, OBJECT_DIM
 from .checkpoint import load_model_dir
 from .features import CONDITION_DIM
 from .layers import planar_copy
-from .runtime import (DECODER_FILE, ENCODER_FILE, FEATURE_INPUTS, PLACEMENT_INPUT,
-                      SHAPE_FILE, SHAPE_INPUT)
+from .runtime import FEATURE_INPUTS, ONNX_FILES, PLACEMENT_INPUT, SHAPE_INPUT
 from .tokenizer import HOITokenizer
 
 OPSET = 17
@@ -88,12 +87,13 @@ def export_onnx(model: HOITokenizer, directory: str) -> List[str]:
     model = planar_copy(model).eval()
     keys = list(model.token_keys)
     step_axis = {1: "steps"}
-    paths = [os.path.join(directory, name) for name in (SHAPE_FILE, ENCODER_FILE, DECODER_FILE)]
+    paths = [os.path.join(directory, name) for name in ONNX_FILES]
+    shape_graph = ShapeGraph(model)
     with torch.no_grad(), warnings.catch_warnings():
         # the length check is a Python-level guard; the runtime pads T to a multiple of f
         warnings.simplefilter("ignore", torch.jit.TracerWarning)
-        shape = ShapeGraph(model)(points, *extra)
-        torch.onnx.export(ShapeGraph(model), (points, *extra), paths[0], dynamo=False,
+        shape = shape_graph(points, *extra)
+        torch.onnx.export(shape_graph, (points, *extra), paths[0], dynamo=False,
                           input_names=["points", *([PLACEMENT_INPUT] if extra else [])],
                           output_names=[SHAPE_INPUT], dynamic_axes={"points": {1: "points"}},
                           opset_version=OPSET)

@@ -136,11 +136,16 @@ PLANAR_BLOCKS = (TemporalEncoder, TemporalDecoder, PointMLP, nn.Conv1d)
 def planar_copy(model: nn.Module) -> nn.Module:
     """Return a deep copy of ``model`` with every ``PLANAR_BLOCKS`` child in a Planar."""
     twin = copy.deepcopy(model)
-    for parent in list(twin.modules()):
-        for name, child in list(parent.named_children()):
-            if isinstance(child, PLANAR_BLOCKS) and not isinstance(parent, Planar):
-                setattr(parent, name, Planar(child))
+    _wrap_planar_blocks(twin)
     return twin
+
+
+def _wrap_planar_blocks(module: nn.Module) -> None:
+    for name, child in list(module.named_children()):
+        if isinstance(child, PLANAR_BLOCKS):
+            setattr(module, name, Planar(child))
+        else:
+            _wrap_planar_blocks(child)
 
 
 def _conv2d_twin(net: nn.Module) -> nn.Module:

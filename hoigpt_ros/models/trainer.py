@@ -377,10 +377,7 @@ class TokenizerTrainer:
         latents: Dict[str, List[torch.Tensor]] = {}
         for start in range(0, len(picks), cfg.batch_size):
             b = self.train.batch(picks[start:start + cfg.batch_size].astype(int).tolist())
-            left, right, obj = self.normalizer.normalize(b["frames"], b["placement"])
-            shape = self.model.shape_feature(
-                b["points"], self.normalizer.placement_condition(b["placement"]))
-            for key, z in self.model.encode_latents(left, right, obj, shape).items():
+            for key, z in self._window_latents(b).items():
                 latents.setdefault(key, []).append(z.permute(0, 2, 1).reshape(-1, z.shape[1]))
         self.model.train()
         per_window = cfg.window // self.model_cfg.downsample
@@ -393,6 +390,13 @@ class TokenizerTrainer:
                                          FIT_ITERATIONS, gen)
         LOGGER.info("step %d: codebooks fitted by k-means to the latents of %d windows",
                     self.step, len(picks))
+
+    def _window_latents(self, batch: Mapping[str, Any]) -> Dict[str, torch.Tensor]:
+        """Continuous latents per stream of a batch of raw windows (current weights)."""
+        left, right, obj = self.normalizer.normalize(batch["frames"], batch["placement"])
+        shape = self.model.shape_feature(
+            batch["points"], self.normalizer.placement_condition(batch["placement"]))
+        return self.model.encode_latents(left, right, obj, shape)
 
     @torch.no_grad()
     def validate(self) -> Dict[str, float]:
@@ -412,10 +416,7 @@ class TokenizerTrainer:
                                       b["placement"], self.quantizing)
             for key, value in parts.items():
                 sums[key] = sums.get(key, 0.0) + float(value) * len(b["frames"])
-            left, right, obj = self.normalizer.normalize(b["frames"], b["placement"])
-            cond = self.normalizer.placement_condition(b["placement"])
-            for key, idx in self.model.encode_indices(left, right, obj, b["points"],
-                                                      cond).items():
+            for key, idx in self.model.nearest_indices(self._window_latents(b)).items():
                 used.setdefault(key, set()).update(idx.reshape(-1).tolist())
         self.model.train()
         out = {f"val_{k}": v / len(picks) for k, v in sums.items()}
