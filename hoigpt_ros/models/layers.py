@@ -65,12 +65,21 @@ class TemporalEncoder(nn.Module):
 
 
 class TemporalDecoder(nn.Module):
-    """(B, code_dim, W) -> (B, out_dim, W * 2**down_t)."""
+    """(B, code_dim, W) -> (B, out_dim, W * 2**down_t).
+
+    ``context`` > 0 adds that many residual blocks (dilations ``growth**i``) at the
+    token rate, before the first up-sampling; they start as the identity (zeroed
+    output projections), so a trained decoder keeps its function when they are added.
+    """
 
     def __init__(self, code_dim: int, width: int, out_dim: int, down_t: int, depth: int,
-                 growth: int) -> None:
+                 growth: int, context: int = 0) -> None:
         super().__init__()
         self.inp = nn.Conv1d(code_dim, width, 3, padding=1)
+        self.context = ResNet1D(width, context, growth) if context else nn.Identity()
+        for block in self.context.children():
+            nn.init.zeros_(block.proj.weight)
+            nn.init.zeros_(block.proj.bias)
         stages = []
         for _ in range(down_t):
             stages += [ResNet1D(width, depth, growth, reverse=True),
@@ -82,7 +91,7 @@ class TemporalDecoder(nn.Module):
         self.act = nn.ReLU()
 
     def forward(self, z: torch.Tensor) -> torch.Tensor:
-        return self.head(self.body(self.act(self.inp(z))))
+        return self.head(self.body(self.context(self.act(self.inp(z)))))
 
 
 class PointMLP(nn.Sequential):

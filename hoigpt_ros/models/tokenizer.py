@@ -61,20 +61,21 @@ class HOITokenizer(nn.Module):
         self.config = config.validate()
         c = config
         arch = dict(down_t=c.down_t, depth=c.depth, growth=c.dilation_growth)
+        dec = dict(arch, context=c.decoder_context)
         self.pointnet = PointNet(c.pointnet_dim, c.pointnet_seed)
         cond = c.pointnet_dim + (CONDITION_DIM if c.placement else 0)
         if c.architecture == "joint":
             dim = 2 * HAND_DIM + OBJECT_DIM
             self.joint_enc = TemporalEncoder(dim, c.width, c.code_dim, **arch)
-            self.joint_dec = TemporalDecoder(c.code_dim, c.width, dim, **arch)
+            self.joint_dec = TemporalDecoder(c.code_dim, c.width, dim, **dec)
             self.joint_vq = EMACodebook(c.joint_codes, c.code_dim, c.ema_mu, c.reset_threshold)
             self.shape_enc = nn.Linear(cond, c.width)
             self.shape_dec = nn.Linear(cond, c.code_dim)
             return
         self.hand_enc = TemporalEncoder(HAND_DIM, c.width, c.code_dim, **arch)
-        self.hand_dec = TemporalDecoder(c.code_dim, c.width, HAND_DIM, **arch)
+        self.hand_dec = TemporalDecoder(c.code_dim, c.width, HAND_DIM, **dec)
         self.obj_enc = TemporalEncoder(OBJECT_DIM, c.width, c.code_dim, **arch)
-        self.obj_dec = TemporalDecoder(c.code_dim, c.width, OBJECT_DIM, **arch)
+        self.obj_dec = TemporalDecoder(c.code_dim, c.width, OBJECT_DIM, **dec)
         self.hand_vq = EMACodebook(c.hand_codes, c.code_dim, c.ema_mu, c.reset_threshold)
         self.obj_vq = EMACodebook(c.object_codes, c.code_dim, c.ema_mu, c.reset_threshold)
         self.side_enc = nn.Parameter(0.02 * torch.randn(2, c.width))
@@ -88,6 +89,17 @@ class HOITokenizer(nn.Module):
             self.hand_fuse = nn.Conv1d(3 * c.code_dim, c.code_dim, 1)
 
     # --------------------------------------------------------------- helpers
+    # What turns a sequence into tokens (the PointNet is frozen anyway); the rest of
+    # the model, but for the codebooks, decodes.
+    ENCODER_PARTS = ("hand_enc", "obj_enc", "side_enc", "shape_hand_enc", "shape_obj_enc",
+                     "joint_enc", "shape_enc")
+
+    def freeze_encoders(self) -> None:
+        """Stop training the encoder side, so the tokens of a sequence stay fixed."""
+        for name, param in self.named_parameters():
+            if name.split(".")[0] in self.ENCODER_PARTS:
+                param.requires_grad_(False)
+
     @property
     def token_keys(self) -> Tuple[str, ...]:
         """Names of the token streams (``hand_left, hand_right, object`` or ``joint``)."""

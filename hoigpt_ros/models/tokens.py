@@ -43,6 +43,9 @@ class TokenizerConfig:
     # With placement: also canonicalise the first-frame heading (yaw); False removes only
     # (x0, y0), so hands keep their world axes (and the left/right mirror symmetry).
     placement_yaw: bool = True
+    # Residual blocks at the token rate in front of each decoder's up-sampling (see
+    # layers.TemporalDecoder); they may be added to a trained model (--init-from).
+    decoder_context: int = 0
 
     @classmethod
     def from_dict(cls, data: Optional[Mapping[str, Any]]) -> "TokenizerConfig":
@@ -62,6 +65,10 @@ class TokenizerConfig:
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise InvalidInput(f"must be a positive integer, got {value!r}",
                                    f"model.{name}")
+        if (not isinstance(self.decoder_context, int) or isinstance(self.decoder_context, bool)
+                or self.decoder_context < 0):
+            raise InvalidInput(f"must be a non-negative integer, got {self.decoder_context!r}",
+                               "model.decoder_context")
         if not isinstance(self.down_t, int) or not 0 <= self.down_t <= 5:
             raise InvalidInput(f"must be an integer in 0..5, got {self.down_t!r}",
                                "model.down_t")

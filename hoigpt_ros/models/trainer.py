@@ -46,6 +46,10 @@ METRICS_FILE = "metrics.jsonl"
 LOGGER = logging.getLogger("hoigpt.tokenizer")
 
 
+# train.trainable: what a run optimises
+TRAINABLE = ("all", "decoder")
+
+
 @dataclass
 class TrainConfig:
     """Optimisation schedule (the ``train:`` section of a tokenizer YAML config)."""
@@ -69,6 +73,9 @@ class TrainConfig:
     keep_steps: List[int] = field(default_factory=list)
     # windows whose latents the k-means codebook fit at loss.quantize_start_step uses
     fit_windows: int = 1200
+    # "all", or "decoder": encoders and codebooks stay fixed, so every training
+    # window keeps its tokens and only their decoding is trained
+    trainable: str = "all"
 
     @classmethod
     def from_dict(cls, data: Optional[Mapping[str, Any]]) -> "TrainConfig":
@@ -80,6 +87,9 @@ class TrainConfig:
                                    f"train.{name}")
         if not cfg.lr > 0:
             raise InvalidInput(f"must be > 0, got {cfg.lr}", "train.lr")
+        if cfg.trainable not in TRAINABLE:
+            raise InvalidInput(f"must be one of {TRAINABLE}, got {cfg.trainable!r}",
+                               "train.trainable")
         keep = cfg.keep_steps
         if not isinstance(keep, list) or not all(
                 isinstance(k, int) and not isinstance(k, bool) and k > 0 for k in keep):
@@ -128,8 +138,14 @@ def parse_config(doc: Mapping[str, Any]) -> Tuple[TokenizerConfig, LossConfig, T
     if unknown:
         raise InvalidInput(f"unknown section(s) {unknown}", unknown[0])
     RefineConfig.from_dict(doc.get("refine"))  # used by the runtime, checked here
-    return (TokenizerConfig.from_dict(doc.get("model")), LossConfig.from_dict(doc.get("loss")),
-            TrainConfig.from_dict(doc.get("train")))
+    model, loss, train = (TokenizerConfig.from_dict(doc.get("model")),
+                          LossConfig.from_dict(doc.get("loss")),
+                          TrainConfig.from_dict(doc.get("train")))
+    if train.trainable == "decoder" and loss.quantize_start_step > 0:
+        raise InvalidInput("decoder-only training keeps the codebooks, so "
+                           f"loss.quantize_start_step must be 0, got {loss.quantize_start_step}",
+                           "train.trainable")
+    return model, loss, train
 
 
 # -------------------------------------------------------------------- data
@@ -316,6 +332,8 @@ class TokenizerTrainer:
                                              placement_yaw=self.model_cfg.placement_yaw)
             state, self.step, self.lineage = None, 0, {}
         self.model.train()
+        if self.train_cfg.trainable == "decoder":
+            self.model.freeze_encoders()
         self.objective = TokenizerObjective(self.model, self.normalizer, self.loss_cfg)
         self.wrapped = self.objective
         if self.world > 1:
@@ -341,7 +359,8 @@ class TokenizerTrainer:
         use_geo = self.step >= self.loss_cfg.geo_start_step
         if self.step == self.loss_cfg.quantize_start_step > 0:
             self.fit_codebooks()
-        self._freeze_codebooks(0 < self.loss_cfg.codebook_freeze_step <= self.step)
+        self._freeze_codebooks(self.train_cfg.trainable == "decoder"
+                               or 0 < self.loss_cfg.codebook_freeze_step <= self.step)
         loss, parts = self.wrapped(batch["frames"], batch["points"], batch["mask"],
                                    batch["hand_scale"], gen, use_geo, batch["placement"],
                                    self.quantizing)
@@ -578,7 +597,8 @@ def initial_model(source: str, model_cfg: TokenizerConfig, refit_codebooks: bool
     and dead-code threshold, which the new run uses) and, when the new run refits its
     codebooks by k-means (``refit_codebooks``: ``loss.quantize_start_step`` > 0), for
     ``CODEBOOK_SIZE_KEYS``: a codebook whose size changes starts empty and is fitted at
-    that step. The first other key that differs is named in the error. The lineage
+    that step. ``model.decoder_context`` may grow: the added blocks start as the
+    identity. The first other key that differs is named in the error. The lineage
     (``LINEAGE_KEYS``: the source's name and step) goes into the run's meta.
     """
     if not os.path.isdir(source):
@@ -586,6 +606,8 @@ def initial_model(source: str, model_cfg: TokenizerConfig, refit_codebooks: bool
     model, normalizer, saved = load_model_dir(source)
     theirs, ours = asdict(model.config), asdict(model_cfg)
     free = CODEBOOK_UPDATE_KEYS + (CODEBOOK_SIZE_KEYS if refit_codebooks else ())
+    if ours["decoder_context"] >= theirs["decoder_context"]:
+        free += ("decoder_context",)
     for key in ours:
         if theirs[key] != ours[key] and key not in free:
             hint = (" (a codebook size may change only with loss.quantize_start_step > 0)"
@@ -593,8 +615,8 @@ def initial_model(source: str, model_cfg: TokenizerConfig, refit_codebooks: bool
             raise InvalidInput(f"{source} has {key}={theirs[key]!r}, this config "
                                f"{ours[key]!r}: fine-tuning needs the same model{hint}",
                                f"model.{key}")
-    if any(theirs[key] != ours[key] for key in CODEBOOK_SIZE_KEYS):
-        model = _resized_codebooks(model, model_cfg)
+    if any(theirs[key] != ours[key] for key in CODEBOOK_SIZE_KEYS + ("decoder_context",)):
+        model = _rebuilt_model(model, model_cfg)
     model.config = model_cfg  # the codebooks update as the new config says
     for key in model.token_keys:
         codebook = model.codebook(key)
@@ -604,17 +626,18 @@ def initial_model(source: str, model_cfg: TokenizerConfig, refit_codebooks: bool
     return model, normalizer, lineage
 
 
-def _resized_codebooks(source: HOITokenizer, model_cfg: TokenizerConfig) -> HOITokenizer:
+def _rebuilt_model(source: HOITokenizer, model_cfg: TokenizerConfig) -> HOITokenizer:
     """Build a ``model_cfg`` model holding ``source``'s weights and same-size codebooks.
 
-    The resized codebooks stay uninitialised (they are fitted before use).
+    The resized codebooks stay uninitialised (they are fitted before use); decoder
+    context blocks ``source`` lacks keep their identity initialisation.
     """
     model = HOITokenizer(model_cfg)
     old = dict(source.named_modules())
     resized = tuple(f"{name}." for name, module in model.named_modules()
                     if isinstance(module, EMACodebook) and module.num_codes != old[name].num_codes)
     theirs = source.state_dict()
-    model.load_state_dict({k: v if k.startswith(resized) else theirs[k]
+    model.load_state_dict({k: v if k.startswith(resized) or k not in theirs else theirs[k]
                            for k, v in model.state_dict().items()})
     return model.train(source.training)
 

@@ -563,6 +563,65 @@ def test_init_from_may_resize_codebooks_that_it_refits(trained_run, tmp_path):
         trainer.close()
 
 
+def test_init_from_adds_decoder_context_blocks_that_start_as_the_identity(trained_run,
+                                                                          tmp_path):
+    source = load_model_dir(trained_run)[0].eval()
+    deeper = tiny_doc(steps=2, decoder_context=2)
+    trainer = TokenizerTrainer(deeper, str(tmp_path / "run"), progress=False,
+                               init_from=trained_run)
+    try:
+        model = trainer.model.eval()
+        assert len(model.hand_dec.context) == 2 and len(model.obj_dec.context) == 2
+        inputs = tiny_inputs(model)
+        with torch.no_grad():
+            want, got = source(*inputs), model(*inputs)
+        for key in ("left", "right", "object"):
+            assert torch.equal(want[key], got[key]), key
+        model.train()
+        trainer.train_step()
+        assert trainer.model.hand_dec.context[0].proj.weight.abs().sum() > 0  # it trains
+        trainer.save("complete")
+    finally:
+        trainer.close()
+    shallower = tiny_doc(steps=2)
+    with pytest.raises(InvalidInput) as err:
+        TokenizerTrainer(shallower, str(tmp_path / "no"), progress=False,
+                         init_from=str(tmp_path / "run"))
+    assert err.value.field == "model.decoder_context"
+    with pytest.raises(InvalidInput) as err:
+        TokenizerConfig.from_dict(dict(decoder_context=-1))
+    assert err.value.field == "model.decoder_context"
+
+
+def test_decoder_only_training_keeps_encoders_and_codebooks(trained_run, tmp_path):
+    doc = tiny_doc(steps=3, decoder_context=1)
+    doc["train"]["trainable"] = "decoder"
+    trainer = TokenizerTrainer(doc, str(tmp_path / "run"), progress=False,
+                               init_from=trained_run)
+    try:
+        before = {k: v.clone() for k, v in trainer.model.state_dict().items()}
+        trainer.train_step()
+        trainer.train_step()
+        after = trainer.model.state_dict()
+        frozen = HOITokenizer.ENCODER_PARTS + ("hand_vq", "obj_vq", "pointnet")
+        for key, value in before.items():
+            if key.split(".")[0] in frozen:
+                assert torch.equal(after[key], value), key
+        for key in ("hand_dec.context.0.proj.weight", "obj_dec.head.2.weight",
+                    "hand_fuse.weight", "side_dec"):
+            assert not torch.equal(after[key], before[key]), key
+    finally:
+        trainer.close()
+    for train, loss in ((dict(trainable="encoder"), {}),
+                        (dict(trainable="decoder"), dict(quantize_start_step=2))):
+        bad = tiny_doc()
+        bad["train"].update(train)
+        bad["loss"].update(loss)
+        with pytest.raises(InvalidInput) as err:
+            parse_config(bad)
+        assert err.value.field == "train.trainable"
+
+
 def test_time_budget_pauses_resumably(tmp_path):
     out = str(tmp_path / "run")
     summary = train_tokenizer(tiny_doc(steps=50), out, max_minutes=1e-9, progress=False)

@@ -29,11 +29,13 @@ TINY = dict(model=dict(width=32, code_dim=32, depth=2, hand_codes=64, object_cod
             data=dict(synthetic=dict(sequences=4, frames=64)))
 
 
-@pytest.fixture(scope="module", params=[False, True], ids=["world", "placement"])
+# the second model also has decoder context blocks (model.decoder_context)
+@pytest.fixture(scope="module", params=[dict(), dict(placement=True, decoder_context=1)],
+                ids=["world", "placement_context"])
 def exported(tmp_path_factory, request):
     torch.set_num_threads(1)
     out = str(tmp_path_factory.mktemp("exported"))
-    doc = dict(TINY, model=dict(TINY["model"], placement=request.param))
+    doc = dict(TINY, model=dict(TINY["model"], **request.param))
     train_tokenizer(doc, out, progress=False)
     assert TokenizerRuntime(out).backend == "onnxruntime"  # training exports at the end
     export_model_dir(out)
