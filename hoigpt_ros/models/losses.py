@@ -70,6 +70,9 @@ class LossConfig:
     codebook_freeze_step: int = 0
     mask_prob: float = 0.1
     translation: float = 1.0  # weight of the 3 translation columns in the reconstruction
+    # weight of each hand's 6 global (wrist) rotation columns in it: with the wrist pose
+    # of the ground truth the stage-5 model's active hands were at 0.7 mm, not 15.5 mm
+    root_rotation: float = 1.0
     recon_loss: str = "smooth_l1"  # "l1" (the paper's eq. 3) or "smooth_l1" (T2M-GPT)
     keypoints: float = 0.0  # weight of the world keypoint distance (cm)
     keypoint_frames: int = 0  # random real frames per window for it; 0: all frames
@@ -119,24 +122,28 @@ def geometry_available() -> bool:
     return hasattr(hand, "hand_surface") and hasattr(geometry, "geometric_loss")
 
 
-def _column_weights(dim: int, translation: float, like: torch.Tensor) -> torch.Tensor:
-    """Per-column weights: ``translation`` on the 3 translation columns, 1 elsewhere.
+def _column_weights(dim: int, translation: float, like: torch.Tensor,
+                    root_rotation: float = 1.0) -> torch.Tensor:
+    """Per-column weights of the reconstruction loss.
 
-    With uniform weights the wrist translation is 3 of 99 hand columns, so the loss barely
-    sees the error that dominates MPJPE.
+    ``translation`` on the 3 translation columns, ``root_rotation`` on the 6 root-rotation
+    columns after them, 1 elsewhere. With uniform weights the wrist translation is 3 of
+    99 hand columns and the wrist orientation 6, so the loss barely sees the errors that
+    dominate MPJPE.
     """
     cols = torch.ones(dim, dtype=like.dtype, device=like.device)
     cols[:3] = translation
+    cols[3:9] = root_rotation
     return cols
 
 
 def _recon_pair(pred: torch.Tensor, target: torch.Tensor, weight: torch.Tensor,
-                translation: float = 1.0, kind: str = "smooth_l1"
+                translation: float = 1.0, kind: str = "smooth_l1", root_rotation: float = 1.0
                 ) -> Tuple[torch.Tensor, torch.Tensor]:
     """Masked, column-weighted ``kind`` loss of values and of frame-to-frame velocities."""
     loss = RECON_LOSSES[kind]
     w = weight[..., None]
-    cols = _column_weights(pred.shape[-1], translation, pred)
+    cols = _column_weights(pred.shape[-1], translation, pred, root_rotation)
     rec = (loss(pred, target) * w * cols).sum()
     rec = rec / (w.sum() * cols.sum()).clamp_min(1.0)
     wv = w[:, 1:] * w[:, :-1]
@@ -184,7 +191,8 @@ class TokenizerObjective(nn.Module):
         weight = mask.to(frames.dtype)
         hands_pred = torch.cat([out["left"], out["right"]], dim=0)
         rec_h, vel_h = _recon_pair(hands_pred, torch.cat([left, right], 0),
-                                   weight.repeat(2, 1), cfg.translation, cfg.recon_loss)
+                                   weight.repeat(2, 1), cfg.translation, cfg.recon_loss,
+                                   cfg.root_rotation)
         rec_o, vel_o = _recon_pair(out["object"], obj, weight, cfg.translation, cfg.recon_loss)
         commit = sum(out["commit"].values())
         parts = dict(recon_hand=rec_h, recon_object=rec_o, velocity=vel_h + vel_o,

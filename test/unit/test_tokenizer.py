@@ -10,7 +10,7 @@ import torch
 from hoigpt_ros.core.errors import HOIError, InvalidInput
 from hoigpt_ros.models import features as feat
 from hoigpt_ros.models.checkpoint import WEIGHTS_FILE, load_model_dir, read_config, save_model_dir
-from hoigpt_ros.models.losses import LossConfig, TokenizerObjective
+from hoigpt_ros.models.losses import LossConfig, TokenizerObjective, _recon_pair
 from hoigpt_ros.models.quantizer import EMACodebook
 from hoigpt_ros.models.runtime import TokenizerRuntime
 from hoigpt_ros.models.synthetic import synthetic_sequence, synthetic_sequences
@@ -334,6 +334,22 @@ def test_geometric_losses_reach_the_hand_decoder():
     total.backward()
     grad = model.hand_dec.head[-1].weight.grad
     assert grad is not None and grad.abs().sum() > 0
+
+
+def test_root_rotation_weights_only_the_wrist_rotation_columns():
+    target = torch.zeros(1, 4, 99)
+    weight = torch.ones(1, 4)
+    for column, scaled in ((3, True), (8, True), (9, False), (0, False)):
+        pred = target.clone()
+        pred[..., column] = 1.0
+        plain = _recon_pair(pred, target, weight, 2.0, "l1")[0]
+        heavy = _recon_pair(pred, target, weight, 2.0, "l1", root_rotation=4.0)[0]
+        # column weights sum 6 + 96 = 102 (translation 2), 6 + 24 + 90 = 120 (rotation 4)
+        factor = (4.0 if scaled else 1.0) * 102.0 / 120.0
+        assert float(heavy / plain) == pytest.approx(factor, rel=1e-6), column
+    with pytest.raises(InvalidInput) as err:
+        LossConfig.from_dict(dict(root_rotation=-1.0))
+    assert err.value.field == "loss.root_rotation"
 
 
 def test_keypoint_loss_is_the_world_keypoint_distance_and_trains_the_decoder():
