@@ -1,8 +1,7 @@
 format: hoigpt-tokenizer
 version: 1
 name: default
-description: 'HOI-decomposed VQ-VAE (HOI Tokenizer, ours), stage 4: continuous warm-up,
-  k-means codebooks, keypoint loss'
+description: 'HOI-decomposed VQ-VAE (HOI Tokenizer, ours), stage 8: translations weighted'
 model:
   architecture: decomposed
   cross_condition: true
@@ -11,8 +10,8 @@ model:
   dilation_growth: 3
   down_t: 2
   code_dim: 128
-  hand_codes: 512
-  object_codes: 512
+  hand_codes: 1024
+  object_codes: 1024
   joint_codes: 512
   ema_mu: 0.99
   reset_threshold: 0.2
@@ -21,9 +20,10 @@ model:
   num_points: 1024
   placement: false
   placement_yaw: true
+  decoder_context: 0
 loss:
   recon_hand: 1.0
-  recon_object: 2.0
+  recon_object: 3.0
   velocity: 0.5
   commit: 0.02
   penetration: 0.003
@@ -36,22 +36,24 @@ loss:
   geo_hand_points: 256
   geo_start_step: 100000
   mask_prob: 0.0
-  translation: 10.0
+  translation: 20.0
   recon_loss: l1
   keypoints: 0.1
   keypoint_frames: 32
-  quantize_start_step: 300
+  quantize_start_step: 0
+  codebook_freeze_step: 1000
+  root_rotation: 5.0
 train:
-  steps: 1500
+  steps: 1400
   batch_size: 64
   lr: 0.0002
   weight_decay: 0.0
   warmup_steps: 50
   decay_at:
-  - 0.75
+  - 0.7
   decay_gamma: 0.1
   grad_clip: 1.0
-  val_every: 1000
+  val_every: 200
   val_batches: 4
   ckpt_every: 200
   log_every: 50
@@ -60,9 +62,10 @@ train:
   stride: 16
   threads: 1
   keep_steps:
-  - 300
-  - 1100
-  - 1300
+  - 600
+  - 800
+  - 1000
+  - 1200
 data:
   corpus: null
   synthetic:
@@ -74,9 +77,9 @@ refine:
   max_push_m: 0.03
   vote_k: 8
 meta:
-  step: 1500
-  status: complete
+  step: 1200
+  status: snapshot
   world_size: 1
   data: hoigpt-procedural 1.1 seed 1, 1500 sequences (corpus_train)
-  initialized_from: default
-  initialized_at_step: 1800
+  initialized_from: codebooks1024
+  initialized_at_step: 1200
