@@ -1,7 +1,7 @@
 format: hoigpt-tokenizer
 version: 1
 name: default
-description: 'HOI-decomposed VQ-VAE (HOI Tokenizer, ours), stage 8: translations weighted'
+description: 'HOI-decomposed VQ-VAE (HOI Tokenizer, ours), stage 10: low learning rate'
 model:
   architecture: decomposed
   cross_condition: true
@@ -41,16 +41,15 @@ loss:
   keypoints: 0.1
   keypoint_frames: 32
   quantize_start_step: 0
-  codebook_freeze_step: 1000
+  codebook_freeze_step: 1
   root_rotation: 5.0
 train:
-  steps: 1400
+  steps: 800
   batch_size: 64
-  lr: 0.0002
+  lr: 2.0e-05
   weight_decay: 0.0
-  warmup_steps: 50
-  decay_at:
-  - 0.7
+  warmup_steps: 20
+  decay_at: []
   decay_gamma: 0.1
   grad_clip: 1.0
   val_every: 200
@@ -62,10 +61,10 @@ train:
   stride: 16
   threads: 1
   keep_steps:
+  - 200
+  - 400
   - 600
-  - 800
-  - 1000
-  - 1200
+  fit_windows: 4800
 data:
   corpus: null
   synthetic:
@@ -77,9 +76,9 @@ refine:
   max_push_m: 0.03
   vote_k: 8
 meta:
-  step: 1200
-  status: snapshot
+  step: 800
+  status: complete
   world_size: 1
-  data: hoigpt-procedural 1.1 seed 1, 1500 sequences (corpus_train)
-  initialized_from: codebooks1024
+  data: hoigpt-procedural 1.1 seed 1, 6000 sequences (corpus_big)
+  initialized_from: default
   initialized_at_step: 1200
