@@ -5,7 +5,10 @@ Each run directory is reconstructed (encode -> decode) on a corpus split and sco
 * ``mpjpe_mm``: mean per-joint position error of both hands' 21 keypoints (hand FK
   of the original and of the reconstructed features, with the sequence's hand scale);
 * ``obj_trans_mm``: mean object translation error; ``artic_deg``: mean absolute
-  articulation error;
+  articulation error; ``opening_deg``: the same over the sequences whose ground-truth
+  angle moves by more than ``OPENING_RAD`` only (a lid or screen being opened or
+  closed): on the procedural corpus ~5% of sequences, which ``artic_deg`` averages away
+  (a decoder that never opens anything scored 1.7 deg there and ~39 deg here);
 * ``iv_cm3``: hand-object interpenetration volume of the *reconstruction* (object
   voxels at ``pitch`` inside the capsule hand, ``hand_signed_distance < 0``), mean
   over every ``iv_stride``-th frame; ``pen_mm``: the mean per-frame maximum depth of
@@ -32,8 +35,9 @@ from .features import placement_of
 from .runtime import TokenizerRuntime
 
 COLUMNS = (("mpjpe_mm", "MPJPE mm"), ("obj_trans_mm", "Obj.trans mm"),
-           ("artic_deg", "Artic. deg"), ("iv_cm3", "IV cm3"), ("pen_mm", "Pen.depth mm"),
-           ("usage_%", "Usage %"))
+           ("artic_deg", "Artic. deg"), ("opening_deg", "Opening deg"), ("iv_cm3", "IV cm3"),
+           ("pen_mm", "Pen.depth mm"), ("usage_%", "Usage %"))
+OPENING_RAD = 0.05  # ground-truth angle range (rad) above which a sequence counts as opening
 # --refine of `hoigpt eval tokenizer`: the refine flags of each run's rows (None: the model's)
 REFINE_MODES = dict(model=(None,), off=(False,), on=(True,), both=(False, True))
 FOOTER = ("FID / Diversity (paper Table 3) are not reported: they need a trained "
@@ -61,13 +65,21 @@ def _fk(seq: HOISequence, side: str) -> Any:
 
 
 def reconstruction_errors(gt: HOISequence, rec: HOISequence) -> Dict[str, float]:
-    """MPJPE (mm), object translation error (mm) and articulation error (deg)."""
+    """MPJPE (mm), object translation error (mm) and articulation error (deg).
+
+    ``opening_deg`` (the articulation error again) only for a ground truth whose angle
+    moves by more than ``OPENING_RAD``.
+    """
     errs = [np.linalg.norm(_fk(gt, side).keypoints - _fk(rec, side).keypoints, axis=-1)
             for side in HAND_SIDES]
-    return dict(mpjpe_mm=1000.0 * float(np.mean(errs)),
-                obj_trans_mm=1000.0 * float(np.mean(np.linalg.norm(
-                    gt.object[:, :3] - rec.object[:, :3], axis=-1))),
-                artic_deg=float(np.degrees(np.mean(np.abs(gt.object[:, 9] - rec.object[:, 9])))))
+    artic = float(np.degrees(np.mean(np.abs(gt.object[:, 9] - rec.object[:, 9]))))
+    out = dict(mpjpe_mm=1000.0 * float(np.mean(errs)),
+               obj_trans_mm=1000.0 * float(np.mean(np.linalg.norm(
+                   gt.object[:, :3] - rec.object[:, :3], axis=-1))),
+               artic_deg=artic)
+    if np.ptp(gt.object[:, 9]) > OPENING_RAD:
+        out["opening_deg"] = artic
+    return out
 
 
 def plausibility(seq: HOISequence, obj: Any, iv_stride: int = 10, pitch: float = 0.005
@@ -118,7 +130,8 @@ def evaluate_run(run_dir: str, sequences: Sequence[HOISequence], iv_stride: int 
                 ids.tolist())
     sizes = dict(hand=rt.config.hand_codes, object=rt.config.object_codes,
                  joint=rt.config.joint_codes)
-    out: Dict[str, Any] = dict(run=run_dir, sequences=len(rows), refined=refined)
+    out: Dict[str, Any] = dict(run=run_dir, sequences=len(rows), refined=refined,
+                               sequences_opening=sum("opening_deg" in r for r in rows))
     for key, _ in COLUMNS[:-1]:
         vals = [r[key] for r in rows if key in r]
         out[key] = float(np.mean(vals)) if vals else float("nan")
@@ -132,7 +145,8 @@ def ground_truth_row(sequences: Sequence[HOISequence], iv_stride: int = 10) -> D
     vals = [plausibility(s, o, iv_stride) for s in sequences
             for o in [object_model(s)] if o is not None]
     row: Dict[str, Any] = dict(run="ground truth", mpjpe_mm=0.0, obj_trans_mm=0.0,
-                               artic_deg=0.0, sequences=len(sequences), **{"usage_%": "-"})
+                               artic_deg=0.0, opening_deg=0.0, sequences=len(sequences),
+                               **{"usage_%": "-"})
     for key in ("iv_cm3", "pen_mm"):
         row[key] = float(np.mean([v[key] for v in vals])) if vals else float("nan")
     return row
@@ -158,6 +172,10 @@ def format_table(rows: Sequence[Dict[str, Any]]) -> str:
     lines.append("")
     lines.append("Usage % = hand/object codebook (joint ablation: its single codebook). "
                  "IV and Pen.depth are of the reconstruction.")
+    opening = [r.get("sequences_opening") for r in rows if "sequences_opening" in r]
+    lines.append(f"Opening deg = Artic. deg over the {opening[0] if opening else 0} "
+                 f"sequences whose object opens or closes (angle range > {OPENING_RAD} rad; "
+                 "nan: none).")
     if any(r.get("refined") for r in rows):
         lines.append("+refine: decoded with the contact refinement (hands moved out of the "
                      "object after decoding; tokens unchanged).")

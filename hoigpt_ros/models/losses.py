@@ -33,7 +33,7 @@ from torch import nn
 
 from ..core.config import section_from_mapping
 from ..core.errors import InvalidInput
-from ..core.sequence import HAND_DIM, HAND_SIDES
+from ..core.sequence import HAND_DIM, HAND_SIDES, OBJECT_DIM
 from .features import Normalizer, placement_of
 from .tokenizer import HOITokenizer
 
@@ -73,6 +73,9 @@ class LossConfig:
     # weight of each hand's 6 global (wrist) rotation columns in it: with the wrist pose
     # of the ground truth the stage-5 model's active hands were at 0.7 mm, not 15.5 mm
     root_rotation: float = 1.0
+    # weight of the object's articulation column: at 1 (1 of the object's 10 columns, 3%
+    # of the corpus frames articulated) every model up to stage 10 decoded a constant 0
+    articulation: float = 1.0
     recon_loss: str = "smooth_l1"  # "l1" (the paper's eq. 3) or "smooth_l1" (T2M-GPT)
     keypoints: float = 0.0  # weight of the world keypoint distance (cm)
     keypoint_frames: int = 0  # random real frames per window for it; 0: all frames
@@ -122,28 +125,34 @@ def geometry_available() -> bool:
     return hasattr(hand, "hand_surface") and hasattr(geometry, "geometric_loss")
 
 
+ARTICULATION_COLUMN = OBJECT_DIM - 1  # object block: translation 3, 6D rotation 6, angle 1
+
+
 def _column_weights(dim: int, translation: float, like: torch.Tensor,
-                    root_rotation: float = 1.0) -> torch.Tensor:
+                    root_rotation: float = 1.0, articulation: float = 1.0) -> torch.Tensor:
     """Per-column weights of the reconstruction loss.
 
     ``translation`` on the 3 translation columns, ``root_rotation`` on the 6 root-rotation
-    columns after them, 1 elsewhere. With uniform weights the wrist translation is 3 of
-    99 hand columns and the wrist orientation 6, so the loss barely sees the errors that
-    dominate MPJPE.
+    columns after them, ``articulation`` on the object's articulation column (the 10th
+    of an object block; hand blocks have none), 1 elsewhere. With uniform weights the
+    wrist translation is 3 of 99 hand columns and the wrist orientation 6, so the loss
+    barely sees the errors that dominate MPJPE.
     """
     cols = torch.ones(dim, dtype=like.dtype, device=like.device)
     cols[:3] = translation
     cols[3:9] = root_rotation
+    if dim == OBJECT_DIM:
+        cols[ARTICULATION_COLUMN] = articulation
     return cols
 
 
 def _recon_pair(pred: torch.Tensor, target: torch.Tensor, weight: torch.Tensor,
-                translation: float = 1.0, kind: str = "smooth_l1", root_rotation: float = 1.0
-                ) -> Tuple[torch.Tensor, torch.Tensor]:
+                translation: float = 1.0, kind: str = "smooth_l1", root_rotation: float = 1.0,
+                articulation: float = 1.0) -> Tuple[torch.Tensor, torch.Tensor]:
     """Masked, column-weighted ``kind`` loss of values and of frame-to-frame velocities."""
     loss = RECON_LOSSES[kind]
     w = weight[..., None]
-    cols = _column_weights(pred.shape[-1], translation, pred, root_rotation)
+    cols = _column_weights(pred.shape[-1], translation, pred, root_rotation, articulation)
     rec = (loss(pred, target) * w * cols).sum()
     rec = rec / (w.sum() * cols.sum()).clamp_min(1.0)
     wv = w[:, 1:] * w[:, :-1]
@@ -193,7 +202,8 @@ class TokenizerObjective(nn.Module):
         rec_h, vel_h = _recon_pair(hands_pred, torch.cat([left, right], 0),
                                    weight.repeat(2, 1), cfg.translation, cfg.recon_loss,
                                    cfg.root_rotation)
-        rec_o, vel_o = _recon_pair(out["object"], obj, weight, cfg.translation, cfg.recon_loss)
+        rec_o, vel_o = _recon_pair(out["object"], obj, weight, cfg.translation, cfg.recon_loss,
+                                   articulation=cfg.articulation)
         commit = sum(out["commit"].values())
         parts = dict(recon_hand=rec_h, recon_object=rec_o, velocity=vel_h + vel_o,
                      commit=commit)

@@ -352,6 +352,24 @@ def test_root_rotation_weights_only_the_wrist_rotation_columns():
     assert err.value.field == "loss.root_rotation"
 
 
+def test_articulation_weights_only_the_object_angle_column():
+    weight = torch.ones(1, 4)
+    for dim, column, scaled in ((10, 9, True), (10, 2, False), (10, 5, False), (99, 9, False)):
+        target = torch.zeros(1, 4, dim)
+        pred = target.clone()
+        pred[..., column] = 1.0
+        plain = _recon_pair(pred, target, weight, 2.0, "l1")[0]
+        heavy = _recon_pair(pred, target, weight, 2.0, "l1", articulation=5.0)[0]
+        if dim == 10:  # column weights sum 6 + 7 = 13 (translation 2), 6 + 6 + 5 = 17
+            factor = (5.0 if scaled else 1.0) * 13.0 / 17.0
+        else:  # a hand block has no articulation column: nothing changes
+            factor = 1.0
+        assert float(heavy / plain) == pytest.approx(factor, rel=1e-6), (dim, column)
+    with pytest.raises(InvalidInput) as err:
+        LossConfig.from_dict(dict(articulation=-1.0))
+    assert err.value.field == "loss.articulation"
+
+
 def test_keypoint_loss_is_the_world_keypoint_distance_and_trains_the_decoder():
     torch.manual_seed(0)
     seqs = synthetic_sequences(2, 16)
@@ -776,8 +794,21 @@ def test_eval_table_rows_with_and_without_refinement(trained_run):
     table = format_table(rows)
     name = os.path.basename(trained_run)
     assert f"{name} +refine" in table and "contact refinement" in table
+    assert "Opening deg" in table and all("opening_deg" in r for r in rows)
     with pytest.raises(InvalidInput, match="refine"):
         evaluate_runs([trained_run], seqs, refine="sometimes")
+
+
+def test_opening_error_counts_only_sequences_whose_object_opens():
+    from hoigpt_ros.models.evaluate import reconstruction_errors
+    gt = synthetic_sequence(5, 20)
+    gt.object[:, 9] = 0.0
+    closed = gt.copy()
+    assert "opening_deg" not in reconstruction_errors(gt, closed)  # nothing opens
+    gt.object[:, 9] = np.linspace(0.0, 1.0, 20)  # a lid opened by 1 rad
+    errors = reconstruction_errors(gt, closed)  # ... decoded as never opening
+    assert errors["opening_deg"] == pytest.approx(np.degrees(0.5))
+    assert errors["artic_deg"] == errors["opening_deg"]
 
 
 def test_runtime_decode_refines_on_request_and_keeps_the_hand_scale(trained_run):
