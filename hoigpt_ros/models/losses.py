@@ -73,9 +73,12 @@ class LossConfig:
     # weight of each hand's 6 global (wrist) rotation columns in it: with the wrist pose
     # of the ground truth the stage-5 model's active hands were at 0.7 mm, not 15.5 mm
     root_rotation: float = 1.0
-    # weight of the object's articulation column: at 1 (1 of the object's 10 columns, 3%
-    # of the corpus frames articulated) every model up to stage 10 decoded a constant 0
-    articulation: float = 1.0
+    # weight of a squared-error term on the object's (normalised) articulation angle.
+    # Under the L1 term alone every model up to stage 10 decoded the median, a closed lid,
+    # for every frame (3% of the corpus frames are open); weighting the column 20x or 60x
+    # in the L1 term did not change that in 1200 steps: its gradient is +-1 per frame,
+    # 97% of which say "closed". The squared error's grows with the miss.
+    articulation: float = 0.0
     recon_loss: str = "smooth_l1"  # "l1" (the paper's eq. 3) or "smooth_l1" (T2M-GPT)
     keypoints: float = 0.0  # weight of the world keypoint distance (cm)
     keypoint_frames: int = 0  # random real frames per window for it; 0: all frames
@@ -129,30 +132,34 @@ ARTICULATION_COLUMN = OBJECT_DIM - 1  # object block: translation 3, 6D rotation
 
 
 def _column_weights(dim: int, translation: float, like: torch.Tensor,
-                    root_rotation: float = 1.0, articulation: float = 1.0) -> torch.Tensor:
+                    root_rotation: float = 1.0) -> torch.Tensor:
     """Per-column weights of the reconstruction loss.
 
     ``translation`` on the 3 translation columns, ``root_rotation`` on the 6 root-rotation
-    columns after them, ``articulation`` on the object's articulation column (the 10th
-    of an object block; hand blocks have none), 1 elsewhere. With uniform weights the
-    wrist translation is 3 of 99 hand columns and the wrist orientation 6, so the loss
-    barely sees the errors that dominate MPJPE.
+    columns after them, 1 elsewhere. With uniform weights the wrist translation is 3 of
+    99 hand columns and the wrist orientation 6, so the loss barely sees the errors that
+    dominate MPJPE.
     """
     cols = torch.ones(dim, dtype=like.dtype, device=like.device)
     cols[:3] = translation
     cols[3:9] = root_rotation
-    if dim == OBJECT_DIM:
-        cols[ARTICULATION_COLUMN] = articulation
     return cols
 
 
+def articulation_error(pred: torch.Tensor, target: torch.Tensor, weight: torch.Tensor
+                       ) -> torch.Tensor:
+    """Masked mean squared error of the object's articulation column ((B, T, 10) each)."""
+    sq = (pred[..., ARTICULATION_COLUMN] - target[..., ARTICULATION_COLUMN]) ** 2
+    return (sq * weight).sum() / weight.sum().clamp_min(1.0)
+
+
 def _recon_pair(pred: torch.Tensor, target: torch.Tensor, weight: torch.Tensor,
-                translation: float = 1.0, kind: str = "smooth_l1", root_rotation: float = 1.0,
-                articulation: float = 1.0) -> Tuple[torch.Tensor, torch.Tensor]:
+                translation: float = 1.0, kind: str = "smooth_l1", root_rotation: float = 1.0
+                ) -> Tuple[torch.Tensor, torch.Tensor]:
     """Masked, column-weighted ``kind`` loss of values and of frame-to-frame velocities."""
     loss = RECON_LOSSES[kind]
     w = weight[..., None]
-    cols = _column_weights(pred.shape[-1], translation, pred, root_rotation, articulation)
+    cols = _column_weights(pred.shape[-1], translation, pred, root_rotation)
     rec = (loss(pred, target) * w * cols).sum()
     rec = rec / (w.sum() * cols.sum()).clamp_min(1.0)
     wv = w[:, 1:] * w[:, :-1]
@@ -202,13 +209,15 @@ class TokenizerObjective(nn.Module):
         rec_h, vel_h = _recon_pair(hands_pred, torch.cat([left, right], 0),
                                    weight.repeat(2, 1), cfg.translation, cfg.recon_loss,
                                    cfg.root_rotation)
-        rec_o, vel_o = _recon_pair(out["object"], obj, weight, cfg.translation, cfg.recon_loss,
-                                   articulation=cfg.articulation)
+        rec_o, vel_o = _recon_pair(out["object"], obj, weight, cfg.translation, cfg.recon_loss)
         commit = sum(out["commit"].values())
         parts = dict(recon_hand=rec_h, recon_object=rec_o, velocity=vel_h + vel_o,
                      commit=commit)
         total = (cfg.recon_hand * rec_h + cfg.recon_object * rec_o
                  + cfg.velocity * (vel_h + vel_o) + cfg.commit * commit)
+        if cfg.articulation > 0:
+            parts["articulation"] = articulation_error(out["object"], obj, weight)
+            total = total + cfg.articulation * parts["articulation"]
         if cfg.keypoints > 0:
             # the decoded object is detached: hands sit on it (features relative to it),
             # and without the detach this term moved the object to hide hand errors

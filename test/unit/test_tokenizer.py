@@ -352,22 +352,44 @@ def test_root_rotation_weights_only_the_wrist_rotation_columns():
     assert err.value.field == "loss.root_rotation"
 
 
-def test_articulation_weights_only_the_object_angle_column():
-    weight = torch.ones(1, 4)
-    for dim, column, scaled in ((10, 9, True), (10, 2, False), (10, 5, False), (99, 9, False)):
-        target = torch.zeros(1, 4, dim)
-        pred = target.clone()
-        pred[..., column] = 1.0
-        plain = _recon_pair(pred, target, weight, 2.0, "l1")[0]
-        heavy = _recon_pair(pred, target, weight, 2.0, "l1", articulation=5.0)[0]
-        if dim == 10:  # column weights sum 6 + 7 = 13 (translation 2), 6 + 6 + 5 = 17
-            factor = (5.0 if scaled else 1.0) * 13.0 / 17.0
-        else:  # a hand block has no articulation column: nothing changes
-            factor = 1.0
-        assert float(heavy / plain) == pytest.approx(factor, rel=1e-6), (dim, column)
+def test_articulation_term_is_the_squared_error_of_the_angle_column_only():
+    from hoigpt_ros.models.losses import articulation_error
+    target = torch.zeros(2, 4, 10)
+    weight = torch.tensor([[1.0, 1.0, 1.0, 1.0], [1.0, 1.0, 0.0, 0.0]])  # 2 padded frames
+    pred = target.clone()
+    pred[..., :9] = 5.0  # every other column wrong: not this term's business
+    assert float(articulation_error(pred, target, weight)) == 0.0
+    pred[..., 9] = 3.0
+    pred[1, 2:, 9] = 100.0  # padding does not count
+    assert float(articulation_error(pred, target, weight)) == pytest.approx(9.0)
     with pytest.raises(InvalidInput) as err:
         LossConfig.from_dict(dict(articulation=-1.0))
     assert err.value.field == "loss.articulation"
+
+
+def test_articulation_term_trains_the_decoded_angle():
+    torch.manual_seed(0)
+    seqs = synthetic_sequences(2, 16)
+    for s in seqs:  # one lid opening over the window, one closed
+        s.object[:, 9] = 0.0
+    seqs[0].object[:, 9] = np.linspace(0.0, 1.4, 16)
+    frames = torch.from_numpy(np.stack([s.features() for s in seqs]))
+    pts = torch.randn(2, 128, 6)
+    norm = feat.Normalizer.fit([s.features() for s in seqs])
+    mask = torch.ones(2, 16, dtype=torch.bool)
+    only = dict(recon_hand=0, recon_object=0, velocity=0, commit=0, penetration=0,
+                contact_approach=0, contact_region=0, mask_prob=0)
+    model = HOITokenizer(TokenizerConfig(**TINY_MODEL)).train()
+    objective = TokenizerObjective(model, norm, LossConfig(articulation=1.0, **only))
+    first = None
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    for _ in range(40):
+        total, parts = objective(frames, pts, mask, torch.ones(2, 2), quantize=False)
+        first = float(parts["articulation"]) if first is None else first
+        opt.zero_grad()
+        total.backward()
+        opt.step()
+    assert float(parts["articulation"]) < 0.3 * first
 
 
 def test_keypoint_loss_is_the_world_keypoint_distance_and_trains_the_decoder():
