@@ -385,11 +385,11 @@ def test_articulation_term_trains_the_decoded_angle():
     opt = torch.optim.Adam(model.parameters(), lr=3e-3)
     for _ in range(40):
         total, parts = objective(frames, pts, mask, torch.ones(2, 2), quantize=False)
-        first = float(parts["articulation"]) if first is None else first
+        first = float(parts["articulation"].detach()) if first is None else first
         opt.zero_grad()
         total.backward()
         opt.step()
-    assert float(parts["articulation"]) < 0.3 * first
+    assert float(parts["articulation"].detach()) < 0.3 * first
 
 
 def test_keypoint_loss_is_the_world_keypoint_distance_and_trains_the_decoder():

@@ -1,7 +1,8 @@
 format: hoigpt-tokenizer
 version: 1
 name: default
-description: 'HOI-decomposed VQ-VAE (HOI Tokenizer, ours), stage 10: low learning rate'
+description: 'HOI-decomposed VQ-VAE (HOI Tokenizer, ours), stage 11: articulation
+  term'
 model:
   architecture: decomposed
   cross_condition: true
@@ -40,16 +41,18 @@ loss:
   recon_loss: l1
   keypoints: 0.1
   keypoint_frames: 32
-  quantize_start_step: 0
-  codebook_freeze_step: 1
+  quantize_start_step: 300
+  codebook_freeze_step: 900
   root_rotation: 5.0
+  articulation: 1.0
 train:
-  steps: 800
+  steps: 1500
   batch_size: 64
-  lr: 2.0e-05
+  lr: 0.0002
   weight_decay: 0.0
-  warmup_steps: 20
-  decay_at: []
+  warmup_steps: 50
+  decay_at:
+  - 0.6
   decay_gamma: 0.1
   grad_clip: 1.0
   val_every: 200
@@ -61,10 +64,11 @@ train:
   stride: 16
   threads: 1
   keep_steps:
-  - 200
-  - 400
-  - 600
-  fit_windows: 4800
+  - 900
+  - 1100
+  - 1300
+  - 1400
+  fit_windows: 9600
 data:
   corpus: null
   synthetic:
@@ -76,9 +80,9 @@ refine:
   max_push_m: 0.03
   vote_k: 8
 meta:
-  step: 800
+  step: 1500
   status: complete
   world_size: 1
   data: hoigpt-procedural 1.1 seed 1, 6000 sequences (corpus_big)
   initialized_from: default
-  initialized_at_step: 1200
+  initialized_at_step: 800
