@@ -27,6 +27,7 @@ NUM_JOINTS = 16
 LEFT = slice(0, HAND_DIM)
 RIGHT = slice(HAND_DIM, 2 * HAND_DIM)
 OBJECT = slice(2 * HAND_DIM, FRAME_DIM)
+ARTICULATION = OBJECT_DIM - 1  # column of the angle in an object block (t 3, 6D 6, angle 1)
 HAND_SIDES = ("left", "right")
 FORMAT_VERSION = 1
 
@@ -56,7 +57,7 @@ def object_feature(translation: np.ndarray, rotmat: np.ndarray,
 
 def split_object_feature(feat: np.ndarray):
     """Unpack (..., 10) into translation, rotation matrix and articulation."""
-    return feat[..., :3], rot.rotation_6d_to_matrix(feat[..., 3:9]), feat[..., 9]
+    return feat[..., :3], rot.rotation_6d_to_matrix(feat[..., 3:9]), feat[..., ARTICULATION]
 
 
 @dataclass

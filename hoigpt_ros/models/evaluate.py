@@ -30,7 +30,7 @@ import numpy as np
 
 from ..core import geometry, hand
 from ..core.errors import InvalidInput
-from ..core.sequence import HAND_SIDES, HOISequence
+from ..core.sequence import ARTICULATION, HAND_SIDES, HOISequence
 from .features import placement_of
 from .runtime import TokenizerRuntime
 
@@ -72,12 +72,13 @@ def reconstruction_errors(gt: HOISequence, rec: HOISequence) -> Dict[str, float]
     """
     errs = [np.linalg.norm(_fk(gt, side).keypoints - _fk(rec, side).keypoints, axis=-1)
             for side in HAND_SIDES]
-    artic = float(np.degrees(np.mean(np.abs(gt.object[:, 9] - rec.object[:, 9]))))
+    angle = gt.object[:, ARTICULATION]
+    artic = float(np.degrees(np.mean(np.abs(angle - rec.object[:, ARTICULATION]))))
     out = dict(mpjpe_mm=1000.0 * float(np.mean(errs)),
                obj_trans_mm=1000.0 * float(np.mean(np.linalg.norm(
                    gt.object[:, :3] - rec.object[:, :3], axis=-1))),
                artic_deg=artic)
-    if np.ptp(gt.object[:, 9]) > OPENING_RAD:
+    if np.ptp(angle) > OPENING_RAD:
         out["opening_deg"] = artic
     return out
 

@@ -33,7 +33,7 @@ from torch import nn
 
 from ..core.config import section_from_mapping
 from ..core.errors import InvalidInput
-from ..core.sequence import HAND_DIM, HAND_SIDES, OBJECT_DIM
+from ..core.sequence import ARTICULATION, HAND_DIM, HAND_SIDES
 from .features import Normalizer, placement_of
 from .tokenizer import HOITokenizer
 
@@ -128,9 +128,6 @@ def geometry_available() -> bool:
     return hasattr(hand, "hand_surface") and hasattr(geometry, "geometric_loss")
 
 
-ARTICULATION_COLUMN = OBJECT_DIM - 1  # object block: translation 3, 6D rotation 6, angle 1
-
-
 def _column_weights(dim: int, translation: float, like: torch.Tensor,
                     root_rotation: float = 1.0) -> torch.Tensor:
     """Per-column weights of the reconstruction loss.
@@ -149,7 +146,7 @@ def _column_weights(dim: int, translation: float, like: torch.Tensor,
 def articulation_error(pred: torch.Tensor, target: torch.Tensor, weight: torch.Tensor
                        ) -> torch.Tensor:
     """Masked mean squared error of the object's articulation column ((B, T, 10) each)."""
-    sq = (pred[..., ARTICULATION_COLUMN] - target[..., ARTICULATION_COLUMN]) ** 2
+    sq = (pred[..., ARTICULATION] - target[..., ARTICULATION]) ** 2
     return (sq * weight).sum() / weight.sum().clamp_min(1.0)
 
 
