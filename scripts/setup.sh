@@ -24,7 +24,7 @@ PY
 hash_of() { cat "$@" 2>/dev/null | sha256sum | cut -d' ' -f1; }
 
 # ---------------------------------------------------------------- venv + wheels
-deps_hash="$(hash_of requirements.txt constraints.txt)"
+deps_hash="$(hash_of requirements.txt constraints.txt requirements-nodeps.txt)"
 if [ ! -x "$VENV/bin/python" ]; then
   py="$(pick_python)"
   echo "setup: creating $VENV with $py"
@@ -35,10 +35,14 @@ if [ "$(cat "$VENV/.hoigpt-deps" 2>/dev/null)" != "$deps_hash" ]; then
   "$VENV/bin/python" -m pip install -q --disable-pip-version-check --upgrade "pip<26" >/dev/null
   "$VENV/bin/python" -m pip install -q --disable-pip-version-check \
     -c constraints.txt -r requirements.txt
+  "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps \
+    -r requirements-nodeps.txt
   # The wheels' exported CMake files name the wheel builder's Python; point them here.
   py_inc="$("$VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')"
   np_inc="$("$VENV/bin/python" -c 'import numpy; print(numpy.get_include())')"
-  grep -rl "/opt/python/" "$VENV/share" --include='*.cmake' 2>/dev/null | while read -r f; do
+  # (grep finds nothing once the files are patched: not an error)
+  { grep -rl "/opt/python/" "$VENV/share" --include='*.cmake' 2>/dev/null || true; } \
+    | while read -r f; do
     sed -i -e "s#/opt/python/[^/ \";]*/lib/python3\.[0-9]*/site-packages/numpy/_core/include#$np_inc#g" \
            -e "s#/opt/python/[^/ \";]*/include/python3\.[0-9]*#$py_inc#g" "$f"
   done

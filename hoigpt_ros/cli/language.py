@@ -1,0 +1,213 @@
+"""``hoigpt`` subcommands of the language model.
+
+* ``hoigpt generate "TEXT" --object mug [--duration 8] [--samples 4] --out seq.npz
+  [--render out.gif]`` — text to HOI (several samples: ``seq_0.npz``, ``seq_1.npz`` …)
+* ``hoigpt caption SEQ.npz`` — HOI to text
+* ``hoigpt complete SEQ.npz --mode predict|interpolate|hands --out done.npz``
+* ``hoigpt train lm --config config/lm/default.yaml --data CORPUS --out RUN`` — the
+  stages of the config in one command (a corpus directory is tokenized first, into
+  ``RUN/tokens``); ``--resume`` continues, also under ``torchrun``
+* ``hoigpt export lm --model DIR`` — the ONNX graphs (encoder + decoder with KV cache)
+* ``hoigpt bench lm`` — text-to-HOI time (onnxruntime beside torch ``generate``)
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from typing import Any, List
+
+from ..core.errors import InvalidInput
+from ..core.sequence import HOISequence
+from .tokenizer import group
+
+
+def _runtime(args: argparse.Namespace):
+    from ..runtime.facade import Runtime
+    return Runtime(args.model or None, language_backend=args.backend)
+
+
+def _object_spec(args: argparse.Namespace):
+    """Return the object spec of ``--object-mesh`` (a user mesh), else None."""
+    mesh = getattr(args, "object_mesh", None)
+    if not mesh:
+        return None
+    if not os.path.isfile(mesh):
+        raise InvalidInput(f"no such file: {mesh}", "object_mesh")
+    return dict(kind="mesh", path=os.path.abspath(mesh), scale=float(args.object_scale),
+                id=os.path.splitext(os.path.basename(mesh))[0])
+
+
+def _out_paths(out: str, count: int) -> List[str]:
+    if count == 1:
+        return [out]
+    stem, ext = os.path.splitext(out)
+    return [f"{stem}_{k}{ext or '.npz'}" for k in range(count)]
+
+
+def _generate(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+    rt = _runtime(args)
+    steps = {"n": 0}
+    bar = tqdm(desc="tokens", unit="tok", disable=args.quiet, dynamic_ncols=True)
+
+    def on_token(sample: int, token: int) -> None:
+        steps["n"] += 1
+        bar.update(1)
+
+    t0 = time.time()
+    seqs = rt.generate(args.text, object_id=args.object, object_spec=_object_spec(args),
+                       duration=args.duration, num_samples=args.samples, seed=args.seed,
+                       temperature=args.temperature, top_k=args.top_k, top_p=args.top_p,
+                       callback=on_token)
+    bar.close()
+    seconds = time.time() - t0
+    for seq, path in zip(seqs, _out_paths(args.out, len(seqs))):
+        seq.save(path)
+        print(f"{path}: {seq.num_frames} frames ({seq.duration:.1f} s), object "
+              f"{seq.object_id}")
+    print(f"{len(seqs)} sample(s), {steps['n']} tokens in {seconds:.2f} s "
+          f"[{rt.language().backend}]")
+    if args.render:
+        from ..viz.render import render_to_file
+        other = seqs[1] if len(seqs) > 1 else None
+        render_to_file(seqs[0], args.render, other=other, progress=not args.quiet)
+        print(f"render -> {args.render}")
+    return 0
+
+
+def _load(path: str) -> HOISequence:
+    if not os.path.isfile(path):
+        raise InvalidInput(f"no such file: {path}", "sequence")
+    return HOISequence.load(path).validate()
+
+
+def _caption(args: argparse.Namespace) -> int:
+    rt = _runtime(args)
+    for path in args.sequences:
+        print(f"{path}: {rt.caption(_load(path))}")
+    return 0
+
+
+def _complete(args: argparse.Namespace) -> int:
+    rt = _runtime(args)
+    seq = rt.complete(_load(args.sequence), args.mode, seed=args.seed,
+                      temperature=args.temperature, text=args.text or "")
+    seq.save(args.out)
+    print(f"{args.out}: {seq.num_frames} frames ({args.mode})")
+    return 0
+
+
+def _common(p: argparse.ArgumentParser, sampling: bool = True) -> None:
+    p.add_argument("--model", help="model directory (default: the embedded models/default "
+                   "or $HOIGPT_MODEL_DIR); its language_model/ and tokenizer/ are used")
+    p.add_argument("--backend", choices=("auto", "onnx", "torch"), default="auto",
+                   help="language-model backend (auto: onnxruntime when exported)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    if sampling:
+        p.add_argument("--seed", type=int, default=0, help="sampling seed")
+        p.add_argument("--temperature", type=float, default=1.0,
+                       help="sampling temperature (0: greedy)")
+
+
+def _register_use(subparsers: Any) -> None:
+    p = subparsers.add_parser("generate", help="text -> HOI sequence(s) (.npz)")
+    p.add_argument("text", help="what the hands should do, in words")
+    p.add_argument("--object", default=None, help="library object id (hoigpt data objects)")
+    p.add_argument("--object-mesh", default=None, help="a mesh file of your own object "
+                   "(its point cloud conditions the tokenizer)")
+    p.add_argument("--object-scale", type=float, default=1.0, help="scale of --object-mesh")
+    p.add_argument("--duration", type=float, default=None,
+                   help="seconds (default: the model decides; up to 60 by sliding windows)")
+    p.add_argument("--samples", type=int, default=1, help="samples to draw (1..16)")
+    p.add_argument("--top-k", type=int, default=0, help="sample from the k likeliest (0: all)")
+    p.add_argument("--top-p", type=float, default=1.0, help="nucleus sampling mass")
+    p.add_argument("--out", required=True, help="output .npz (several: _0, _1 … suffixes)")
+    p.add_argument("--render", default=None, help="also render the first sample (.gif/.png;"
+                   " with two or more samples the first two side by side)")
+    _common(p)
+    p.set_defaults(func=_generate)
+    p = subparsers.add_parser("caption", help="HOI sequence(s) -> text")
+    p.add_argument("sequences", nargs="+", help="HOI sequences (.npz)")
+    _common(p, sampling=False)
+    p.set_defaults(func=_caption)
+    p = subparsers.add_parser("complete", help="complete a partial HOI sequence")
+    p.add_argument("sequence", help="HOI sequence (.npz)")
+    p.add_argument("--mode", choices=("predict", "interpolate", "hands"), required=True,
+                   help="predict: first 20%% given; interpolate: middle 50%% masked; "
+                   "hands: hands from the object's motion")
+    p.add_argument("--text", default="", help="optional description of the motion")
+    p.add_argument("--out", required=True, help="output .npz")
+    _common(p)
+    p.set_defaults(func=_complete)
+
+
+# ------------------------------------------------------------------ training
+def _train(args: argparse.Namespace) -> int:
+    from ..models.lm.data import TOKENS_JSON, build_token_corpus
+    from ..models.lm.train import load_lm_config, train_lm
+    from ..resources import share_path
+    config = args.config or str(share_path("config", "lm", "default.yaml"))
+    doc = load_lm_config(config)
+    out = args.out or os.path.join("runs", "lm", os.path.splitext(os.path.basename(config))[0])
+    tokens = args.data
+    if not tokens or not os.path.isdir(tokens):
+        raise InvalidInput(f"no such corpus or token corpus: {tokens}", "data")
+    if not os.path.isfile(os.path.join(tokens, TOKENS_JSON)):
+        token_dir = os.path.join(out, "tokens")
+        if not os.path.isfile(os.path.join(token_dir, TOKENS_JSON)):
+            tokenizer = args.tokenizer or str(share_path("models", "default", "tokenizer"))
+            print(f"tokenizing {tokens} with {tokenizer} -> {token_dir}")
+            build_token_corpus(tokens, tokenizer, token_dir, progress=not args.no_progress)
+        tokens = token_dir
+    summary = train_lm(doc, out, tokens, args.resume, args.max_minutes, not args.no_progress)
+    print(f"{summary['status']} at step {summary['step']} after {summary['seconds']:.0f} s "
+          f"-> {out}")
+    if summary["status"] == "complete" and not args.no_export:
+        from ..models.lm.checkpoint import load_lm_dir
+        from ..models.lm.export import export_lm
+        print("exported:", ", ".join(export_lm(load_lm_dir(out)[0], out)))
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from ..models.lm.checkpoint import load_lm_dir
+    from ..models.lm.export import export_lm
+    print("exported:", ", ".join(export_lm(load_lm_dir(args.model)[0], args.model)))
+    return 0
+
+
+def _register_train(subparsers: Any) -> None:
+    p = group(subparsers, "train", "train a model").add_parser(
+        "lm", help="train the language model (its config's stages in order)")
+    p.add_argument("--config", help="YAML config (default config/lm/default.yaml)")
+    p.add_argument("--data", required=True, help="a corpus directory (tokenized first) or a "
+                   "token corpus (tokens.json + tokens.npz)")
+    p.add_argument("--tokenizer", help="tokenizer model directory for a corpus "
+                   "(default models/default/tokenizer)")
+    p.add_argument("--out", help="run directory (default runs/lm/<config name>)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out")
+    p.add_argument("--max-minutes", type=float, help="stop (resumably) after this long")
+    p.add_argument("--no-export", action="store_true", help="skip the ONNX export at the end")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_train)
+    p = group(subparsers, "export", "export models").add_parser(
+        "lm", help="ONNX graphs of a language model (encoder + decoder with KV cache)")
+    p.add_argument("--model", required=True, help="language-model directory")
+    p.set_defaults(func=_export)
+
+
+def register(subparsers: Any) -> None:
+    """Add the language-model subcommands."""
+    _register_use(subparsers)
+    _register_train(subparsers)
+
+
+def register_bench(bench_subparsers: Any) -> None:
+    """Add ``hoigpt bench lm``."""
+    from ..models.lm import bench
+    p = bench_subparsers.add_parser("lm", help="text-to-HOI time: onnxruntime vs torch "
+                                    "generate, end to end")
+    bench.add_arguments(p)
+    p.set_defaults(func=bench.run)

@@ -1,0 +1,278 @@
+"""Text -> HOI, HOI -> text and completion over a language-model directory.
+
+:class:`LanguageRuntime` joins the language model (onnxruntime when its graphs were
+exported, else torch) and the tokenizer whose codes it speaks (``tokenizer`` of its
+config, beside the model directory). Every generated span decodes: the grammar allows
+only hand codes in hand slots, object codes in object slots, whole triplets and one
+``<HOI>`` span. Sequences longer than one window (``model.max_steps`` steps) are
+generated window by window: each next window continues the last quarter of the
+previous one through the prediction task, with the same description.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import Any, Callable, Dict, List, Optional, Sequence
+
+import numpy as np
+
+from ...core.errors import MODEL_ERROR, HOIError, InvalidInput
+from ...core.sequence import HOISequence
+from .checkpoint import is_lm_dir, read_lm_config
+from .data import INTERP_KEEP, PREDICT_GIVEN
+from .decode import OnnxLM, TorchLM
+from .export import LM_ONNX_FILES
+from .grammar import Grammar, hoi_span
+from .model import LMConfig
+from .prompts import instruction
+from .vocab import HOIVocab
+
+MAX_TEXT_CHARS = 1000
+MAX_SECONDS = 60.0  # longest request (sliding windows past model.max_steps)
+COMPLETION_MODES = ("predict", "interpolate", "hands")
+FPS = 30.0
+
+
+@dataclass
+class Sampling:
+    """How tokens are drawn (temperature 0: greedy)."""
+
+    temperature: float = 1.0
+    top_k: int = 0
+    top_p: float = 1.0
+    seed: int = 0
+
+    def check(self) -> "Sampling":
+        """Validate; InvalidInput names the field."""
+        if not np.isfinite(self.temperature) or not 0 <= self.temperature <= 10:
+            raise InvalidInput(f"must be in [0, 10], got {self.temperature}", "temperature")
+        if not isinstance(self.top_k, (int, np.integer)) or self.top_k < 0:
+            raise InvalidInput(f"must be a non-negative integer, got {self.top_k}", "top_k")
+        if not np.isfinite(self.top_p) or not 0 < self.top_p <= 1:
+            raise InvalidInput(f"must be in (0, 1], got {self.top_p}", "top_p")
+        return self
+
+
+def check_text(text: Any, field: str = "text", allow_empty: bool = False) -> str:
+    """Return a prompt as a whitespace-normalised string of at most MAX_TEXT_CHARS."""
+    if not isinstance(text, str):
+        raise InvalidInput(f"must be a string, got {type(text).__name__}", field)
+    text = " ".join(text.split())
+    if not text and not allow_empty:
+        raise InvalidInput("is empty", field)
+    if len(text) > MAX_TEXT_CHARS:
+        raise InvalidInput(f"has {len(text)} characters; the limit is {MAX_TEXT_CHARS}", field)
+    return text
+
+
+class LanguageRuntime:
+    """A loaded language model + its tokenizer (thread-compatible, not thread-safe)."""
+
+    def __init__(self, lm_dir: str, tokenizer_dir: Optional[str] = None,
+                 backend: str = "auto", threads: Optional[int] = None) -> None:
+        from ..runtime import TokenizerRuntime
+        if backend not in ("auto", "onnx", "torch"):
+            raise InvalidInput(f"must be auto, onnx or torch, got {backend!r}", "backend")
+        if not is_lm_dir(lm_dir):
+            raise HOIError(f"{lm_dir} holds no language model", "language_model", MODEL_ERROR)
+        self.directory = lm_dir
+        self.doc = read_lm_config(lm_dir)
+        self.cfg = LMConfig.from_dict(self.doc.get("model"))
+        self.vocab = HOIVocab.load(lm_dir)
+        tok = tokenizer_dir or os.path.join(os.path.dirname(os.path.normpath(lm_dir)),
+                                            str(self.doc.get("tokenizer") or "tokenizer"))
+        self.tokenizer = TokenizerRuntime(tok, threads=threads)
+        lay = self.tokenizer.layout
+        if (lay.hand_codes, lay.object_codes) != (self.vocab.layout.hand_codes,
+                                                  self.vocab.layout.object_codes):
+            raise HOIError(f"the tokenizer in {tok} has other codebooks than the language "
+                           "model was trained on", "tokenizer", MODEL_ERROR)
+        have_onnx = all(os.path.isfile(os.path.join(lm_dir, f)) for f in LM_ONNX_FILES)
+        if backend == "onnx" and not have_onnx:
+            raise HOIError(f"{lm_dir} has no ONNX graphs; run `hoigpt export lm`",
+                           LM_ONNX_FILES[0], MODEL_ERROR)
+        if backend == "torch" or not have_onnx:
+            from .checkpoint import load_lm_dir
+            self.lm = TorchLM(load_lm_dir(lm_dir)[0], self.cfg, self.vocab)
+        else:
+            self.lm = OnnxLM(lm_dir, self.cfg, self.vocab, threads)
+        self.frames_per_step = self.tokenizer.config.downsample
+
+    @property
+    def backend(self) -> str:
+        """``onnxruntime`` or ``torch``."""
+        return self.lm.name
+
+    # ------------------------------------------------------------ tokens
+    def steps_for(self, duration: Optional[float]) -> Optional[int]:
+        """Token steps of a duration in seconds (None: the model decides)."""
+        if duration is None:
+            return None
+        try:
+            seconds = float(duration)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInput(f"must be a number of seconds, got {duration!r}",
+                               "duration") from exc
+        if not np.isfinite(seconds) or not 0 < seconds <= MAX_SECONDS:
+            raise InvalidInput(f"must be in (0, {MAX_SECONDS:g}] s, got {duration!r}",
+                               "duration")
+        return max(1, int(round(seconds * FPS / self.frames_per_step)))
+
+    def _codes(self, ids: Sequence[int]) -> np.ndarray:
+        streams = self.vocab.layout.unflatten(hoi_span(self.vocab, ids))
+        return np.stack([streams[k] for k in self.vocab.layout.keys], axis=1)
+
+    def _hoi_ids(self, codes: np.ndarray, wrap: bool = True) -> List[int]:
+        keys = self.vocab.layout.keys
+        return self.vocab.layout.flatten({k: codes[:, i] for i, k in enumerate(keys)}, wrap)
+
+    def _run(self, text: str, ids: Sequence[int], grammars: List[Grammar], sampling: Sampling,
+             callback: Optional[Callable[[int, int], None]] = None,
+             should_stop: Optional[Callable[[], bool]] = None) -> List[List[int]]:
+        longest = max(3 * g.max_steps + 3 if g.mode == "hoi" else g.max_text + 1
+                      for g in grammars)
+        return self.lm.generate(text, ids, grammars, sampling.seed, sampling.temperature,
+                                sampling.top_k, sampling.top_p, longest, callback,
+                                should_stop)
+
+    def text_to_codes(self, text: str, steps: Optional[int], num_samples: int,
+                      sampling: Sampling, callback=None, should_stop=None) -> List[np.ndarray]:
+        """(W, 3) code arrays of ``num_samples`` generations from ``text``."""
+        window = self.cfg.max_steps
+        first = min(steps, window) if steps else None
+        seconds = first * self.frames_per_step / FPS if first else None
+        grammars = [Grammar(self.vocab, "hoi", first or 1, first or window)
+                    for _ in range(num_samples)]
+        prompt = instruction("t2hoi", text, seconds)
+        out = [self._codes(r) for r in self._run(prompt, [], grammars, sampling, callback,
+                                                 should_stop)]
+        while steps and len(out[0]) < steps:
+            if should_stop is not None and should_stop():
+                break
+            out = [self._continue(c, text, steps, sampling, callback, should_stop) for c in out]
+        return out
+
+    def _continue(self, codes: np.ndarray, text: str, steps: int, sampling: Sampling,
+                  callback=None, should_stop=None) -> np.ndarray:
+        window = self.cfg.max_steps
+        context = codes[-max(1, window // 4):]
+        more = min(steps - len(codes), window - len(context))
+        grammar = Grammar(self.vocab, "hoi", more, more)
+        row = self._run(instruction("predict", text), self._hoi_ids(context), [grammar],
+                        Sampling(sampling.temperature, sampling.top_k, sampling.top_p,
+                                 sampling.seed + len(codes)), callback, should_stop)[0]
+        return np.concatenate([codes, self._codes(row)])
+
+    def codes_to_text(self, codes: np.ndarray) -> str:
+        """Greedy caption of (W, 3) codes."""
+        window = codes[:self.cfg.max_steps]
+        row = self._run(instruction("hoi2t"), self._hoi_ids(window),
+                        [Grammar(self.vocab, "text", max_text=64)], Sampling(0.0))[0]
+        text = self.vocab.decode_text(row)
+        return text[:1].upper() + text[1:] if text else text
+
+    def complete_codes(self, codes: np.ndarray, mode: str, sampling: Sampling,
+                       text: str = "") -> np.ndarray:
+        """Completed (W, 3) codes of the same length (see :meth:`complete`)."""
+        w = len(codes)
+        if mode == "predict":
+            given = max(1, int(round(PREDICT_GIVEN * w)))
+            grammar = Grammar(self.vocab, "hoi", w - given, w - given)
+            row = self._run(instruction("predict", text), self._hoi_ids(codes[:given]),
+                            [grammar], sampling)[0]
+            return np.concatenate([codes[:given], self._codes(row)])
+        if mode == "interpolate":
+            keep = max(1, int(round(INTERP_KEEP * w)))
+            middle = w - 2 * keep
+            lay = self.vocab.layout
+            ids = ([lay.hoi_start] + self._hoi_ids(codes[:keep], False)
+                   + [lay.mask] * (3 * middle) + self._hoi_ids(codes[-keep:], False)
+                   + [lay.hoi_end])
+            grammar = Grammar(self.vocab, "hoi", middle, middle)
+            row = self._run(instruction("interpolate", text), ids, [grammar], sampling)[0]
+            return np.concatenate([codes[:keep], self._codes(row), codes[-keep:]])
+        ids = self._hoi_ids(codes)
+        lay = self.vocab.layout
+        masked = [ids[0]] + [lay.mask if k % 3 != 2 else t
+                             for k, t in enumerate(ids[1:-1])] + [ids[-1]]
+        grammar = Grammar(self.vocab, "hoi", w, w, object_codes=codes[:, 2])
+        return self._codes(self._run(instruction("hands", text), masked, [grammar],
+                                     sampling)[0])
+
+    # --------------------------------------------------------- sequences
+    def decode(self, codes: np.ndarray, obj: Any, num_frames: Optional[int] = None,
+               seed: int = 0, refine: Optional[bool] = None) -> HOISequence:
+        """Codes -> HOISequence on ``obj``'s point cloud (an ``ObjectModel``)."""
+        points, normals = obj.sample_surface(self.tokenizer.config.num_points, seed=seed)
+        tokens = {k: codes[:, i] for i, k in enumerate(self.tokenizer.token_keys)}
+        total = len(codes) * self.frames_per_step
+        seq = self.tokenizer.decode(tokens, points, normals,
+                                    min(num_frames or total, total), FPS,
+                                    obj.id, refine=refine)
+        seq.meta["object_spec"] = obj.spec()
+        return seq
+
+    def sequence_codes(self, seq: HOISequence) -> np.ndarray:
+        """(W, 3) codes of an HOI sequence."""
+        tokens = self.tokenizer.encode(seq)
+        return np.stack([tokens[k] for k in self.tokenizer.token_keys], axis=1)
+
+    def generate(self, text: str, obj: Any, duration: Optional[float] = None,
+                 num_samples: int = 1, sampling: Optional[Sampling] = None,
+                 callback=None, should_stop=None) -> List[HOISequence]:
+        """``num_samples`` HOI sequences for ``text`` with the object ``obj``."""
+        text = check_text(text)
+        sampling = (sampling or Sampling()).check()
+        if not isinstance(num_samples, (int, np.integer)) or not 1 <= num_samples <= 16:
+            raise InvalidInput(f"must be an integer in 1..16, got {num_samples!r}",
+                               "num_samples")
+        steps = self.steps_for(duration)
+        frames = int(round(float(duration) * FPS)) if duration is not None else None
+        codes = self.text_to_codes(text, steps, int(num_samples), sampling, callback,
+                                   should_stop)
+        out = []
+        for k, c in enumerate(codes):
+            seq = self.decode(c, obj, frames)
+            seq.captions = [text]
+            seq.meta.update(prompt=text, sample=k, seed=sampling.seed)
+            out.append(seq)
+        return out
+
+    def caption(self, seq: HOISequence) -> str:
+        """Caption ``seq`` (greedy)."""
+        return self.codes_to_text(self.sequence_codes(seq))
+
+    def complete(self, seq: HOISequence, mode: str, sampling: Optional[Sampling] = None,
+                 text: str = "") -> HOISequence:
+        """Complete ``seq`` (the result has its length).
+
+        ``predict`` keeps the first 20% and predicts the rest; ``interpolate`` keeps the
+        first and last 25% and fills the middle; ``hands`` keeps the object's motion and
+        generates the hands.
+        """
+        if mode not in COMPLETION_MODES:
+            raise InvalidInput(f"must be one of {COMPLETION_MODES}, got {mode!r}", "mode")
+        sampling = (sampling or Sampling()).check()
+        text = check_text(text, allow_empty=True)
+        codes = self.sequence_codes(seq)
+        need = {"predict": 2, "interpolate": 3, "hands": 1}[mode]
+        if len(codes) < need:
+            raise InvalidInput(f"needs at least {need * self.frames_per_step} frames for "
+                               f"{mode}, got {seq.num_frames}", "sequence")
+        if len(codes) > self.cfg.max_steps:
+            raise InvalidInput(f"has {seq.num_frames} frames; completion reads at most "
+                               f"{self.cfg.max_steps * self.frames_per_step}", "sequence")
+        done = self.complete_codes(codes, mode, sampling, text)
+        tokens = {k: done[:, i] for i, k in enumerate(self.tokenizer.token_keys)}
+        out = self.tokenizer.decode(tokens, seq.object_points, seq.object_normals,
+                                    seq.num_frames, seq.fps, seq.object_id,
+                                    hand_scale=seq.hand_scale)
+        out.meta = dict(seq.meta, completion=mode)
+        out.captions = list(seq.captions)
+        return out
+
+
+def describe_lm(directory: str) -> Dict[str, Any]:
+    """Return what a language-model directory says of itself (config meta)."""
+    return dict(read_lm_config(directory).get("meta") or {})

@@ -1,0 +1,349 @@
+"""Training of the language model in stages (``hoigpt train lm``), resumable, DDP-ready.
+
+A config has ``model``, ``train`` (shared optimisation settings) and ``stages``: a list
+run in order, each with its ``steps``, the longest span ``max_steps`` (the short-to-long
+curriculum) and task weights, e.g. motion-language pre-training (span corruption +
+paired data) followed by instruction tuning (HOIGPT section 3.5). A stage may override
+``batch_size`` and ``lr``; every stage warms up and decays (cosine to 10%) on its own.
+
+The run directory is a language-model directory (:mod:`.checkpoint`) plus
+``train_state.pt`` (optimizer state and the global step; ``weights_only`` loading),
+``train.log`` and ``metrics.jsonl``. Every random draw of a step comes from a generator
+seeded by ``(seed, step, rank)``: a resumed run continues as an uninterrupted one would.
+Under ``torchrun`` each rank builds its slice of every batch and gradients are averaged
+(DistributedDataParallel; gloo on CPU).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import logging
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
+
+import numpy as np
+
+from ...core.config import section_from_mapping
+from ...core.errors import InvalidInput
+from .data import Example, ExampleMaker, TokenizedSequence, load_token_corpus, vocabulary_texts
+from .model import LMConfig, pad_rows
+from .prompts import TASKS
+
+LOGGER = logging.getLogger("hoigpt.lm")
+STATE_FILE = "train_state.pt"
+STAGE_TASKS = TASKS + ("span",)
+
+
+@dataclass
+class LMTrainConfig:
+    """The ``train:`` section (shared by every stage)."""
+
+    batch_size: int = 32
+    lr: float = 5e-4
+    weight_decay: float = 0.01
+    warmup_steps: int = 50
+    grad_clip: float = 1.0
+    ckpt_every: int = 100
+    log_every: int = 20
+    val_every: int = 250
+    val_examples: int = 64
+    seed: int = 0
+    threads: int = 0
+
+    @classmethod
+    def from_dict(cls, data: Optional[Mapping[str, Any]]) -> "LMTrainConfig":
+        """Build from a mapping; unknown keys and bad values raise InvalidInput."""
+        cfg = section_from_mapping(cls, data, "train")
+        for name in ("batch_size", "ckpt_every", "log_every", "val_examples"):
+            if not isinstance(getattr(cfg, name), int) or getattr(cfg, name) < 1:
+                raise InvalidInput(f"must be a positive integer, got {getattr(cfg, name)!r}",
+                                   f"train.{name}")
+        if not cfg.lr > 0:
+            raise InvalidInput(f"must be > 0, got {cfg.lr}", "train.lr")
+        return cfg
+
+
+@dataclass
+class Stage:
+    """One entry of ``stages``."""
+
+    name: str
+    steps: int
+    max_steps: int = 32
+    tasks: Dict[str, float] = field(default_factory=lambda: {"t2hoi": 1.0})
+    batch_size: Optional[int] = None
+    lr: Optional[float] = None
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], index: int) -> "Stage":
+        """Build stage ``index``; unknown keys, tasks and bad values raise InvalidInput."""
+        where = f"stages[{index}]"
+        stage = section_from_mapping(cls, data, where)
+        if not isinstance(stage.steps, int) or stage.steps < 1:
+            raise InvalidInput(f"must be a positive integer, got {stage.steps!r}",
+                               f"{where}.steps")
+        if not isinstance(stage.max_steps, int) or not 1 <= stage.max_steps <= 400:
+            raise InvalidInput(f"must be an integer in 1..400, got {stage.max_steps!r}",
+                               f"{where}.max_steps")
+        bad = sorted(set(stage.tasks) - set(STAGE_TASKS))
+        if bad or not stage.tasks or any(not float(w) > 0 for w in stage.tasks.values()):
+            raise InvalidInput(f"tasks must map some of {STAGE_TASKS} to weights > 0, got "
+                               f"{stage.tasks!r}", f"{where}.tasks")
+        return stage
+
+
+def parse_config(doc: Mapping[str, Any]) -> Tuple[LMConfig, LMTrainConfig, List[Stage]]:
+    """Validate a language-model config."""
+    unknown = sorted(set(doc) - {"model", "train", "stages", "name", "description", "data",
+                                 "format", "version", "meta"})
+    if unknown:
+        raise InvalidInput(f"unknown section(s) {unknown}", unknown[0])
+    stages = doc.get("stages") or []
+    if not isinstance(stages, list) or not stages:
+        raise InvalidInput("need a non-empty list of stages", "stages")
+    return (LMConfig.from_dict(doc.get("model")), LMTrainConfig.from_dict(doc.get("train")),
+            [Stage.from_dict(s, i) for i, s in enumerate(stages)])
+
+
+def stage_at(stages: Sequence[Stage], step: int) -> Tuple[int, int]:
+    """(stage index, step within it) of global ``step`` (past the end: the last stage)."""
+    start = 0
+    for i, stage in enumerate(stages):
+        if step < start + stage.steps:
+            return i, step - start
+        start += stage.steps
+    return len(stages) - 1, stages[-1].steps
+
+
+def stage_lr(base: float, warmup: int, step: int, steps: int) -> float:
+    """Warm-up then cosine decay to 10% within a stage."""
+    warm = min(1.0, (step + 1) / max(1, warmup))
+    return base * warm * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(1.0, step / steps))))
+
+
+class Batcher:
+    """Examples -> padded torch tensors (prompt text read by the model's reader)."""
+
+    def __init__(self, vocab: Any, cfg: LMConfig, reader: Any = None) -> None:
+        self.vocab, self.cfg, self.reader = vocab, cfg, reader
+
+    def text_inputs(self, prompts: Sequence[Tuple[str, ...]]) -> Tuple[Any, Any]:
+        """(text, mask) torch tensors of prompts (tuples of parts)."""
+        import torch
+        from .decode import prompt_part
+        rows = [prompt_part(self.cfg, self.vocab, self.reader, p) for p in prompts]
+        if self.cfg.prompt_reader == "minilm":
+            width = max([len(r) for r in rows] + [1])
+            states = np.zeros((len(rows), width, rows[0].shape[1] if rows else 384),
+                              np.float32)
+            mask = np.zeros((len(rows), width), bool)
+            for i, r in enumerate(rows):
+                states[i, :len(r)], mask[i, :len(r)] = r, True
+            return torch.from_numpy(states), torch.from_numpy(mask)
+        ids, mask = pad_rows(rows, self.vocab.pad)
+        return torch.from_numpy(ids), torch.from_numpy(mask)
+
+    def batch(self, examples: Sequence[Example]) -> Dict[str, Any]:
+        """Model inputs and labels (-100 on padding)."""
+        import torch
+        text, text_mask = self.text_inputs([e.text for e in examples])
+        hoi, hoi_mask = pad_rows([e.hoi for e in examples], self.vocab.pad)
+        labels, label_mask = pad_rows([e.target for e in examples], -100)
+        return dict(text=text, text_mask=text_mask, hoi=torch.from_numpy(hoi),
+                    hoi_mask=torch.from_numpy(hoi_mask), labels=torch.from_numpy(labels))
+
+
+class LMTrainer:
+    """One training run (see the module docstring)."""
+
+    def __init__(self, doc: Mapping[str, Any], out_dir: str, tokens_dir: str,
+                 resume: bool = False) -> None:
+        import torch
+        from ..trainer import setup_distributed
+        from .checkpoint import load_lm_dir, read_lm_config
+        self.torch, self.out_dir = torch, out_dir
+        self.rank, self.world = setup_distributed()
+        state = os.path.join(out_dir, STATE_FILE)
+        self.resuming = resume and os.path.isfile(state)
+        if self.resuming:  # the run's model and vocabulary; the schedule may be changed
+            saved = read_lm_config(out_dir)
+            doc = dict(doc, model=saved["model"])
+        self.doc = {k: v for k, v in dict(doc).items() if k not in ("format", "version")}
+        self.cfg, self.tcfg, self.stages = parse_config(self.doc)
+        if self.tcfg.threads:
+            torch.set_num_threads(self.tcfg.threads)
+        self.train, header = load_token_corpus(tokens_dir, "train")
+        self.val = load_token_corpus(tokens_dir, "val")[0]
+        self.tokens_header = header
+        if not self.train:
+            raise InvalidInput(f"no training sequences in {tokens_dir}", "tokens")
+        torch.manual_seed(self.tcfg.seed)
+        if self.resuming:
+            self.model, self.vocab, _ = load_lm_dir(out_dir, train=True)
+        else:
+            self.vocab, self.model = self._new_model(header)
+        self.maker = ExampleMaker(self.vocab, int(header.get("downsample", 4)))
+        reader = None
+        if self.cfg.prompt_reader == "minilm":
+            from ..pretrained_text import shared_encoder
+            reader = shared_encoder()
+        self.batcher = Batcher(self.vocab, self.cfg, reader)
+        self.net = self.model
+        if self.world > 1:
+            self.net = torch.nn.parallel.DistributedDataParallel(self.model)
+        self.opt = torch.optim.AdamW(self.model.parameters(), lr=self.tcfg.lr,
+                                     weight_decay=self.tcfg.weight_decay)
+        self.step = 0
+        if self.resuming:
+            saved = torch.load(state, weights_only=True)
+            self.opt.load_state_dict(saved["opt"])
+            self.step = int(saved["step"])
+        os.makedirs(out_dir, exist_ok=True)
+        self._setup_logging()
+
+    def _new_model(self, header: Mapping[str, Any]):
+        from ..tokens import TokenLayout
+        from .model import build_model
+        from .vocab import build_vocab
+        layout = TokenLayout(int(header["hand_codes"]), int(header["object_codes"]))
+        vocab = build_vocab(vocabulary_texts(self.train), layout, self.cfg.text_vocab_size,
+                            self.cfg.pretrained or None)
+        return vocab, build_model(self.cfg, vocab)
+
+    def _setup_logging(self) -> None:
+        if self.rank != 0:
+            return
+        path = os.path.abspath(os.path.join(self.out_dir, "train.log"))
+        if not any(getattr(h, "baseFilename", "") == path for h in LOGGER.handlers):
+            handler = logging.FileHandler(path)
+            handler.setFormatter(logging.Formatter("%(asctime)s %(message)s"))
+            LOGGER.addHandler(handler)
+        LOGGER.setLevel(logging.INFO)
+
+    @property
+    def total_steps(self) -> int:
+        """Steps of every stage together."""
+        return sum(s.steps for s in self.stages)
+
+    def examples(self, stage: Stage, count: int, rng: np.random.Generator,
+                 seqs: Sequence[TokenizedSequence]) -> List[Example]:
+        """``count`` examples of ``stage``'s task mix."""
+        tasks = sorted(stage.tasks)
+        weights = np.asarray([float(stage.tasks[t]) for t in tasks])
+        picks = rng.choice(len(tasks), size=count, p=weights / weights.sum())
+        rows = rng.integers(0, len(seqs), size=count)
+        return [self.maker.make(tasks[k], seqs[int(r)], stage.max_steps, rng)
+                for k, r in zip(picks, rows)]
+
+    def train_step(self) -> Dict[str, float]:
+        """One optimisation step of the current stage."""
+        index, local = stage_at(self.stages, self.step)
+        stage = self.stages[index]
+        batch_size = stage.batch_size or self.tcfg.batch_size
+        rng = np.random.default_rng([self.tcfg.seed, self.step, self.rank])
+        per_rank = max(1, batch_size // self.world)
+        batch = self.batcher.batch(self.examples(stage, per_rank, rng, self.train))
+        lr = stage_lr(stage.lr or self.tcfg.lr, self.tcfg.warmup_steps, local, stage.steps)
+        for group in self.opt.param_groups:
+            group["lr"] = lr
+        self.net.train()
+        loss = self.net(**batch).loss
+        self.opt.zero_grad()
+        loss.backward()
+        self.torch.nn.utils.clip_grad_norm_(self.model.parameters(), self.tcfg.grad_clip)
+        self.opt.step()
+        self.step += 1
+        tokens = int((batch["labels"] >= 0).sum())
+        return dict(loss=float(loss.item()), lr=lr, stage=index, target_tokens=tokens)
+
+    def validate(self) -> Dict[str, float]:
+        """Loss and next-token accuracy per task on fixed val examples (teacher forcing)."""
+        torch = self.torch
+        seqs = self.val or self.train
+        stage = self.stages[stage_at(self.stages, self.step)[0]]
+        out: Dict[str, float] = {}
+        self.model.eval()
+        for task in sorted(set(stage.tasks) | {"t2hoi", "hoi2t"}):
+            rng = np.random.default_rng([self.tcfg.seed, 7, STAGE_TASKS.index(task)])
+            one = Stage("val", 1, stage.max_steps, {task: 1.0})
+            batch = self.batcher.batch(self.examples(one, self.tcfg.val_examples, rng, seqs))
+            with torch.no_grad():
+                res = self.model(**batch)
+            labels = batch["labels"]
+            valid = labels >= 0
+            acc = (res.logits.argmax(-1) == labels)[valid].float().mean()
+            out[f"val_{task}_loss"] = float(res.loss.item())
+            out[f"val_{task}_acc"] = float(acc.item())
+        return out
+
+    def save(self, status: str, metrics: Optional[Dict[str, float]] = None) -> None:
+        """Model directory + resume state (rank 0)."""
+        if self.rank != 0:
+            return
+        from .checkpoint import save_lm_dir
+        index, local = stage_at(self.stages, self.step)
+        meta = dict(step=self.step, total_steps=self.total_steps, status=status,
+                    stage=self.stages[index].name, stage_step=local,
+                    token_corpus=dict(corpus=self.tokens_header.get("corpus"),
+                                      seed=self.tokens_header.get("seed"),
+                                      tokenizer=self.tokens_header.get("tokenizer"),
+                                      train_sequences=len(self.train)), **(metrics or {}))
+        save_lm_dir(self.out_dir, self.model, self.vocab, self.cfg, dict(self.doc), meta)
+        tmp = os.path.join(self.out_dir, STATE_FILE + ".tmp")
+        self.torch.save(dict(opt=self.opt.state_dict(), step=self.step), tmp)
+        os.replace(tmp, os.path.join(self.out_dir, STATE_FILE))
+
+    def _log(self, record: Dict[str, Any]) -> None:
+        if self.rank != 0:
+            return
+        LOGGER.info(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
+                             for k, v in record.items()))
+        with open(os.path.join(self.out_dir, "metrics.jsonl"), "a", encoding="utf-8") as fh:
+            fh.write(json.dumps(record) + "\n")
+
+    def run(self, max_minutes: Optional[float] = None, progress: bool = True
+            ) -> Dict[str, Any]:
+        """Train every stage to its end (or until the time budget runs out)."""
+        from tqdm import tqdm
+        deadline = time.time() + 60 * max_minutes if max_minutes else None
+        total = self.total_steps
+        LOGGER.info("%s at step %d of %d", "resuming" if self.resuming else "starting",
+                    self.step, total)
+        bar = tqdm(total=total, initial=self.step, desc="lm", unit="step",
+                   disable=not progress or self.rank != 0, dynamic_ncols=True)
+        t0, status, metrics, tokens = time.time(), "complete", {}, 0
+        while self.step < total:
+            rec = self.train_step()
+            tokens += rec["target_tokens"]
+            bar.update(1)
+            bar.set_postfix(loss=f"{rec['loss']:.3f}", stage=rec["stage"])
+            if self.step % self.tcfg.log_every == 0:
+                self._log(dict(step=self.step, **rec,
+                               tokens_per_s=tokens / max(1e-6, time.time() - t0)))
+            if self.tcfg.val_every and self.step % self.tcfg.val_every == 0:
+                metrics = self.validate()
+                self._log(dict(step=self.step, **metrics))
+            if self.step % self.tcfg.ckpt_every == 0:
+                self.save("running", metrics)
+            if deadline and time.time() > deadline:
+                status = "paused"
+                break
+        bar.close()
+        self.save(status if self.step < total else "complete", metrics)
+        return dict(step=self.step, status=status, seconds=time.time() - t0, **metrics)
+
+
+def load_lm_config(path: str) -> Dict[str, Any]:
+    """Read a language-model YAML config (``base:`` merged underneath, like the tokenizer's)."""
+    from ..trainer import load_config
+    return copy.deepcopy(load_config(path))
+
+
+def train_lm(doc: Mapping[str, Any], out_dir: str, tokens_dir: str, resume: bool = False,
+             max_minutes: Optional[float] = None, progress: bool = True) -> Dict[str, Any]:
+    """Train (or resume) a language-model run on a token corpus."""
+    return LMTrainer(doc, out_dir, tokens_dir, resume).run(max_minutes, progress)

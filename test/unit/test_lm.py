@@ -1,0 +1,255 @@
+"""The language model: vocabulary, prompts, grammar, training, ONNX vs torch, runtime."""
+
+import os
+import re
+
+import numpy as np
+import pytest
+import yaml
+
+from hoigpt_ros.core.errors import InvalidInput
+from hoigpt_ros.models.lm import prompts
+from hoigpt_ros.models.lm.data import ExampleMaker, build_token_corpus, load_token_corpus
+from hoigpt_ros.models.lm.decode import sample_next
+from hoigpt_ros.models.lm.grammar import Grammar, hoi_span
+from hoigpt_ros.models.lm.train import load_lm_config, train_lm
+from hoigpt_ros.models.lm.vocab import HOIVocab, build_vocab
+from hoigpt_ros.models.tokens import TokenLayout
+
+pytestmark = [pytest.mark.unit, pytest.mark.usefixtures("one_thread")]
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+TOKENIZER = os.path.join(REPO, "models", "default", "tokenizer")
+TINY = os.path.join(REPO, "config", "lm", "tiny.yaml")
+
+
+@pytest.fixture(scope="module")
+def token_corpus(tmp_path_factory):
+    """Four procedural sequences, written as a corpus and tokenized with the default."""
+    from hoigpt_ros.data.corpus_io import write_corpus
+    from hoigpt_ros.data.procedural import generate_sequence
+    root = tmp_path_factory.mktemp("lm")
+    seqs = []
+    for i in range(4):
+        seq = generate_sequence(i)
+        seq.meta["split"] = "train" if i < 3 else "val"
+        seqs.append(seq)
+    write_corpus(seqs, str(root / "corpus"))
+    build_token_corpus(str(root / "corpus"), TOKENIZER, str(root / "tokens"), progress=False)
+    return str(root / "tokens")
+
+
+@pytest.fixture(scope="module")
+def tiny_lm(token_corpus, tmp_path_factory):
+    """A tiny trained LM beside a copy-free link to the default tokenizer, exported."""
+    from hoigpt_ros.models.lm.checkpoint import load_lm_dir
+    from hoigpt_ros.models.lm.export import export_lm
+    out = str(tmp_path_factory.mktemp("run") / "language_model")
+    train_lm(load_lm_config(TINY), out, token_corpus, progress=False)
+    export_lm(load_lm_dir(out)[0], out)
+    return out
+
+
+def _runtime(directory, backend):
+    from hoigpt_ros.models.lm.runtime import LanguageRuntime
+    return LanguageRuntime(directory, TOKENIZER, backend=backend)
+
+
+# ------------------------------------------------------------------ prompts
+def test_every_task_has_twenty_training_templates_and_disjoint_heldout_ones():
+    for task in prompts.TASKS:
+        train, held = prompts.templates(task), prompts.templates(task, heldout=True)
+        assert len(train) >= 20 and len(held) >= 5
+        assert not set(train) & set(held)
+
+
+def test_instruction_parts_join_to_the_prompt_with_its_duration():
+    parts = prompts.instruction("t2hoi", "Lift the mug with right hand.", 6.2)
+    assert parts == ("Lift the mug with right hand.", "It takes 6 seconds.")
+    parts = prompts.instruction("hoi2t", template=1)
+    assert prompts.prompt_text(parts) == prompts.templates("hoi2t")[1]
+
+
+def test_paraphrase_set_avoids_every_training_verb_form():
+    with open(os.path.join(REPO, "config", "lm", "paraphrases.yaml"), encoding="utf-8") as fh:
+        items = yaml.safe_load(fh)["items"]
+    assert len(items) >= 100
+    from hoigpt_ros.data.captions import verb_forms
+    from hoigpt_ros.data.procedural import VERBS
+    forms = {w for v in VERBS for form in verb_forms(v) for w in form.split()}
+    # particles, and "hand"/"handed" alone ("left-handed"); "hand(s/ed) over" is checked
+    forms -= {"over", "up", "down", "from", "with", "through", "off", "hand", "hands",
+              "handed", "handing"}
+    for item in items:
+        text = item["prompt"].lower()
+        words = set(re.findall(r"[a-z]+", text))
+        assert not words & forms, (item["prompt"], words & forms)
+        assert not re.search(r"hand(s|ed|ing)? (it )?over", text)
+        assert item["canonical"] and item["object"] and item["verbs"]
+        assert "left hand" not in item["prompt"].lower()
+        assert "right hand" not in item["prompt"].lower()
+
+
+# ------------------------------------------------------------------- vocab
+def test_sentencepiece_vocab_round_trip(tmp_path):
+    layout = TokenLayout(64, 32)
+    vocab = build_vocab(["Lift the mug with right hand.", "Place the box with left hand."]
+                        * 20, layout, 120)
+    ids = vocab.encode_text("Lift the BOX with left hand.")
+    assert all(vocab.is_text(i) for i in ids)
+    assert vocab.decode_text(ids) == "lift the box with left hand."
+    vocab.save(str(tmp_path))
+    again = HOIVocab.load(str(tmp_path))
+    assert again.size == vocab.size == vocab.text_size + layout.size + 16
+    assert again.layout.hoi_start == vocab.text_size + 96
+    assert again.encode_text("place the mug") == vocab.encode_text("place the mug")
+
+
+# ----------------------------------------------------------------- grammar
+def _vocab():
+    return build_vocab(["lift the mug with right hand"] * 10, TokenLayout(20, 10), 60)
+
+
+def test_random_logits_can_only_yield_decodable_hoi(rng):
+    vocab = _vocab()
+    for trial in range(200):
+        lo = int(rng.integers(1, 6))
+        hi = lo + int(rng.integers(0, 6))
+        objects = rng.integers(0, 10, hi) if trial % 4 == 0 else None
+        grammar = Grammar(vocab, "hoi", lo, hi, object_codes=objects)
+        out = []
+        while not grammar.is_complete(out):
+            out.append(sample_next(rng.normal(size=vocab.size) * 5, grammar.mask(out), rng,
+                                   float(rng.uniform(0.5, 2.0)), int(rng.integers(0, 5))))
+            assert len(out) <= 3 * hi + 3
+        streams = vocab.layout.unflatten(hoi_span(vocab, out))
+        assert lo <= len(streams["object"]) <= hi
+        if objects is not None:
+            assert np.array_equal(streams["object"], objects[:len(streams["object"])])
+        assert out[-1] == vocab.eos and out[0] == vocab.layout.hoi_start
+
+
+def test_random_logits_text_mode_yields_text_only(rng):
+    vocab = _vocab()
+    for _ in range(50):
+        grammar = Grammar(vocab, "text", max_text=12)
+        out = []
+        while not grammar.is_complete(out):
+            out.append(sample_next(rng.normal(size=vocab.size) * 5, grammar.mask(out), rng,
+                                   1.0))
+        assert len(out) <= 13 and all(vocab.is_text(t) for t in out)
+
+
+def test_grammar_rejects_bad_bounds():
+    with pytest.raises(InvalidInput):
+        Grammar(_vocab(), "hoi", 3, 2)
+    with pytest.raises(InvalidInput):
+        Grammar(_vocab(), "hoi", 1, 4, object_codes=[1, 2])
+
+
+# ---------------------------------------------------------------- examples
+def test_examples_of_every_task_have_the_paper_layout(token_corpus, rng):
+    seqs, header = load_token_corpus(token_corpus, "train")
+    vocab = build_vocab([c for s in seqs for c in s.captions], TokenLayout(
+        header["hand_codes"], header["object_codes"]), 200)
+    maker, lay = ExampleMaker(vocab), vocab.layout
+    for task in ("t2hoi", "hoi2t", "predict", "interpolate", "hands", "span"):
+        ex = maker.make(task, seqs[0], 24, rng)
+        assert ex.target[-1] == vocab.eos
+        if task == "interpolate":
+            masked = ex.hoi.count(lay.mask)
+            assert masked == len(ex.target) - 3  # <HOI> 3m ids </HOI> </s>
+        if task == "hands":
+            body = ex.hoi[1:-1]
+            assert all(t == lay.mask for k, t in enumerate(body) if k % 3 != 2)
+            assert ex.target[1:-2][2::3] == body[2::3]
+
+
+# -------------------------------------------------------- training, export
+def test_training_resumes_exactly(token_corpus, tmp_path):
+    import torch
+    from safetensors.torch import load_file
+    doc = load_lm_config(TINY)
+    doc["model"]["dropout"] = 0.0
+    train_lm(doc, str(tmp_path / "a"), token_corpus, progress=False)
+    short = dict(doc, stages=[dict(doc["stages"][0])])
+    train_lm(short, str(tmp_path / "b"), token_corpus, progress=False)
+    train_lm(doc, str(tmp_path / "b"), token_corpus, resume=True, progress=False)
+    a, b = (load_file(str(tmp_path / r / "model.safetensors")) for r in ("a", "b"))
+    assert all(torch.allclose(a[k], b[k], atol=1e-6) for k in a)
+
+
+def test_onnx_greedy_output_is_identical_to_torch_generate(tiny_lm):
+    from hoigpt_ros.models.lm.runtime import Sampling
+    onnx_rt, torch_rt = _runtime(tiny_lm, "onnx"), _runtime(tiny_lm, "torch")
+    assert (onnx_rt.backend, torch_rt.backend) == ("onnxruntime", "torch")
+    for text, steps in (("Lift the mug with right hand.", None), ("grab it gently", 20),
+                        ("Open the laptop with both hands, then close it.", 7)):
+        a = onnx_rt.text_to_codes(text, steps, 1, Sampling(0.0))[0]
+        b = torch_rt.text_to_codes(text, steps, 1, Sampling(0.0))[0]
+        assert np.array_equal(a, b)
+        if steps:
+            assert len(a) == steps
+        assert onnx_rt.codes_to_text(a) == torch_rt.codes_to_text(a)
+
+
+def test_runtime_generates_captions_and_completes(tiny_lm):
+    from hoigpt_ros.core import objects
+    rt = _runtime(tiny_lm, "onnx")
+    seqs = rt.generate("Raise the mug with your right hand.", objects.get_object("mug"),
+                       duration=2.0, num_samples=2)
+    assert [s.num_frames for s in seqs] == [60, 60]
+    assert isinstance(rt.caption(seqs[0]), str)
+    for mode in ("predict", "interpolate", "hands"):
+        done = rt.complete(seqs[0], mode)
+        assert done.num_frames == 60 and done.meta["completion"] == mode
+    from hoigpt_ros.models.lm.runtime import Sampling
+    codes = rt.sequence_codes(seqs[0])  # 15 steps: the given tokens are kept as they are
+    pred = rt.complete_codes(codes, "predict", Sampling(seed=1))
+    assert pred.shape == codes.shape and np.array_equal(pred[:3], codes[:3])
+    mid = rt.complete_codes(codes, "interpolate", Sampling(seed=1))
+    assert np.array_equal(mid[:4], codes[:4]) and np.array_equal(mid[-4:], codes[-4:])
+    hands = rt.complete_codes(codes, "hands", Sampling(seed=1))
+    assert np.array_equal(hands[:, 2], codes[:, 2])
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    (dict(text=""), "text"), (dict(text="x" * 5000), "text"), (dict(text=5), "text"),
+    (dict(duration=float("nan")), "duration"), (dict(duration=-1), "duration"),
+    (dict(duration=1e9), "duration"), (dict(num_samples=0), "num_samples"),
+    (dict(num_samples=2.5), "num_samples")])
+def test_bad_requests_name_the_field(tiny_lm, kwargs, field):
+    from hoigpt_ros.core import objects
+    rt = _runtime(tiny_lm, "onnx")
+    args = dict(text="Lift the mug.", duration=2.0, num_samples=1)
+    args.update(kwargs)
+    with pytest.raises(InvalidInput) as err:
+        rt.generate(args["text"], objects.get_object("mug"), args["duration"],
+                    args["num_samples"])
+    assert err.value.field == field
+
+
+def test_local_flan_t5_directory_is_loaded_and_resized(token_corpus, tmp_path):
+    """A tiny T5 + SentencePiece tokenizer written in the Hugging Face layout."""
+    from transformers import T5Config, T5ForConditionalGeneration, T5Tokenizer
+    from hoigpt_ros.models.lm.checkpoint import load_lm_dir
+    from hoigpt_ros.models.lm.vocab import train_sentencepiece
+    base = tmp_path / "flan"
+    base.mkdir()
+    proc = train_sentencepiece(["lift the mug with right hand", "place the box"] * 30, 80)
+    pieces = [(proc.id_to_piece(i), proc.get_score(i)) for i in range(proc.get_piece_size())]
+    T5Tokenizer(vocab=pieces, extra_ids=0).save_pretrained(str(base))
+    T5ForConditionalGeneration(T5Config(
+        vocab_size=proc.get_piece_size(), d_model=16, d_ff=32, d_kv=8, num_heads=2,
+        num_layers=1, decoder_start_token_id=0)).save_pretrained(str(base))
+    doc = load_lm_config(TINY)
+    doc["model"] = dict(doc["model"], pretrained=str(base))
+    out = tmp_path / "run"
+    train_lm(doc, str(out), token_corpus, progress=False)
+    model, vocab, _ = load_lm_dir(str(out))
+    assert vocab.kind == "hf" and vocab.text_size >= proc.get_piece_size()
+    assert model.t5.get_input_embeddings().weight.shape[0] == vocab.size
+    assert model.t5.config.d_model == 16
+    rt = _runtime(str(out), "torch")
+    from hoigpt_ros.models.lm.runtime import Sampling
+    assert rt.text_to_codes("lift the mug", 3, 1, Sampling(0.0))[0].shape == (3, 3)
