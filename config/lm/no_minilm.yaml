@@ -39,13 +39,13 @@ stages:
     tasks: {span: 0.5, t2hoi: 0.3, hoi2t: 0.2}
   # instruction tuning, short spans (single actions and short chains)
   - name: instruct_short
-    steps: 450
+    steps: 380
     max_steps: 32
     batch_size: 24
     tasks: {t2hoi: 0.45, hoi2t: 0.2, predict: 0.12, interpolate: 0.12, hands: 0.11}
   # instruction tuning, whole sequences up to 12.8 s (short-to-long curriculum)
   - name: instruct_long
-    steps: 200
+    steps: 100
     max_steps: 96
     batch_size: 8
     lr: 0.0005

@@ -1,8 +1,10 @@
 """``hoigpt demo``: the main job on the embedded default models, end to end.
 
-A procedural corpus sequence (or ``--seq``) -> tokenizer round trip (when
-``models/default/tokenizer`` exists) -> retargeting to a robot hand -> the MuJoCo
-gate -> the report printed, the trajectory saved, GIFs of the sequence and the replay.
+With a language model in the model directory: text -> HOI (``--text``, two samples,
+rendered side by side) and each sample captioned back. Then a procedural corpus
+sequence (or ``--seq``) -> tokenizer round trip (when ``models/default/tokenizer``
+exists) -> retargeting to a robot hand -> the MuJoCo gate -> the report printed, the
+trajectory saved, GIFs of the sequence and the replay.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from typing import Any, Optional
 from ..core.sequence import HOISequence
 
 EXIT_OK, EXIT_REFUSED = 0, 1
+DEFAULT_TEXT = "Pick the mug up with your right hand, then put it back down."
 
 
 def register(subparsers: Any) -> None:
@@ -29,6 +32,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--out", default="demo_out", help="output folder (default ./demo_out)")
     p.add_argument("--model", default=None, help="model directory (default: embedded)")
     p.add_argument("--no-render", action="store_true", help="skip the GIFs")
+    p.add_argument("--text", default=DEFAULT_TEXT, help="prompt of the text-to-HOI step")
+    p.add_argument("--object", default="mug", help="object of the text-to-HOI step")
+    p.add_argument("--duration", type=float, default=6.0,
+                   help="seconds of the text-to-HOI step (default 6)")
     p.set_defaults(func=run_demo)
 
 
@@ -74,12 +81,33 @@ def _tokenizer_round_trip(seq: HOISequence, model_dir: str, out: str) -> Optiona
     return recon.save(os.path.join(out, "reconstruction.npz"))
 
 
+def _text_to_hoi(runtime: Any, args: Any) -> None:
+    if not runtime.has_language_model:
+        print(f"   no language model in {runtime.model_dir}: skipped")
+        return
+    seqs = runtime.generate(args.text, object_id=args.object, duration=args.duration,
+                            num_samples=2, seed=0)
+    for k, seq in enumerate(seqs):
+        path = seq.save(os.path.join(args.out, f"generated_{k}.npz"))
+        print(f"   sample {k}: {seq.num_frames} frames -> {path}; captioned back: "
+              f"\"{runtime.caption(seq)}\"")
+    if not args.no_render:
+        from ..viz.render import render_to_file
+        gif = os.path.join(args.out, "generated.gif")
+        render_to_file(seqs[0], gif, other=seqs[1], fps=15, width=640, height=360,
+                       progress=False)
+        print(f"   both samples side by side -> {gif}")
+
+
 def run_demo(args: Any) -> int:
     """Run the demo; exit 0 when the plan was released, 1 when the gate refused it."""
     from ..runtime.facade import Runtime
 
     os.makedirs(args.out, exist_ok=True)
     runtime = Runtime(args.model)
+    t = _step(f"text -> HOI: \"{args.text}\" ({args.object}, {args.duration:g} s)")
+    _text_to_hoi(runtime, args)
+    _done(t)
     t = _step("HOI sequence")
     seq = _sequence(args)
     path = seq.save(os.path.join(args.out, "sequence.npz"))

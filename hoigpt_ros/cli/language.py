@@ -36,7 +36,7 @@ def _object_spec(args: argparse.Namespace):
     if not os.path.isfile(mesh):
         raise InvalidInput(f"no such file: {mesh}", "object_mesh")
     return dict(kind="mesh", path=os.path.abspath(mesh), scale=float(args.object_scale),
-                id=os.path.splitext(os.path.basename(mesh))[0])
+                object_id=os.path.splitext(os.path.basename(mesh))[0])
 
 
 def _out_paths(out: str, count: int) -> List[str]:
@@ -161,7 +161,8 @@ def _train(args: argparse.Namespace) -> int:
             print(f"tokenizing {tokens} with {tokenizer} -> {token_dir}")
             build_token_corpus(tokens, tokenizer, token_dir, progress=not args.no_progress)
         tokens = token_dir
-    summary = train_lm(doc, out, tokens, args.resume, args.max_minutes, not args.no_progress)
+    summary = train_lm(doc, out, tokens, args.resume, args.max_minutes, not args.no_progress,
+                       args.stop_at)
     print(f"{summary['status']} at step {summary['step']} after {summary['seconds']:.0f} s "
           f"-> {out}")
     if summary["status"] == "complete" and not args.no_export:
@@ -178,6 +179,84 @@ def _export(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---------------------------------------------------------------- evaluation
+def _paraphrases(path: str) -> List[dict]:
+    import yaml
+    from ..resources import share_path
+    path = path or str(share_path("config", "lm", "paraphrases.yaml"))
+    if not os.path.isfile(path):
+        raise InvalidInput(f"no such file: {path}", "paraphrases")
+    with open(path, encoding="utf-8") as fh:
+        items = (yaml.safe_load(fh) or {}).get("items")
+    if not isinstance(items, list) or not items:
+        raise InvalidInput(f"{path} holds no items", "paraphrases")
+    return items
+
+
+def _eval_prompts(args: argparse.Namespace) -> int:
+    from ..models.lm.checkpoint import load_lm_dir
+    from ..models.lm.data import load_token_corpus
+    from ..models.lm.model import LMConfig
+    from ..models.lm.probe import prompt_likelihood
+    items = _paraphrases(args.paraphrases)
+    print(f"teacher-forced t2hoi target NLL per id (accuracy) on {args.split}; "
+          f"paraphrases matched to {args.match_split} sequences")
+    header = f"{'model':<28}" + "".join(f"{n:>24}" for n in (
+        "training template", "held-out template", "its canonical caption", "paraphrase"))
+    print(header)
+    for model_dir in args.models:
+        model, vocab, doc = load_lm_dir(model_dir)
+        cfg = LMConfig.from_dict(doc["model"])
+        seqs = load_token_corpus(args.tokens, args.split)[0]
+        match = load_token_corpus(args.tokens, args.match_split)[0]
+        res = prompt_likelihood(model, vocab, cfg, seqs, [], limit=args.limit)
+        res.update(prompt_likelihood(model, vocab, cfg, match, items, limit=0))
+        columns = ("training template", "held-out template", "its canonical caption",
+                   "paraphrase")
+        cells = "".join(f"{res[n]['nll']:>16.3f} ({res[n]['acc']:.3f})" if n in res
+                        else f"{'-':>24}" for n in columns)
+        step = (doc.get("meta") or {}).get("step", "?")
+        print(f"{os.path.basename(os.path.normpath(model_dir)) + f' @{step}':<28}{cells}")
+    return 0
+
+
+def _eval_paraphrases(args: argparse.Namespace) -> int:
+    import json
+    from ..models.lm.probe import paraphrase_content
+    rt = _runtime(args)
+    res = paraphrase_content(rt.language(), _paraphrases(args.paraphrases), args.seed,
+                             args.limit, not args.quiet)
+    print(f"paraphrase prompts whose generated motion does what they say: {res['passed']} / "
+          f"{res['count']} ({100 * res['rate']:.1f}%); right hands touching: "
+          f"{100 * res['hands_rate']:.1f}%")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(res, fh, indent=1)
+    return 0
+
+
+def _register_eval(subparsers: Any) -> None:
+    ev = group(subparsers, "eval", "evaluate models")
+    p = ev.add_parser("lm-prompts", help="teacher-forced likelihood of the motion under "
+                      "training / held-out / paraphrased wording, per model")
+    p.add_argument("--models", nargs="+", required=True, help="language-model directories")
+    p.add_argument("--tokens", required=True, help="token corpus (hoigpt train lm makes one)")
+    p.add_argument("--split", default="test")
+    p.add_argument("--match-split", default="train",
+                   help="split whose sequences the paraphrases' labels are matched to")
+    p.add_argument("--paraphrases", default="", help="paraphrase YAML "
+                   "(default config/lm/paraphrases.yaml)")
+    p.add_argument("--limit", type=int, default=128, help="sequences of --split")
+    p.set_defaults(func=_eval_prompts)
+    p = ev.add_parser("paraphrases", help="generate every paraphrase prompt and judge the "
+                      "motion without the language model (hands touching, verb checks)")
+    p.add_argument("--paraphrases", default="", help="paraphrase YAML")
+    p.add_argument("--limit", type=int, default=None, help="first N prompts only")
+    p.add_argument("--json", default=None, help="write every prompt's verdict here")
+    _common(p)
+    p.set_defaults(func=_eval_paraphrases)
+
+
 def _register_train(subparsers: Any) -> None:
     p = group(subparsers, "train", "train a model").add_parser(
         "lm", help="train the language model (its config's stages in order)")
@@ -189,6 +268,7 @@ def _register_train(subparsers: Any) -> None:
     p.add_argument("--out", help="run directory (default runs/lm/<config name>)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument("--max-minutes", type=float, help="stop (resumably) after this long")
+    p.add_argument("--stop-at", type=int, help="stop (resumably) at this global step")
     p.add_argument("--no-export", action="store_true", help="skip the ONNX export at the end")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_train)
@@ -202,6 +282,7 @@ def register(subparsers: Any) -> None:
     """Add the language-model subcommands."""
     _register_use(subparsers)
     _register_train(subparsers)
+    _register_eval(subparsers)
 
 
 def register_bench(bench_subparsers: Any) -> None:

@@ -5,7 +5,7 @@
   ``torchrun --nproc_per_node=N -m hoigpt_ros ...``)
 * ``hoigpt tokenize SEQ.npz --model DIR --out tokens.json``
 * ``hoigpt detokenize tokens.json --model DIR --object-from SEQ.npz --out recon.npz``
-* ``hoigpt eval tokenizer --runs R1 R2 ... --data CORPUS --split test``
+* ``hoigpt eval tokenizer --runs R1 R2 ... --data CORPUS --split test [--evaluator DIR]``
 * ``hoigpt export tokenizer --model DIR`` (ONNX graphs next to the weights)
 * ``hoigpt bench tokenizer [--model DIR]``
 
@@ -196,13 +196,39 @@ def _eval(args: argparse.Namespace) -> int:
         sequences = synthetic_sequences(8, 128, 200000, args.split)
     if args.max_sequences:
         sequences = sequences[:args.max_sequences]
-    rows = evaluate_runs(args.runs, sequences, args.iv_stride, refine=args.refine)
+    evaluator, hashes = _table3_evaluator(args)
+    rows = evaluate_runs(args.runs, sequences, args.iv_stride, refine=args.refine,
+                         evaluator=evaluator, repeats=args.repeats)
     print(f"split {args.split}: {len(sequences)} sequences "
           f"({args.data or 'synthetic'})")
     print(format_table(rows))
+    if evaluator is None:
+        print("(no evaluator: FID / Diversity left out; train one with `hoigpt train "
+              "evaluator` or pass --evaluator DIR)")
+    from ..models.eval_suite import directory_hashes, sha256_file
+    if args.data:
+        hashes["corpus_manifest"] = sha256_file(os.path.join(args.data, "manifest.json"))
+    hashes.update({f"run {r}": directory_hashes(r) for r in args.runs})
     if args.json:
-        _write_json(args.json, dict(split=args.split, rows=rows))
+        _write_json(args.json, dict(split=args.split, rows=rows, hashes=hashes))
+    if args.markdown or args.plot:
+        from ..models.eval_report import write_outputs
+        from ..models.evaluate import tokenizer_result
+        result = tokenizer_result(rows, [f"split {args.split}: {len(sequences)} sequences"])
+        result["hashes"] = hashes
+        write_outputs(result, markdown_path=args.markdown, plot_path=args.plot)
     return 0
+
+
+def _table3_evaluator(args: argparse.Namespace):
+    """Load --evaluator, else the default one if trained; returns (evaluator, its hashes)."""
+    from ..models.eval_suite import EVALUATOR_FILES, directory_hashes, load_evaluator_dir
+    from ..models.evaluator import default_evaluator_dir
+    directory = args.evaluator or default_evaluator_dir()
+    if not args.evaluator and not os.path.isfile(os.path.join(directory, "model.safetensors")):
+        return None, {}
+    return load_evaluator_dir(directory), dict(evaluator=directory_hashes(directory,
+                                                                          EVALUATOR_FILES))
 
 
 def _export(args: argparse.Namespace) -> int:
@@ -222,6 +248,11 @@ def _register_eval_export(subparsers: Any) -> None:
     p.add_argument("--iv-stride", type=int, default=10,
                    help="interpenetration volume on every N-th frame")
     p.add_argument("--json", help="also write the rows as JSON")
+    p.add_argument("--markdown", help="also write the table as markdown")
+    p.add_argument("--plot", help="also write a PNG bar chart")
+    p.add_argument("--evaluator", help="evaluator directory for the FID / Diversity columns "
+                   "(default models/default/evaluator when trained)")
+    p.add_argument("--repeats", type=int, default=20, help="Diversity draws averaged")
     p.add_argument("--refine", default="model", choices=(*REFINE_FLAGS, "both"),
                    help="contact refinement after decoding (both: a row each)")
     p.set_defaults(func=_eval)

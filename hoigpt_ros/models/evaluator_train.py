@@ -25,6 +25,7 @@ from ..core.sequence import HOISequence
 from .evaluator import (EvaluatorConfig, HOIEvaluator, MotionStats, build_modules,
                         build_vocab, object_extents, pad_batch, save_evaluator)
 from .metrics import r_precision
+from .runlog import log_to_run
 
 LOGGER = logging.getLogger("hoigpt.evaluator")
 STATE_FILE = "train_state.pt"
@@ -295,20 +296,9 @@ def train_evaluator(doc: Mapping[str, Any], out_dir: str, data_dir: str, resume:
     from .trainer import describe_corpus, load_sequences
     train = load_sequences({}, data_dir, "train")
     val = load_sequences({}, data_dir, "val")
-    _file_logging(out_dir)
+    log_to_run(LOGGER, out_dir)
     trainer = EvaluatorTrainer(doc, out_dir, train, val, resume, describe_corpus(data_dir))
     return trainer.run(max_minutes, progress)
-
-
-def _file_logging(out_dir: str) -> None:
-    os.makedirs(out_dir, exist_ok=True)
-    path = os.path.join(out_dir, "train.log")
-    if not any(getattr(h, "baseFilename", "") == os.path.abspath(path)
-               for h in LOGGER.handlers):
-        handler = logging.FileHandler(path)
-        handler.setFormatter(logging.Formatter("%(asctime)s %(message)s"))
-        LOGGER.addHandler(handler)
-    LOGGER.setLevel(logging.INFO)
 
 
 def list_configs() -> List[str]:

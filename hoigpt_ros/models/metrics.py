@@ -13,7 +13,7 @@ HOIGPT) so that the figures read the same way:
 * **ADE / FDE**: mean / final-frame distance of the hands' 21 keypoints (both hands,
   cm) over the frames a completion predicted.
 
-No torch here: everything is numpy (and scipy's matrix square root).
+No torch here: everything is numpy.
 """
 
 from __future__ import annotations
@@ -38,19 +38,23 @@ def _check_set(x: np.ndarray, field: str, min_rows: int = 2) -> np.ndarray:
 
 
 def frechet_distance(a: np.ndarray, b: np.ndarray) -> float:
-    """FID between embedding sets ``a`` (N, D) and ``b`` (M, D)."""
-    from scipy import linalg
+    """FID between embedding sets ``a`` (N, D) and ``b`` (M, D).
+
+    ``tr sqrt(S1 S2)`` is computed as ``tr sqrt(S1^1/2 S2 S1^1/2)`` (the same value for
+    covariance matrices) from symmetric eigendecompositions: real by construction, no
+    regularisation of a singular product (N < D), and ~3x faster than ``scipy.linalg.sqrtm``.
+    """
     a, b = _check_set(a, "a"), _check_set(b, "b")
     if a.shape[1] != b.shape[1]:
         raise InvalidInput(f"dimensions differ: {a.shape[1]} vs {b.shape[1]}", "b")
     mu1, mu2 = a.mean(0), b.mean(0)
     s1, s2 = np.cov(a, rowvar=False), np.cov(b, rowvar=False)
-    covmean, _ = linalg.sqrtm(s1.dot(s2), disp=False)
-    if not np.all(np.isfinite(covmean)):  # near-singular: regularise as the lineage does
-        eye = np.eye(len(s1)) * 1e-6
-        covmean = linalg.sqrtm((s1 + eye).dot(s2 + eye))
-    covmean = np.real(covmean)
-    value = float(np.sum((mu1 - mu2) ** 2) + np.trace(s1) + np.trace(s2) - 2 * np.trace(covmean))
+    w, v = np.linalg.eigh(s1)
+    root = (v * np.sqrt(np.clip(w, 0.0, None))) @ v.T
+    inner = root @ s2 @ root
+    trace_covmean = float(np.sqrt(np.clip(np.linalg.eigvalsh(0.5 * (inner + inner.T)), 0.0,
+                                          None)).sum())
+    value = float(np.sum((mu1 - mu2) ** 2) + np.trace(s1) + np.trace(s2) - 2 * trace_covmean)
     return max(value, 0.0)
 
 

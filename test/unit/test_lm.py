@@ -253,3 +253,27 @@ def test_local_flan_t5_directory_is_loaded_and_resized(token_corpus, tmp_path):
     rt = _runtime(str(out), "torch")
     from hoigpt_ros.models.lm.runtime import Sampling
     assert rt.text_to_codes("lift the mug", 3, 1, Sampling(0.0))[0].shape == (3, 3)
+
+
+# ------------------------------------------------------------------ probes
+def test_motion_content_judges_corpus_motion_and_catches_a_frozen_object():
+    from hoigpt_ros.data.procedural import generate_sequence
+    from hoigpt_ros.models.evaluate import object_model
+    from hoigpt_ros.models.lm.probe import motion_content
+    moving = {"move", "lift", "place", "hand over", "rotate"}
+    judged = 0
+    for i in range(2, 30):
+        seq = generate_sequence(i)
+        segs = seq.meta["segments"]
+        verbs, hands = [s["verb"] for s in segs], [s["hands"] for s in segs]
+        if not moving & set(verbs):
+            continue
+        obj = object_model(seq)
+        assert motion_content(seq, obj, verbs, hands)["passed"], (i, verbs)
+        frozen = seq.copy()
+        frozen.object[:] = seq.object[:1]
+        assert not motion_content(frozen, obj, verbs, hands)["passed"], (i, verbs)
+        judged += 1
+        if judged == 4:
+            break
+    assert judged == 4

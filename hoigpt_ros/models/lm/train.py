@@ -31,6 +31,7 @@ from ...core.config import section_from_mapping
 from ...core.errors import InvalidInput
 from .data import Example, ExampleMaker, TokenizedSequence, load_token_corpus, vocabulary_texts
 from .model import LMConfig, pad_rows
+from ..runlog import log_to_run
 from .prompts import TASKS
 
 LOGGER = logging.getLogger("hoigpt.lm")
@@ -215,14 +216,8 @@ class LMTrainer:
         return vocab, build_model(self.cfg, vocab)
 
     def _setup_logging(self) -> None:
-        if self.rank != 0:
-            return
-        path = os.path.abspath(os.path.join(self.out_dir, "train.log"))
-        if not any(getattr(h, "baseFilename", "") == path for h in LOGGER.handlers):
-            handler = logging.FileHandler(path)
-            handler.setFormatter(logging.Formatter("%(asctime)s %(message)s"))
-            LOGGER.addHandler(handler)
-        LOGGER.setLevel(logging.INFO)
+        if self.rank == 0:
+            log_to_run(LOGGER, self.out_dir)
 
     @property
     def total_steps(self) -> int:
@@ -305,12 +300,12 @@ class LMTrainer:
         with open(os.path.join(self.out_dir, "metrics.jsonl"), "a", encoding="utf-8") as fh:
             fh.write(json.dumps(record) + "\n")
 
-    def run(self, max_minutes: Optional[float] = None, progress: bool = True
-            ) -> Dict[str, Any]:
-        """Train every stage to its end (or until the time budget runs out)."""
+    def run(self, max_minutes: Optional[float] = None, progress: bool = True,
+            stop_at: Optional[int] = None) -> Dict[str, Any]:
+        """Train every stage to its end (or the time budget, or global step ``stop_at``)."""
         from tqdm import tqdm
         deadline = time.time() + 60 * max_minutes if max_minutes else None
-        total = self.total_steps
+        total = min(self.total_steps, stop_at or self.total_steps)
         LOGGER.info("%s at step %d of %d", "resuming" if self.resuming else "starting",
                     self.step, total)
         bar = tqdm(total=total, initial=self.step, desc="lm", unit="step",
@@ -333,7 +328,8 @@ class LMTrainer:
                 status = "paused"
                 break
         bar.close()
-        self.save(status if self.step < total else "complete", metrics)
+        status = "complete" if self.step >= self.total_steps else "paused"
+        self.save(status, metrics)
         return dict(step=self.step, status=status, seconds=time.time() - t0, **metrics)
 
 
@@ -344,6 +340,7 @@ def load_lm_config(path: str) -> Dict[str, Any]:
 
 
 def train_lm(doc: Mapping[str, Any], out_dir: str, tokens_dir: str, resume: bool = False,
-             max_minutes: Optional[float] = None, progress: bool = True) -> Dict[str, Any]:
+             max_minutes: Optional[float] = None, progress: bool = True,
+             stop_at: Optional[int] = None) -> Dict[str, Any]:
     """Train (or resume) a language-model run on a token corpus."""
-    return LMTrainer(doc, out_dir, tokens_dir, resume).run(max_minutes, progress)
+    return LMTrainer(doc, out_dir, tokens_dir, resume).run(max_minutes, progress, stop_at)
