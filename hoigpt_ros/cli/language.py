@@ -201,9 +201,9 @@ def _eval_prompts(args: argparse.Namespace) -> int:
     items = _paraphrases(args.paraphrases)
     print(f"teacher-forced t2hoi target NLL per id (accuracy) on {args.split}; "
           f"paraphrases matched to {args.match_split} sequences")
-    header = f"{'model':<28}" + "".join(f"{n:>24}" for n in (
-        "training template", "held-out template", "its canonical caption", "paraphrase"))
-    print(header)
+    columns = ("training template", "held-out template", "another sequence's caption",
+               "its canonical caption", "paraphrase")
+    print(f"{'model':<28}" + "".join(f"{n:>28}" for n in columns))
     for model_dir in args.models:
         model, vocab, doc = load_lm_dir(model_dir)
         cfg = LMConfig.from_dict(doc["model"])
@@ -211,10 +211,8 @@ def _eval_prompts(args: argparse.Namespace) -> int:
         match = load_token_corpus(args.tokens, args.match_split)[0]
         res = prompt_likelihood(model, vocab, cfg, seqs, [], limit=args.limit)
         res.update(prompt_likelihood(model, vocab, cfg, match, items, limit=0))
-        columns = ("training template", "held-out template", "its canonical caption",
-                   "paraphrase")
-        cells = "".join(f"{res[n]['nll']:>16.3f} ({res[n]['acc']:.3f})" if n in res
-                        else f"{'-':>24}" for n in columns)
+        cells = "".join(f"{res[n]['nll']:>20.3f} ({res[n]['acc']:.3f})" if n in res
+                        else f"{'-':>28}" for n in columns)
         step = (doc.get("meta") or {}).get("step", "?")
         print(f"{os.path.basename(os.path.normpath(model_dir)) + f' @{step}':<28}{cells}")
     return 0

@@ -14,6 +14,8 @@ MODEL_ERROR = 4
 VERIFICATION_FAILED = 5
 CANCELED = 6
 TIMEOUT = 7
+QUEUE_FULL = 8  # a goal rejected because the plan node's queue is full (retry later)
+UNAVAILABLE = 9  # a goal rejected because the node is shutting down or not ready
 INTERNAL_ERROR = 99
 
 ERROR_NAMES = {
@@ -25,6 +27,8 @@ ERROR_NAMES = {
     VERIFICATION_FAILED: "VERIFICATION_FAILED",
     CANCELED: "CANCELED",
     TIMEOUT: "TIMEOUT",
+    QUEUE_FULL: "QUEUE_FULL",
+    UNAVAILABLE: "UNAVAILABLE",
     INTERNAL_ERROR: "INTERNAL_ERROR",
 }
 
@@ -44,3 +48,17 @@ class InvalidInput(HOIError):
 
     def __init__(self, message: str, field: str = "") -> None:
         super().__init__(message, field, INVALID_INPUT)
+
+
+class Canceled(Exception):
+    """Raised by a cancel check to stop work in progress (not an :class:`HOIError`).
+
+    It deliberately does not derive from ``HOIError`` / ``ValueError``, so code that turns
+    input errors into results cannot swallow it.
+    """
+
+    code = CANCELED
+
+    def __init__(self, message: str = "canceled") -> None:
+        self.message = message
+        super().__init__(message)

@@ -22,7 +22,7 @@ import numpy as np
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Pose
 
-from hoigpt_msgs.msg import HandPose, HOIFrame, HOISequence as HOISequenceMsg, ObjectPose
+from hoigpt_msgs.msg import HandPose, HOIFrame, HOISequence as HOISequenceMsg
 
 from ..core import rotations as rot
 from ..core.errors import InvalidInput
@@ -92,6 +92,35 @@ def msg_to_hand(msg: HandPose, field: str) -> tuple:
 
 
 # ------------------------------------------------------------------- sequences
+def _pose_rows(pose: Pose) -> tuple:
+    p, o = pose.position, pose.orientation
+    return (p.x, p.y, p.z, o.x, o.y, o.z, o.w)
+
+
+def _hand_msgs(feat: np.ndarray, side: str, contact: np.ndarray, scale: float,
+               shape: np.ndarray) -> list:
+    """All frames of one hand (T, 99) as ``HandPose`` messages (batched rotations)."""
+    trans, rotmats = split_hand_feature(np.asarray(feat, dtype=np.float64))
+    quats = rot.matrix_to_quaternion(rotmats[:, 0])
+    fingers = rot.matrix_to_axis_angle(rotmats[:, 1:]).reshape(-1, 45).astype(np.float32)
+    shape32 = np.asarray(shape, dtype=np.float32).reshape(10)
+    out = []
+    for t in range(feat.shape[0]):
+        msg = HandPose(side=SIDES[side], present=True, scale=float(scale),
+                       in_contact=bool(contact[t]))
+        _fill_pose(msg.wrist, trans[t], quats[t])
+        msg.finger_axis_angle = fingers[t]
+        msg.shape = shape32.copy()
+        out.append(msg)
+    return out
+
+
+def _fill_pose(pose: Pose, position: np.ndarray, quat: np.ndarray) -> None:
+    pose.position.x, pose.position.y, pose.position.z = position.tolist()
+    o = pose.orientation
+    o.x, o.y, o.z, o.w = quat.tolist()
+
+
 def sequence_to_msg(seq: HOISequence, stamp=None, frame_id: str = "world") -> HOISequenceMsg:
     """Convert a core :class:`HOISequence` to ``hoigpt_msgs/HOISequence``."""
     seq.validate()
@@ -103,45 +132,109 @@ def sequence_to_msg(seq: HOISequence, stamp=None, frame_id: str = "world") -> HO
     spec = seq.meta.get("object_spec")
     msg.object_spec_json = json.dumps(spec) if spec is not None else ""
     o_trans, o_rot, o_art = split_object_feature(seq.object.astype(np.float64))
+    o_quat = rot.matrix_to_quaternion(o_rot)
+    lefts = _hand_msgs(seq.left, "left", seq.contact[:, 0], seq.hand_scale[0],
+                       seq.hand_shape[0])
+    rights = _hand_msgs(seq.right, "right", seq.contact[:, 1], seq.hand_scale[1],
+                        seq.hand_shape[1])
     frames = []
     for t in range(seq.num_frames):
-        frame = HOIFrame(time_from_start=seconds_to_duration(seq.time[t]))
-        frame.left = hand_to_msg(seq.left[t], "left", seq.contact[t, 0], seq.hand_scale[0],
-                                 seq.hand_shape[0])
-        frame.right = hand_to_msg(seq.right[t], "right", seq.contact[t, 1], seq.hand_scale[1],
-                                  seq.hand_shape[1])
-        frame.object = ObjectPose(pose=pose_to_msg(o_trans[t], o_rot[t]),
-                                  articulation=float(o_art[t]))
+        frame = HOIFrame(time_from_start=seconds_to_duration(seq.time[t]), left=lefts[t],
+                         right=rights[t])
+        _fill_pose(frame.object.pose, o_trans[t], o_quat[t])
+        frame.object.articulation = float(o_art[t])
         frames.append(frame)
     msg.frames = frames
     return msg
+
+
+def _first_bad(mask: np.ndarray) -> int:
+    return int(np.flatnonzero(mask)[0])
+
+
+def _checked_poses(rows: np.ndarray, where: list) -> tuple:
+    """(T, 7) ``[x y z qx qy qz qw]`` rows -> positions, rotation matrices; errors name a frame."""
+    bad = ~np.all(np.isfinite(rows), axis=1)
+    if bad.any():
+        raise InvalidInput("non-finite pose", where[_first_bad(bad)])
+    norms = np.linalg.norm(rows[:, 3:], axis=1)
+    bad = np.abs(norms - 1.0) > 1e-3
+    if bad.any():
+        i = _first_bad(bad)
+        raise InvalidInput(f"orientation must be a unit quaternion, norm is {norms[i]:.4f}",
+                           where[i])
+    return rows[:, :3], rot.quaternion_to_matrix(rows[:, 3:])
+
+
+def _hand_arrays(hands: list, field: str, side: str) -> tuple:
+    """One side of every frame -> (T, 99) features, contact, absent (batched)."""
+    n = len(hands)
+    poses = np.array([_pose_rows(h.wrist) for h in hands], dtype=np.float64).reshape(n, 7)
+    position, wrist_rot = _checked_poses(poses, [f"{field}.frames[{i}].{side}.wrist"
+                                                 for i in range(n)])
+    try:
+        fingers = np.array([np.asarray(h.finger_axis_angle, dtype=np.float64)
+                            for h in hands])
+    except ValueError:  # rows of different lengths
+        fingers = np.zeros((n, 0))
+    if fingers.shape != (n, 45):
+        lengths = [len(h.finger_axis_angle) for h in hands]
+        i = next((k for k, size in enumerate(lengths) if size != 45), 0)
+        raise InvalidInput("must hold 45 finite numbers",
+                           f"{field}.frames[{i}].{side}.finger_axis_angle")
+    bad = ~np.all(np.isfinite(fingers), axis=1)
+    if bad.any():
+        raise InvalidInput("must hold 45 finite numbers",
+                           f"{field}.frames[{_first_bad(bad)}].{side}.finger_axis_angle")
+    rotmats = np.concatenate([wrist_rot[:, None],
+                              rot.axis_angle_to_matrix(fingers.reshape(n, 15, 3))], axis=1)
+    feat = np.concatenate([position, rot.matrix_to_rotation_6d(rotmats).reshape(
+        n, NUM_JOINTS * 6)], axis=1)
+    contact = np.array([bool(h.in_contact) for h in hands], dtype=bool)
+    absent = np.array([not h.present for h in hands], dtype=bool)
+    _check_scale_and_shape(hands, field, side)
+    return feat, contact, absent
+
+
+def _check_scale_and_shape(hands: list, field: str, side: str) -> None:
+    """One hand size per sequence: every frame's scale is finite and 0 or the first's."""
+    scales = np.array([h.scale for h in hands], dtype=np.float64)
+    first = scales[0] or 1.0
+    bad = ~np.isfinite(scales) | ((scales != 0) & (np.abs(scales - first) > 1e-6 * first))
+    if bad.any():
+        i = _first_bad(bad)
+        raise InvalidInput(f"must be finite and the same in every frame (0 = as frame 0), "
+                           f"got {scales[i]:g}", f"{field}.frames[{i}].{side}.scale")
+    shapes = np.array([np.asarray(h.shape, dtype=np.float64) for h in hands])
+    bad = ~np.all(np.isfinite(shapes.reshape(len(hands), -1)), axis=1)
+    if bad.any():
+        raise InvalidInput("must hold finite numbers",
+                           f"{field}.frames[{_first_bad(bad)}].{side}.shape")
 
 
 def msg_to_sequence(msg: HOISequenceMsg, field: str = "sequence") -> HOISequence:
     """``hoigpt_msgs/HOISequence`` to a validated core :class:`HOISequence`.
 
     Raises :class:`InvalidInput` naming the offending field, e.g. ``sequence.frames[3].left``.
+    All frames are converted at once (numpy), so a long sequence costs little more than
+    reading its fields.
     """
     if not msg.frames:
         raise InvalidInput("has no frames", f"{field}.frames")
     if not np.isfinite(msg.fps) or msg.fps <= 0:
         raise InvalidInput(f"must be > 0, got {msg.fps}", f"{field}.fps")
-    n = len(msg.frames)
-    left, right = np.zeros((n, 99)), np.zeros((n, 99))
-    obj_t, obj_r, obj_a = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros(n)
-    contact, time = np.zeros((n, 2), dtype=bool), np.zeros(n)
-    absent = np.zeros((n, 2), dtype=bool)
-    for i, frame in enumerate(msg.frames):
-        where = f"{field}.frames[{i}]"
-        for k, (hand, out) in enumerate(((frame.left, left), (frame.right, right))):
-            side = ("left", "right")[k]
-            feat, contact[i, k], scale, shape, present = msg_to_hand(hand, f"{where}.{side}")
-            out[i] = feat
-            absent[i, k] = not present
-        obj_t[i], obj_r[i] = msg_to_pose(frame.object.pose, f"{where}.object.pose")
-        obj_a[i] = frame.object.articulation
-        time[i] = duration_to_seconds(frame.time_from_start)
-    first = msg.frames[0]
+    frames = list(msg.frames)
+    n = len(frames)
+    left, l_contact, l_absent = _hand_arrays([f.left for f in frames], field, "left")
+    right, r_contact, r_absent = _hand_arrays([f.right for f in frames], field, "right")
+    obj_rows = np.array([_pose_rows(f.object.pose) for f in frames], dtype=np.float64)
+    obj_t, obj_r = _checked_poses(obj_rows.reshape(n, 7), [
+        f"{field}.frames[{i}].object.pose" for i in range(n)])
+    obj_a = np.array([f.object.articulation for f in frames], dtype=np.float64)
+    time = np.array([duration_to_seconds(f.time_from_start) for f in frames])
+    contact = np.stack([l_contact, r_contact], axis=1)
+    absent = np.stack([l_absent, r_absent], axis=1)
+    first = frames[0]
     scales = np.array([first.left.scale or 1.0, first.right.scale or 1.0])
     shapes = np.stack([np.asarray(first.left.shape), np.asarray(first.right.shape)])
     meta = {}
@@ -150,6 +243,8 @@ def msg_to_sequence(msg: HOISequenceMsg, field: str = "sequence") -> HOISequence
             meta["object_spec"] = json.loads(msg.object_spec_json)
         except json.JSONDecodeError as exc:
             raise InvalidInput(f"is not valid JSON: {exc}", f"{field}.object_spec_json")
+        except RecursionError:
+            raise InvalidInput("is nested too deeply", f"{field}.object_spec_json") from None
     if absent.any():
         meta["hand_absent"] = absent.tolist()
     seq = HOISequence(left=left, right=right, object=object_feature(obj_t, obj_r, obj_a),

@@ -1,27 +1,50 @@
 """The manipulation-plan node: ``ExecuteHOI`` -> retarget -> MuJoCo gate -> publish.
 
 Interfaces (relative names):
-  * action ``execute_hoi`` (hoigpt_msgs/ExecuteHOI): goals run one at a time, in order;
-    feedback names the stage; cancel is honoured between stages;
-  * service ``list_objects`` (hoigpt_msgs/ListObjects), ``list_robot_hands``
-    (hoigpt_msgs/ListRobotHands);
-  * topic ``joint_trajectory`` (trajectory_msgs/JointTrajectory): published only when the
-    gate passed and the goal is not a dry run — remap it to a ros2_control
-    joint_trajectory_controller's ``<controller>/joint_trajectory``;
+  * action ``execute_hoi`` (hoigpt_msgs/ExecuteHOI). Every goal is checked in the goal
+    callback against the limits (:mod:`.limits`) and the file roots (:mod:`.file_roots`);
+    a bad one is rejected there and the reason published on ``goal_rejections``. Accepted
+    goals run one at a time in arrival order (:mod:`.goal_queue`; ``queue_length``
+    running + queued at most, beyond that QUEUE_FULL). Feedback names the stage
+    (``parsing``, ``generating``, ``retargeting``, ``verifying``, ``publishing``).
+    A cancel is checked inside retargeting and every 250 MuJoCo steps; a canceled goal
+    ends CANCELED (result code CANCELED), never SUCCEEDED; a canceled waiting goal
+    leaves the queue at once. On SIGINT / SIGTERM running and waiting goals end with
+    CANCELED ("shutting down") and their clients get the result before the node exits;
+  * ``goal_rejections`` (std_msgs/String, JSON ``{goal_id, error_code, error_message}``):
+    why a goal was rejected; ``goal_id`` is the goal's UUID in hex, as the client sent it
+    (``hoigpt_ros.client.HOIClient`` reads it);
+  * ``status`` (std_msgs/String, JSON, latched): ``state`` ``starting`` -> ``ready`` ->
+    ``shutting_down``, with ``running``, ``queued``, ``queue_length`` and the limits.
+    The node is ready when ``state`` is ``ready``: everything is loaded and served;
+  * services ``list_objects`` (hoigpt_msgs/ListObjects), ``list_robot_hands``
+    (hoigpt_msgs/ListRobotHands), answered from a catalogue built at start;
+  * topic ``joint_trajectory`` (trajectory_msgs/JointTrajectory): only a plan that
+    ``verification.gate`` released (:mod:`.release`), never on a dry run - remap it to
+    a ros2_control joint_trajectory_controller's ``<controller>/joint_trajectory``;
   * topics ``verification_report`` (hoigpt_msgs/VerificationReport) and ``plan``
-    (hoigpt_msgs/HOISequence, transient local: the latest plan).
+    (hoigpt_msgs/HOISequence), latched: the latest ones.
+Parameters: :data:`.limits.PARAMETERS` (descriptions, ranges, read-only flags) and
+``config/plan_node.yaml``.
 """
 
 from __future__ import annotations
 
+import ctypes
+import json
+import os
 import sys
 import threading
+import time
+from typing import Any, Callable, Optional
 
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.parameter import Parameter
+from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from hoigpt_msgs.action import ExecuteHOI
@@ -29,52 +52,188 @@ from hoigpt_msgs.msg import HOISequence as HOISequenceMsg
 from hoigpt_msgs.msg import ObjectInfo, RobotHandInfo, VerificationReport
 from hoigpt_msgs.srv import ListObjects, ListRobotHands
 
-from ..core.errors import CANCELED, INTERNAL_ERROR, INVALID_INPUT, HOIError
+from ..core.errors import (CANCELED, ERROR_NAMES, INTERNAL_ERROR, SUCCESS,
+                           VERIFICATION_FAILED, Canceled, HOIError, InvalidInput)
 from ..runtime.facade import Runtime
 from . import conversions as conv
-from .spin import run_node
+from . import limits as lim
+from .file_roots import FileRoots, check_hand_file
+from .goal_queue import GoalQueue
+from .release import TrajectoryRelease
+from .spin import SERVICE_QOS, StatusPublisher, latched_qos, run_node
 
-PARAMETERS = {
-    "model_dir": ("", "model directory ('' = $HOIGPT_MODEL_DIR or the embedded default)"),
-    "verification_config": ("", "verification thresholds YAML ('' = config/verification.yaml)"),
-    "default_hand": ("allegro", "robot hand used when a goal names none"),
-    "default_side": ("right", "hand side used when a goal names none: right, left or both"),
-    "rate_hz": (0.0, "trajectory rate in Hz (0 = the plan's frame rate)"),
-    "frame_id": ("world", "frame of published poses when the input header has none"),
-}
+_request = threading.local()  # the goal UUID of the goal request being checked, per thread
+CANCEL_WAIT_S = 1.0  # a canceled waiting goal waits this long for the CANCELING state
+RESULT_TIMEOUT_S = 60  # a finished goal's result is kept this long for late clients
 
 
-class Canceled(Exception):
-    """The goal was canceled between stages."""
+class GoalIdActionServer(ActionServer):
+    """An ``ActionServer`` whose goal callback can learn the goal's UUID (:func:`goal_id`).
+
+    rclpy hands the goal callback the goal alone; the UUID is what a client can match a
+    rejection reason with. ``_execute_goal_request`` (rclpy Dashing to Kilted) calls the
+    goal callback synchronously, so a thread-local set just before is the request's.
+    """
+
+    async def _execute_goal_request(self, request_header_and_message):
+        _request.goal_id = bytes(request_header_and_message[1].goal_id.uuid).hex()
+        try:
+            await super()._execute_goal_request(request_header_and_message)
+        finally:
+            _request.goal_id = ""
+
+
+def goal_id() -> str:
+    """Return the UUID (hex) of the goal request this thread is checking ('' if unknown)."""
+    return getattr(_request, "goal_id", "")
+
+
+def _libc():
+    try:
+        return ctypes.CDLL("libc.so.6")
+    except OSError:  # not glibc
+        return None
+
+
+_LIBC = _libc()
+
+
+def trim_memory() -> None:
+    """Give the heap's free memory back to the system (glibc ``malloc_trim``).
+
+    A goal allocates and frees a few hundred MB in many threads; glibc keeps the freed
+    pages in its arenas, so without this the resident size wanders by tens of MB.
+    """
+    if _LIBC is not None:
+        _LIBC.malloc_trim(0)
+
+
+def rss_mb() -> float:
+    """Resident memory of this process (MB); 0 where /proc is missing."""
+    try:
+        with open("/proc/self/statm") as fh:
+            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
+    except (OSError, ValueError, IndexError):
+        return 0.0
+
+
+def _descriptor(name: str, spec: lim.ParamSpec) -> ParameterDescriptor:
+    desc = ParameterDescriptor(name=name, description=spec.description,
+                               read_only=spec.read_only)
+    if spec.low is not None and isinstance(spec.default, int):
+        desc.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
+                                           step=1)]
+    elif spec.low is not None:
+        desc.floating_point_range = [FloatingPointRange(from_value=float(spec.low),
+                                                        to_value=float(spec.high), step=0.0)]
+    return desc
+
+
+def share_dirs() -> list:
+    """Return the package's file roots: config/ and sim/ of each share root, the hands dirs."""
+    from ..resources import share_roots
+    from ..robot.hands import hands_config_dirs
+
+    dirs = []
+    for root in share_roots():
+        dirs += [str(root / "config"), str(root / "sim")]
+    return dirs + hands_config_dirs()
 
 
 class PlanNode(Node):
-    def __init__(self) -> None:
-        super().__init__("hoigpt_plan")
-        for name, (default, text) in PARAMETERS.items():
-            self.declare_parameter(name, default, ParameterDescriptor(description=text))
-        p = self.get_parameter
-        self.runtime = Runtime(p("model_dir").value or None,
-                               p("verification_config").value or None)
-        self.goal_lock = threading.Lock()  # one goal at a time, in arrival order
-        group = ReentrantCallbackGroup()
-        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.trajectory_pub = self.create_publisher(JointTrajectory, "joint_trajectory", 10)
+    """Thin ROS wiring around :class:`Runtime`, the limits and the gate (see the module)."""
+
+    def __init__(self, **node_options: Any) -> None:
+        super().__init__("hoigpt_plan", **node_options)
+        for name, spec in lim.PARAMETERS.items():
+            default = Parameter.Type.STRING_ARRAY if isinstance(spec.default, list) \
+                else spec.default
+            self.declare_parameter(name, default, _descriptor(name, spec))
+        values = {name: self.get_parameter_or(name, Parameter(name, value=[])).value
+                  for name in lim.PARAMETERS}
+        self.status = StatusPublisher(self)
+        self.status.publish("starting", node=self.get_fully_qualified_name())
+        self.limits = lim.Limits.from_values(values)
+        self.roots = FileRoots.from_dirs(share_dirs() + lim.dirs_value(values["allowed_dirs"]),
+                                         self.limits.max_file_bytes)
+        self.runtime = Runtime(values["model_dir"] or None,
+                               values["verification_config"] or None)
+        self.sim = self._load_robot_path()
+        self.catalogue = self._catalogue()
+        self._check_defaults(values["default_hand"], values["default_side"])
+        self.queue = GoalQueue(int(values["queue_length"]))
+        self._stopping = threading.Event()
+        self._canceled_waiting: set = set()
+        self._objects, self._hands = self._catalogue_messages()
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        latched = latched_qos()
+        self._release = TrajectoryRelease(
+            self.create_publisher(JointTrajectory, "joint_trajectory", 10).publish,
+            conv.trajectory_to_msg)
         self.report_pub = self.create_publisher(VerificationReport, "verification_report",
                                                 latched)
         self.plan_pub = self.create_publisher(HOISequenceMsg, "plan", latched)
+        self.rejection_pub = self.create_publisher(String, "goal_rejections", 100)
+        # Goal requests are checked one at a time (the action server's own group), so they
+        # queue in arrival order; the long work runs in tasks outside that group, and the
+        # services have a group of their own, so neither waits for the other.
+        services = MutuallyExclusiveCallbackGroup()
         self.create_service(ListObjects, "list_objects", self.on_list_objects,
-                            callback_group=group)
+                            callback_group=services)
         self.create_service(ListRobotHands, "list_robot_hands", self.on_list_hands,
-                            callback_group=group)
-        self.action = ActionServer(
+                            callback_group=services)
+        self.action = GoalIdActionServer(
             self, ExecuteHOI, "execute_hoi", execute_callback=self.on_execute,
-            goal_callback=lambda goal: GoalResponse.ACCEPT,
-            cancel_callback=lambda handle: CancelResponse.ACCEPT, callback_group=group)
-        self.get_logger().info(f"ready (model_dir={self.runtime.model_dir})")
+            goal_callback=self.on_goal, handle_accepted_callback=self.on_accepted,
+            cancel_callback=self.on_cancel, callback_group=MutuallyExclusiveCallbackGroup(),
+            goal_service_qos_profile=SERVICE_QOS, result_service_qos_profile=SERVICE_QOS,
+            cancel_service_qos_profile=SERVICE_QOS, result_timeout=RESULT_TIMEOUT_S)
+        self._publish_status("ready", queue_length=self.queue.capacity,
+                             limits=dict(vars(self.limits)), model_dir=self.runtime.model_dir)
+        self.get_logger().info(f"ready (model_dir={self.runtime.model_dir}, queue_length="
+                               f"{self.queue.capacity}, max_frames={self.limits.max_frames})")
 
-    # ------------------------------------------------------------------ services
-    def on_list_objects(self, request, response):
+    # ------------------------------------------------------------- start-up
+    def _load_robot_path(self) -> lim.Simulation:
+        """Import and load what every goal needs, so the first goal pays no start-up."""
+        from ..robot import retarget, verification  # noqa: F401 - warm-up imports
+
+        cfg = verification.load_config(self.runtime.verification_config)
+        return lim.Simulation(cfg.simulation.timestep_s, cfg.simulation.settle_time_s)
+
+    def _catalogue(self) -> lim.Catalogue:
+        from ..core import objects
+        from ..robot import hands
+
+        return lim.Catalogue(tuple(hands.list_hands()), tuple(objects.list_objects()),
+                             self.get_parameter("default_hand").value,
+                             self.get_parameter("default_side").value)
+
+    def _check_defaults(self, hand: str, side: str) -> None:
+        if hand not in self.catalogue.hands:
+            raise InvalidInput(f"must be a shipped hand ({', '.join(self.catalogue.hands)}), "
+                               f"got {lim.shown(hand)}", "default_hand")
+        if side not in lim.SIDES:
+            raise InvalidInput(f"must be one of {', '.join(lim.SIDES)}, got {lim.shown(side)}",
+                               "default_side")
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        values = {p.name: p.value for p in params}
+        try:
+            self._check_defaults(values.get("default_hand", self.catalogue.default_hand),
+                                 values.get("default_side", self.catalogue.default_side))
+        except HOIError as exc:
+            return SetParametersResult(successful=False, reason=exc.message)
+        if "default_hand" in values or "default_side" in values:
+            self.catalogue = lim.Catalogue(
+                self.catalogue.hands, self.catalogue.objects,
+                values.get("default_hand", self.catalogue.default_hand),
+                values.get("default_side", self.catalogue.default_side))
+        return SetParametersResult(successful=True)
+
+    def _catalogue_messages(self):
+        objects = []
         for obj in self.runtime.list_objects():
             lo, hi = obj.bounding_box(0.0)
             info = ObjectInfo(object_id=obj.id, name=obj.name, category=obj.category,
@@ -82,90 +241,235 @@ class PlanNode(Node):
             info.articulation_min, info.articulation_max = (float(v) for v in
                                                             obj.articulation_range)
             info.size.x, info.size.y, info.size.z = (float(v) for v in (hi - lo))
-            response.objects.append(info)
+            objects.append(info)
+        hands = [RobotHandInfo(name=h.name, sides=["right", "left"],
+                               joint_names=list(h.joint_names),
+                               lower_limits=[float(v) for v in h.lower],
+                               upper_limits=[float(v) for v in h.upper])
+                 for h in self.runtime.list_hands()]
+        return objects, hands
+
+    # ------------------------------------------------------------- services
+    def on_list_objects(self, request, response):
+        response.objects = list(self._objects)
         return response
 
     def on_list_hands(self, request, response):
-        for hand in self.runtime.list_hands():
-            lower, upper = hand.lower, hand.upper
-            response.hands.append(RobotHandInfo(
-                name=hand.name, sides=["right", "left"], joint_names=list(hand.joint_names),
-                lower_limits=[float(v) for v in lower], upper_limits=[float(v) for v in upper]))
+        response.hands = list(self._hands)
         return response
 
-    # -------------------------------------------------------------------- action
-    def _stage(self, handle, stage: str, progress: float) -> None:
-        if handle.is_cancel_requested:
-            raise Canceled(stage)
-        handle.publish_feedback(ExecuteHOI.Feedback(stage=stage, progress=float(progress)))
+    # --------------------------------------------------------------- status
+    def _publish_status(self, state: Optional[str] = None, **fields: Any) -> None:
+        running, queued = self.queue.counts()
+        self.status.publish(state, running=running, queued=queued, **fields)
 
-    def _sequence(self, goal, handle):
-        if goal.sequence.frames:
-            self._stage(handle, "parsing", 0.0)
+    def begin_shutdown(self) -> None:
+        """SIGINT / SIGTERM: refuse new goals, cancel the running and the waiting ones."""
+        self._stopping.set()
+        self.queue.close()
+        self._publish_status("shutting_down")
+        self.get_logger().info("shutting down: canceling the running and waiting goals")
+
+    def idle(self) -> bool:
+        """Whether no goal runs or waits (every client has had its result sent)."""
+        return self.queue.idle()
+
+    # ------------------------------------------------------------ the goals
+    def _check_goal(self, goal):
+        """Every check that needs no model: the limits, then the converted sequence's values."""
+        summary = lim.check_goal(goal, self.limits, self.catalogue, self.roots, self.sim)
+        seq = None
+        if not summary.generate:
             seq = conv.msg_to_sequence(goal.sequence, "sequence")
-        else:
-            self._stage(handle, "generating", 0.0)
-            seq = self.runtime.generate(goal.text, seed=goal.seed)[0]
-        if goal.object.mesh.vertices:
-            raise HOIError("mesh objects are accepted by GenerateHOI only; ExecuteHOI "
-                           "replays library objects (give object.object_id)", "object.mesh",
-                           INVALID_INPUT)
-        if goal.object.object_id:
-            self.runtime.object_for(goal.object.object_id)
-            if goal.object.object_id != seq.object_id:
-                seq.object_id = goal.object.object_id
-                seq.meta.pop("object_spec", None)
-        return seq
+            lim.check_sequence(seq)
+        return summary, seq
 
-    def _run(self, goal, handle, result):
-        seq = self._sequence(goal, handle)
-        hand = goal.robot_hand or self.get_parameter("default_hand").value
-        side = goal.side or self.get_parameter("default_side").value
+    def on_goal(self, goal) -> GoalResponse:
+        """Validate a goal and reserve its place, or reject it with a published reason."""
+        try:
+            self._check_goal(goal)
+            self.queue.reserve()
+        except HOIError as exc:
+            self._reject(goal, exc.code, exc.message)
+            return GoalResponse.REJECT
+        except Exception:  # noqa: BLE001 - a bug in the checks must not take the node down
+            self.get_logger().error("goal check failed:\n" + lim.clip(_traceback(), 4000))
+            self._reject(goal, INTERNAL_ERROR, "internal error while checking the goal "
+                         "(see the node log)")
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    def _reject(self, goal, code: int, message: str) -> None:
+        message = lim.clip(message)
+        self.rejection_pub.publish(String(data=json.dumps(
+            {"goal_id": goal_id(), "error_code": int(code), "error_message": message})))
+        self.get_logger().warning(f"goal rejected [{ERROR_NAMES.get(code, code)}]: {message}")
+
+    def on_accepted(self, handle) -> None:
+        """Queue an accepted goal; start it when nothing runs (the examples' queue pattern)."""
+        start = self.queue.accepted(handle)
+        self._publish_status()
+        if start is not None:
+            start.execute()
+
+    def on_cancel(self, handle) -> CancelResponse:
+        """Accept every cancel; a waiting goal leaves the queue and ends at once."""
+        if self.queue.remove(handle):
+            self._canceled_waiting.add(id(handle))
+            handle.execute()
+            self._publish_status()
+        return CancelResponse.ACCEPT
+
+    def _cancel_check(self, handle, start_rss: float) -> Callable[[], None]:
+        limit = self.limits.max_goal_memory_mb
+
+        def check() -> None:
+            if self._stopping.is_set():
+                raise Canceled("the plan node is shutting down")
+            if handle.is_cancel_requested:
+                raise Canceled("canceled by the client")
+            grown = rss_mb() - start_rss
+            if start_rss and grown > limit:
+                raise InvalidInput(f"the goal took {grown:.0f} MB, more than "
+                                   f"max_goal_memory_mb ({limit:g})", "sequence")
+        return check
+
+    def on_execute(self, handle):
+        """Run one goal (or end a canceled waiting one); then start the next in the queue."""
+        if id(handle) in self._canceled_waiting:
+            self._canceled_waiting.discard(id(handle))
+            return self._end_waiting_canceled(handle)
+        result = ExecuteHOI.Result()
+        try:
+            self._run(handle, result)
+        except Canceled as exc:
+            result.error_code, result.error_message = CANCELED, exc.message
+        except HOIError as exc:
+            result.error_code, result.error_message = exc.code, lim.clip(exc.message)
+        except Exception:  # noqa: BLE001 - a node stays up on any bug
+            self.get_logger().error("execute_hoi failed:\n" + lim.clip(_traceback(), 4000))
+            result.error_code = INTERNAL_ERROR
+            result.error_message = "internal error (see the node log)"
+        finally:
+            following = self.queue.finished(handle)
+        self._finish(handle, result)
+        trim_memory()
+        self._publish_status()
+        if following is not None:
+            following.execute()
+        return result
+
+    def _end_waiting_canceled(self, handle):
+        deadline = time.monotonic() + CANCEL_WAIT_S
+        while not handle.is_cancel_requested and time.monotonic() < deadline:
+            time.sleep(0.001)  # the cancel callback has returned; the CANCELING state follows
+        result = ExecuteHOI.Result(error_code=CANCELED,
+                                   error_message="canceled by the client before it started")
+        self._finish(handle, result)
+        return result
+
+    def _finish(self, handle, result) -> None:
+        code = result.error_code
+        if code == SUCCESS:
+            handle.succeed()
+        elif code == CANCELED and handle.is_cancel_requested:
+            handle.canceled()
+        else:
+            handle.abort()
+        if code not in (SUCCESS, VERIFICATION_FAILED, CANCELED):
+            self.get_logger().warning(f"execute_hoi [{ERROR_NAMES.get(code, code)}]: "
+                                      f"{lim.clip(result.error_message)}")
+
+    def _feedback(self, handle, check) -> Callable[[str], None]:
+        def stage(name: str, progress: float = 0.0) -> None:
+            check()
+            handle.publish_feedback(ExecuteHOI.Feedback(stage=name, progress=float(progress)))
+        return stage
+
+    def _run(self, handle, result) -> None:
+        goal = handle.request
+        check = self._cancel_check(handle, rss_mb())
+        stage = self._feedback(handle, check)
+        stage("parsing")
+        summary, seq = self._check_goal(goal)  # parameters may have changed since acceptance
+        if summary.generate:
+            stage("generating")
+            seq = self.runtime.generate(goal.text, object_id=goal.object.object_id or None,
+                                        seed=goal.seed, should_stop=lambda: _stops(check))[0]
+        self._prepare(goal, seq, summary)
+        hand = summary.hand_path or summary.hand
+        if summary.hand_path:
+            check_hand_file(self.roots, summary.hand_path)
         rate = self.get_parameter("rate_hz").value or None
-        self._stage(handle, "retargeting", 0.0)
         header = conv.header_or_default(goal.sequence.header if goal.sequence.frames else None,
                                         self.get_parameter("frame_id").value)
         header.stamp = self.get_clock().now().to_msg()
-        outcome_candidate = self.runtime.retarget(seq, hand, side, rate_hz=rate)
-        self._stage(handle, "verifying", 0.0)
-        report = self.runtime.verify(outcome_candidate, seq, hand)
-        result.report = conv.report_to_msg(report, header)
+        outcome = self.runtime.plan(seq, hand, summary.side, rate_hz=rate, cancel=check,
+                                    on_stage=stage)
+        check()
+        result.report = conv.report_to_msg(outcome.report, header)
         result.plan = conv.sequence_to_msg(seq, header.stamp, header.frame_id)
-        result.trajectory = conv.trajectory_to_msg(outcome_candidate, header)
-        result.wrist_poses = conv.wrist_poses_to_msgs(outcome_candidate, header)
         self.report_pub.publish(result.report)
         self.plan_pub.publish(result.plan)
-        if not report.passed:
-            result.error_code = ExecuteHOI.Result.VERIFICATION_FAILED
-            result.error_message = "verification failed: " + report.reason()
+        if outcome.error_code != SUCCESS:
+            result.error_code, result.error_message = outcome.error_code, lim.clip(
+                outcome.error_message)
             return
-        if not goal.dry_run:
-            self._stage(handle, "publishing", 1.0)
-            self.trajectory_pub.publish(result.trajectory)
-            result.published = True
-        result.error_code = ExecuteHOI.Result.SUCCESS
-
-    def on_execute(self, handle):
-        result = ExecuteHOI.Result()
-        with self.goal_lock:
-            try:
-                self._run(handle.request, handle, result)
-            except Canceled as stage:
-                result.error_code, result.error_message = CANCELED, f"canceled before {stage}"
-                handle.canceled()
-                return result
-            except HOIError as exc:
-                result.error_code, result.error_message = exc.code, exc.message
-            except Exception as exc:  # noqa: BLE001 - a node stays up on any bug
-                self.get_logger().error(f"execute_hoi failed: {exc!r}")
-                result.error_code = INTERNAL_ERROR
-                result.error_message = f"internal error: {exc}"
-        if result.error_code == ExecuteHOI.Result.SUCCESS:
-            handle.succeed()
+        released = self._release.accept(outcome.results)  # the gate's type, or TypeError
+        result.wrist_poses = conv.wrist_poses_to_msgs(released, header)
+        if goal.dry_run:
+            result.trajectory = conv.trajectory_to_msg(released, header)
         else:
-            self.get_logger().warning(f"execute_hoi refused: {result.error_message}")
-            handle.abort()
-        return result
+            stage("publishing", 1.0)
+            result.trajectory = self._release.publish(released, header)
+            result.published = True
+        result.error_code = SUCCESS
+
+    def _prepare(self, goal, seq, summary: lim.GoalSummary) -> None:
+        """Bound the sequence, apply the goal's object, build the object (input errors)."""
+        from ..core import objects
+
+        if summary.generate:  # a generated sequence meets the same limits as a given one
+            lim.check_sequence(seq)
+            if seq.num_frames > self.limits.max_frames:
+                raise InvalidInput(f"generated {seq.num_frames} frames, more than max_frames "
+                                   f"({self.limits.max_frames})", "text")
+        spec = seq.meta.get("object_spec")
+        if spec is not None:
+            seq.meta["object_spec"] = lim.check_object_spec(
+                spec, "sequence.object_spec_json", self.limits, self.catalogue, self.roots)
+        obj = goal.object
+        if obj.object_id and (obj.object_id != seq.object_id or obj.scale not in (0.0, 1.0)):
+            seq.object_id = obj.object_id
+            seq.meta.pop("object_spec", None)
+            if obj.scale not in (0.0, 1.0):
+                seq.meta["object_spec"] = objects.get_object(obj.object_id,
+                                                             scale=float(obj.scale)).spec()
+        spec = seq.meta.get("object_spec")
+        if spec is not None:
+            try:
+                objects.object_from_spec(spec)
+            except HOIError as exc:
+                raise HOIError(lim.clip(exc.message), "sequence.object_spec_json",
+                               exc.code) from None
+            except (ValueError, TypeError, KeyError, OverflowError, ZeroDivisionError) as exc:
+                raise InvalidInput(f"cannot build the object: {lim.clip(exc, 200)}",
+                                   "sequence.object_spec_json") from None
+
+
+def _stops(check: Callable[[], None]) -> bool:
+    """Whether a cancel check would stop the goal (for callers that poll a predicate)."""
+    try:
+        check()
+    except Canceled:
+        return True
+    return False
+
+
+def _traceback() -> str:
+    import traceback
+
+    return traceback.format_exc()
 
 
 def main(args=None) -> int:

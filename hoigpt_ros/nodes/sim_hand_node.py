@@ -4,6 +4,10 @@ Subscribes ``joint_trajectory`` (trajectory_msgs/JointTrajectory, joints matched
 name, as a joint_trajectory_controller does) and publishes ``joint_states``
 (sensor_msgs/JointState) and ``object_pose`` (geometry_msgs/PoseStamped, frame
 ``world``). All topic names are relative, so they can be namespaced or remapped.
+A latched ``status`` (std_msgs/String, JSON) says ``ready`` once the scene is built.
+With ``use_sim_time`` the physics follows the ROS clock (``/clock``): it advances by
+the clock's steps (times ``rate_factor``), stands still while the clock does, and
+stamps are clock time; otherwise it follows the wall clock.
 The physics lives in :mod:`hoigpt_ros.robot.sim_hand`; this file only wires ROS.
 """
 
@@ -14,25 +18,27 @@ import time
 from typing import List, Optional
 
 from geometry_msgs.msg import PoseStamped
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from .spin import run_node
+from .spin import StatusPublisher, run_node
 from ..core.errors import HOIError
 from ..robot.sim_hand import SimulatedHand
 
-PARAMETERS = (
+PARAMETERS = (  # name, default, description, (low, high) or None; all read once: read-only
     ("hand", "allegro", "Robot hand: a name from config/hands (allegro, leap, shadow, "
-     "inspire), a hand YAML file or a URDF path."),
-    ("side", "right", "Which hand: 'left' or 'right'."),
-    ("rate_factor", 1.0, "Simulated seconds per wall-clock second (1.0 = real time)."),
+     "inspire), a hand YAML file or a URDF path.", None),
+    ("side", "right", "Which hand: 'left' or 'right'.", None),
+    ("rate_factor", 1.0, "Simulated seconds per clock second (1.0 = real time; the ROS "
+     "clock with use_sim_time).", (0.01, 100.0)),
     ("publish_rate_hz", 50.0, "Rate of joint_states / object_pose messages and of the "
-     "physics catch-up timer (Hz)."),
-    ("object_id", "", "Object from the object library placed on the table ('' = none)."),
-    ("frame_id", "world", "frame_id of the published object pose."),
+     "physics catch-up timer (Hz).", (1.0, 1000.0)),
+    ("object_id", "", "Object from the object library placed on the table ('' = none).", None),
+    ("frame_id", "world", "frame_id of the published object pose.", None),
 )
+MAX_CLOCK_STEP_S = 1.0  # a larger jump of the (sim) clock is not simulated in one go
 
 
 class SimHandNode(Node):
@@ -40,15 +46,21 @@ class SimHandNode(Node):
 
     def __init__(self) -> None:
         super().__init__("sim_hand")
-        for name, default, text in PARAMETERS:
+        self.status = StatusPublisher(self)
+        self.status.publish("starting", node=self.get_fully_qualified_name())
+        for name, default, text, bounds in PARAMETERS:
             # Numbers accept `-p rate_factor:=2` as well as `:=2.0`.
-            descriptor = ParameterDescriptor(description=text,
+            descriptor = ParameterDescriptor(description=text, read_only=True,
                                              dynamic_typing=isinstance(default, float))
+            if bounds is not None:
+                descriptor.floating_point_range = [FloatingPointRange(
+                    from_value=bounds[0], to_value=bounds[1], step=0.0)]
             self.declare_parameter(name, default, descriptor)
-        p = {name: self.get_parameter(name).value for name, _, _ in PARAMETERS}
+        p = {name: self.get_parameter(name).value for name, _, _, _ in PARAMETERS}
         rate_hz = float(p["publish_rate_hz"])
-        if rate_hz <= 0:
-            raise HOIError(f"must be > 0, got {rate_hz}", "publish_rate_hz")
+        if not 1.0 <= rate_hz <= 1000.0:  # an int value skips the descriptor's range
+            raise HOIError(f"must be in [1, 1000], got {rate_hz}", "publish_rate_hz")
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.frame_id = str(p["frame_id"])
         self.sim = SimulatedHand(str(p["hand"]), str(p["side"]), str(p["object_id"]),
                                  float(p["rate_factor"]))
@@ -56,11 +68,16 @@ class SimHandNode(Node):
         self.object_pub = self.create_publisher(PoseStamped, "object_pose", 10)
         self.create_subscription(JointTrajectory, "joint_trajectory", self.on_trajectory, 10)
         self._last_wall = time.monotonic()
+        self._last_clock = self.get_clock().now().nanoseconds
         self.create_timer(1.0 / rate_hz, self.on_timer)
         self.get_logger().info(
             f"simulating {self.sim.description.name} ({self.sim.description.side}), "
             f"{len(self.sim.joint_names)} joints, dt "
-            f"{self.sim.scene.model.opt.timestep * 1e3:.1f} ms, x{self.sim.rate_factor}")
+            f"{self.sim.scene.model.opt.timestep * 1e3:.1f} ms, x{self.sim.rate_factor}"
+            f"{' of the ROS clock (use_sim_time)' if self.sim_time else ''}")
+        self.status.publish("ready", hand=self.sim.description.name,
+                            side=self.sim.description.side, joints=len(self.sim.joint_names),
+                            use_sim_time=self.sim_time)
 
     def on_trajectory(self, msg: JointTrajectory) -> None:
         """Start a trajectory; a bad one is logged and rejected, the node stays up."""
@@ -75,11 +92,20 @@ class SimHandNode(Node):
         self.get_logger().info(f"trajectory accepted: {len(msg.points)} points, "
                                f"{traj.times[-1]:.2f} s")
 
-    def on_timer(self) -> None:
-        """Advance the physics by the wall time elapsed and publish the state."""
+    def _elapsed(self) -> float:
+        """Seconds since the last tick: of the ROS clock with use_sim_time, else wall time."""
+        if self.sim_time:
+            now_ns = self.get_clock().now().nanoseconds
+            dt = (now_ns - self._last_clock) * 1e-9 if self._last_clock > 0 else 0.0
+            self._last_clock = now_ns
+            return min(max(dt, 0.0), MAX_CLOCK_STEP_S)  # a clock reset is no time at all
         now = time.monotonic()
-        self.sim.advance(now - self._last_wall)
-        self._last_wall = now
+        dt, self._last_wall = now - self._last_wall, now
+        return dt
+
+    def on_timer(self) -> None:
+        """Advance the physics by the time elapsed and publish the state."""
+        self.sim.advance(self._elapsed())
         stamp = self.get_clock().now().to_msg()
         state = JointState()
         state.header.stamp = stamp

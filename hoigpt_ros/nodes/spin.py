@@ -1,40 +1,125 @@
-"""The one way a node process starts, spins and shuts down (Jazzy and Kilted rclpy)."""
+"""The one way a node process starts, spins and shuts down (Jazzy and Kilted rclpy).
+
+SIGINT and SIGTERM do not tear the context down under running callbacks: rclpy's own
+signal handlers are off, and the first signal asks the node to stop. A node with a
+``begin_shutdown()`` method (the plan node) then cancels its goals and keeps spinning
+until ``idle()`` says every client has its answer (at most ``grace_s`` seconds), so no
+result is lost and no ``InvalidHandle`` traceback is printed. A second signal stops at
+once.
+"""
 
 from __future__ import annotations
 
+import json
+import signal
 import sys
-from typing import Callable, List, Optional
+import threading
+import time
+from typing import Any, Callable, List, Optional
 
 import rclpy
 from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
                              SingleThreadedExecutor)
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from ..core.errors import HOIError
 
+SPIN_PERIOD_S = 0.1  # how often the spin loop looks at the stop flag
+LINGER_S = 0.5  # spinning after the last answer, so DDS delivers it before the node goes
+# Action and service queues deep enough for a burst of goals (the default keeps 10).
+SERVICE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def latched_qos(depth: int = 1) -> QoSProfile:
+    """Reliable, transient-local QoS: late subscribers get the latest message(s)."""
+    return QoSProfile(depth=depth, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                      reliability=ReliabilityPolicy.RELIABLE)
+
+
+class StatusPublisher:
+    """A latched ``status`` topic (``std_msgs/String``, JSON) announcing a node's state.
+
+    ``state`` is ``starting`` (loading), ``ready`` (serving) or ``shutting_down``; other
+    keys describe the node (see the node's docstring). Clients wait for ``ready``
+    (``hoigpt_ros.client.HOIClient.wait_until_ready``).
+    """
+
+    def __init__(self, node: Node, topic: str = "status") -> None:
+        from std_msgs.msg import String
+
+        self._msg_type = String
+        self._pub = node.create_publisher(String, topic, latched_qos())
+        self._lock = threading.Lock()
+        self.state = ""
+        self.fields: dict = {}
+
+    def publish(self, state: Optional[str] = None, **fields: Any) -> None:
+        """Publish the state (unchanged when None) with ``fields`` merged into the last ones."""
+        with self._lock:
+            if state is not None:
+                self.state = state
+            self.fields.update(fields)
+            data = dict(self.fields, state=self.state, stamp=time.time())
+            self._pub.publish(self._msg_type(data=json.dumps(data, sort_keys=True)))
+
+
+def _parameter_errors() -> tuple:
+    from rclpy.exceptions import (InvalidParameterTypeException,
+                                  InvalidParameterValueException, ParameterException)
+
+    return (InvalidParameterTypeException, InvalidParameterValueException, ParameterException)
+
 
 def run_node(make_node: Callable[[], Node], name: str, argv: Optional[List[str]] = None,
-             threads: int = 4) -> int:
-    """Create the node, spin it on a multi-threaded executor until Ctrl-C or shutdown.
+             threads: int = 4, grace_s: float = 10.0) -> int:
+    """Create the node, spin it until SIGINT / SIGTERM or shutdown; exit cleanly.
 
-    A bad parameter (``HOIError`` while constructing) is printed naming the parameter
-    and the process exits with status 2. ``rclpy.init`` is paired with
-    ``rclpy.shutdown`` by hand because ``with rclpy.init()`` is Kilted-only.
+    A bad parameter (``HOIError`` or an rclpy parameter error while constructing) is
+    printed naming the parameter and the process exits with status 2. ``rclpy.init`` is
+    paired with ``rclpy.shutdown`` by hand because ``with rclpy.init()`` is Kilted-only.
     """
-    rclpy.init(args=argv if argv is not None else sys.argv)
-    node = None
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=argv if argv is not None else sys.argv,
+               signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+
+    def on_signal(signum, frame):  # noqa: ARG001 - signal handler signature
+        if stop.is_set():
+            raise KeyboardInterrupt
+        stop.set()
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = executor = None
     try:
         node = make_node()
         executor = (MultiThreadedExecutor(num_threads=threads) if threads > 1
                     else SingleThreadedExecutor())
         executor.add_node(node)
-        executor.spin()
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_PERIOD_S)
+        if rclpy.ok() and hasattr(node, "begin_shutdown"):
+            node.begin_shutdown()
+            deadline = time.monotonic() + grace_s
+            while rclpy.ok() and not node.idle() and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.05)
+            linger = time.monotonic() + LINGER_S
+            while rclpy.ok() and time.monotonic() < linger:
+                executor.spin_once(timeout_sec=0.05)
     except HOIError as exc:
         print(f"{name}: {exc.message}", file=sys.stderr)
+        return 2
+    except _parameter_errors() as exc:
+        print(f"{name}: bad parameter: {exc}", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
         if node is not None:
             node.destroy_node()
         if rclpy.ok():

@@ -35,7 +35,7 @@ import functools
 import os
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
-from typing import Any, Dict, List, Optional, Tuple, Union
+from typing import Any, Callable, Dict, List, Optional, Tuple, Union
 
 import numpy as np
 import yaml
@@ -1109,7 +1109,9 @@ def _hand_for_side(hand: Union[str, RobotHand], side: str) -> RobotHand:
 def retarget_sequence(seq: HOISequence, hand: Union[str, RobotHand], side: str = "right",
                       method: Optional[str] = None, rate_hz: Optional[float] = None,
                       world_fit: bool = True,
-                      options: Optional[WorldFitOptions] = None) -> Dict[str, RetargetResult]:
+                      options: Optional[WorldFitOptions] = None,
+                      cancel: Optional[Callable[[], None]] = None
+                      ) -> Dict[str, RetargetResult]:
     """Retarget one or both hands of ``seq``; returns ``{side: RetargetResult}``.
 
     ``hand`` is a shipped hand name, a hand YAML path, or a loaded :class:`RobotHand`;
@@ -1119,8 +1121,14 @@ def retarget_sequence(seq: HOISequence, hand: Union[str, RobotHand], side: str =
     robot fingertips meet the human fingertips in the world) and ``fingertip_error_m`` is
     measured in the world against those targets; ``meta['base_offset_mean_m']`` says how
     far the base moved. Without it, the base is the human wrist and the error is measured
-    against the scaled keypoints (:func:`retarget_keypoints`).
+    against the scaled keypoints (:func:`retarget_keypoints`). ``cancel`` (if given) is
+    called before each hand and between the solve, world-fit and collision stages, and
+    stops the work by raising.
     """
+    def check() -> None:
+        if cancel is not None:
+            cancel()
+
     if side not in SIDE_CHOICES:
         raise InvalidInput(f"must be one of {', '.join(SIDE_CHOICES)}, got {side!r}", "side")
     if not isinstance(seq, HOISequence) or seq.num_frames < 1:
@@ -1131,6 +1139,7 @@ def retarget_sequence(seq: HOISequence, hand: Union[str, RobotHand], side: str =
     obj = sequence_object(seq) if world_fit else None
     out = {}
     for one in (("right", "left") if side == "both" else (side,)):
+        check()
         robot = _hand_for_side(hand, one)
         used = resolve_method(method, robot)
         fk = _sequence_fk(seq, one)
@@ -1141,10 +1150,12 @@ def retarget_sequence(seq: HOISequence, hand: Union[str, RobotHand], side: str =
                                           wrist_poses_from_transforms(transforms), rate_hz)
             continue
         q_shape = _filtered(robot, solve(robot, keypoints, used), fps)
+        check()
         fit = fit_in_world(robot, q_shape, np.asarray(fk.keypoints), transforms, obj,
                            np.asarray(seq.object, dtype=np.float64), options,
                            np.asarray(seq.contact, dtype=bool)[:, 0 if one == "left" else 1])
         q = _filtered(robot, fit["q"], fps)
+        check()
         q, fit["base_transforms"] = _resolved(robot, q, fit, transforms, obj,
                                               np.asarray(seq.object, dtype=np.float64),
                                               options, fps)

@@ -22,18 +22,24 @@ thresholds but never refuse a plan (``Check.gating`` False): the free-replay tra
 checks are there because primitive simulated fingers do not hold objects reliably enough
 for a good plan to pass them (see config/verification.yaml).
 
-:func:`gate` is the only path by which a trajectory is released.
+:func:`gate` is the only path by which a trajectory is released: it returns a
+:class:`ReleasedPlan`, a type of its own that nothing else can construct, holding a
+read-only copy of exactly the plan that passed. Publishers of joint trajectories accept
+only that type. A ``cancel`` callable passed to :func:`gate` / :func:`verify_plan` is
+called between the replays and every :data:`CANCEL_CHECK_STEPS` simulation steps; it
+stops the replay by raising.
 """
 
 from __future__ import annotations
 
+import copy
 import functools
 import math
 import os
 import time
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Mapping, Optional, Tuple
+from typing import Any, Callable, Dict, Iterator, List, Mapping, Optional, Tuple
 
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
@@ -62,6 +68,7 @@ CHECKS: Dict[str, Tuple[str, str, str]] = {
     "joint_velocity_ratio": ("ratio", "max", "plan"),
 }
 SIDE_INDEX = {"left": 0, "right": 1}
+CANCEL_CHECK_STEPS = 250  # simulation steps between two calls of a replay's ``cancel``
 
 
 # --------------------------------------------------------------------------- config
@@ -538,11 +545,14 @@ def _apply_step(scene: ms.HandScene, data: Any, tl: Timeline, i: int) -> None:
 
 
 def replay(scene: ms.HandScene, tl: Timeline, sample_every: int,
-           on_sample: Optional[Callable[[Any, int], None]] = None) -> ReplayRecord:
+           on_sample: Optional[Callable[[Any, int], None]] = None,
+           cancel: Optional[Callable[[], None]] = None) -> ReplayRecord:
     """Step the scene along the timeline, recording every ``sample_every`` steps.
 
     In a scripted scene contacts are switched off while stepping (the hand is a ghost that
     follows its servos) and switched on only to measure distances at each sample.
+    ``cancel`` (if given) is called every :data:`CANCEL_CHECK_STEPS` steps and stops the
+    replay by raising.
     """
     model, data = scene.model, scene.make_data()
     scripted = scene.obj is None or scene.obj.mode == "scripted"
@@ -558,6 +568,8 @@ def replay(scene: ms.HandScene, tl: Timeline, sample_every: int,
     flags_on = model.opt.disableflags
     start, k = time.perf_counter(), 0
     for i in range(len(tl.step_time)):
+        if cancel is not None and i % CANCEL_CHECK_STEPS == 0:
+            cancel()
         _apply_step(scene, data, tl, i)
         if k < len(sample_steps) and sample_steps[k] == i:
             _record_tracking(scene, data, tl, rec, k, i)
@@ -793,11 +805,13 @@ def _object_geometry(seq: Any, obj: Any, cfg: VerificationConfig) -> \
 
 
 def verify_plan(results: Mapping[str, Any], seq: Any, hand_name: Any,
-                config: Any = None, obj: Any = None) -> VerificationReport:
+                config: Any = None, obj: Any = None,
+                cancel: Optional[Callable[[], None]] = None) -> VerificationReport:
     """Replay ``results`` (side -> RetargetResult) with ``seq``'s object; check every metric.
 
     ``hand_name`` is a hand name (``allegro``), a URDF path or a hand description;
-    ``obj`` overrides the object of ``seq`` (an ``ObjectModel`` or ``ObjectGeometry``).
+    ``obj`` overrides the object of ``seq`` (an ``ObjectModel`` or ``ObjectGeometry``);
+    ``cancel`` is called before each replay and during it (:func:`replay`).
     """
     cfg = load_config(config)
     _validate_inputs(results, seq)
@@ -814,10 +828,12 @@ def verify_plan(results: Mapping[str, Any], seq: Any, hand_name: Any,
             continue
         if mode == "free" and not _needs(cfg, "free"):
             continue
+        if cancel is not None:
+            cancel()
         scene = ms.build_scene(descs, geometry, cfg.scene_options(name, mode))
         tl = build_timeline(results, seq, scene, cfg.simulation.settle_time_s)
         every = max(1, int(round(1.0 / (cfg.simulation.sample_rate_hz * tl.timestep))))
-        rec = replay(scene, tl, every)
+        rec = replay(scene, tl, every, cancel=cancel)
         sim_time += float(tl.step_time[-1])
         metrics[f"{mode}_wall_time_s"] = rec.wall_time_s
         if mode == "scripted":
@@ -853,11 +869,69 @@ def _side_checks(values: Dict[str, float], cfg: VerificationConfig, side: str) -
     return out
 
 
-def gate(results: Mapping[str, Any], seq: Any, hand_name: Any, config: Any = None,
-         obj: Any = None) -> Tuple[VerificationReport, Optional[Mapping[str, Any]]]:
-    """Verify and release: ``(report, results)`` when the plan passed, ``(report, None)`` if not.
+_RELEASE_KEY = object()  # held by gate() alone: the only maker of a ReleasedPlan
 
-    This is the only path by which a trajectory is released to a robot.
+
+def _read_only_copy(results: Mapping[str, Any]) -> Dict[str, Any]:
+    """Deep copy of a plan whose arrays cannot be written (what passed is what is released)."""
+    out = {}
+    for side, result in results.items():
+        frozen = copy.deepcopy(result)
+        for value in vars(frozen).values() if hasattr(frozen, "__dict__") else ():
+            if isinstance(value, np.ndarray):
+                value.flags.writeable = False
+        out[side] = frozen
+    return out
+
+
+class ReleasedPlan(Mapping):
+    """A plan that passed the gate: ``side -> RetargetResult``, read-only, with its report.
+
+    Only :func:`gate` can make one (the constructor needs a key private to this module),
+    so code that publishes trajectories can demand this type and nothing else; a refused
+    or unverified plan (a plain dict, a ``RetargetResult``) is a ``TypeError`` there.
     """
-    report = verify_plan(results, seq, hand_name, config, obj)
-    return report, (results if report.passed else None)
+
+    __slots__ = ("_results", "_report")
+
+    def __init__(self, key: object, results: Mapping[str, Any],
+                 report: VerificationReport) -> None:
+        if key is not _RELEASE_KEY:
+            raise TypeError("a ReleasedPlan is made only by verification.gate")
+        if not isinstance(report, VerificationReport) or not report.passed:
+            raise TypeError("only a plan whose verification passed can be released")
+        object.__setattr__(self, "_results", dict(results))
+        object.__setattr__(self, "_report", report)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError("a ReleasedPlan is read-only")
+
+    def __getitem__(self, side: str) -> Any:
+        return self._results[side]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._results)
+
+    def __len__(self) -> int:
+        return len(self._results)
+
+    @property
+    def report(self) -> VerificationReport:
+        """The passing report of the replay that released this plan."""
+        return self._report
+
+    def __repr__(self) -> str:
+        return f"ReleasedPlan({sorted(self._results)}, hand={self._report.hand!r})"
+
+
+def gate(results: Mapping[str, Any], seq: Any, hand_name: Any, config: Any = None,
+         obj: Any = None, cancel: Optional[Callable[[], None]] = None
+         ) -> Tuple[VerificationReport, Optional[ReleasedPlan]]:
+    """Verify and release: ``(report, ReleasedPlan)`` when the plan passed, ``(report, None)``.
+
+    This is the only path by which a trajectory is released to a robot. The plan is copied
+    (read-only) before the replay, and the copy that was replayed is the one released.
+    """
+    frozen = _read_only_copy(results) if isinstance(results, Mapping) else results
+    report = verify_plan(frozen, seq, hand_name, config, obj, cancel)
+    return report, (ReleasedPlan(_RELEASE_KEY, frozen, report) if report.passed else None)

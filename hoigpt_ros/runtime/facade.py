@@ -3,16 +3,16 @@
 ``Runtime`` loads a model directory once and exposes the capabilities that exist:
 ``plan`` (sequence -> retarget -> MuJoCo gate), ``retarget``, ``verify``,
 ``list_objects`` and ``list_hands``; the tokenizer's ``tokenize`` / ``detokenize``
-when the model directory holds a tokenizer. Text-to-HOI generation, captioning and
-completion arrive with the language model; until then ``generate`` raises
-``HOIError(MODEL_ERROR)`` naming what the model directory lacks.
+when the model directory holds a tokenizer; and with a language model
+(``<model_dir>/language_model``) ``generate`` (text -> HOI), ``caption`` and
+``complete``; without one they raise ``HOIError(MODEL_ERROR)`` naming what is missing.
 """
 
 from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
-from typing import Any, Dict, List, Optional
+from typing import Any, Callable, Dict, List, Optional
 
 from ..core.errors import (MODEL_ERROR, SUCCESS, UNKNOWN_HAND, UNKNOWN_OBJECT,
                            VERIFICATION_FAILED, HOIError)
@@ -55,10 +55,13 @@ class Runtime:
     """One loaded model directory plus the robot path; thread-compatible, not thread-safe."""
 
     def __init__(self, model_dir: Optional[str] = None,
-                 verification_config: Optional[str] = None) -> None:
+                 verification_config: Optional[str] = None,
+                 language_backend: str = "auto") -> None:
         self.model_dir = model_dir or default_model_dir()
         self.verification_config = verification_config
         self._tokenizer = None
+        self._language = None
+        self.language_backend = language_backend
 
     # ------------------------------------------------------------------ catalogue
     @staticmethod
@@ -93,36 +96,109 @@ class Runtime:
     # --------------------------------------------------------------- robot path
     @staticmethod
     def retarget(seq: HOISequence, hand: str, side: str = "right",
-                 method: Optional[str] = None, rate_hz: Optional[float] = None):
-        """Retarget ``seq`` to ``hand``; returns ``{side: RetargetResult}``."""
+                 method: Optional[str] = None, rate_hz: Optional[float] = None,
+                 cancel: Optional[Callable[[], None]] = None):
+        """Retarget ``seq`` to ``hand``; returns ``{side: RetargetResult}``.
+
+        ``cancel`` (if given) is called between the retargeting stages and stops the work
+        by raising (see ``robot.retarget.retarget_sequence``).
+        """
         from ..robot import hands, retarget
 
         seq.validate()
         if not os.path.isfile(hand) and hand not in hands.list_hands():
             raise HOIError(f"unknown robot hand {hand!r}; known: {', '.join(hands.list_hands())}"
                            " or a path to a hand YAML", "robot_hand", UNKNOWN_HAND)
-        return retarget.retarget_sequence(seq, hand, side, method, rate_hz)
+        return retarget.retarget_sequence(seq, hand, side, method, rate_hz, cancel=cancel)
 
-    def verify(self, results: Dict[str, Any], seq: HOISequence, hand: str):
-        """Replay ``results`` in MuJoCo; returns the ``VerificationReport``."""
+    def verify(self, results: Dict[str, Any], seq: HOISequence, hand: str,
+               cancel: Optional[Callable[[], None]] = None):
+        """Replay ``results`` in MuJoCo; returns the ``VerificationReport`` (nothing released)."""
         from ..robot import verification
 
-        return verification.verify_plan(results, seq, hand, self.verification_config)
+        return verification.verify_plan(results, seq, hand, self.verification_config,
+                                        cancel=cancel)
 
     def plan(self, seq: HOISequence, hand: str, side: str = "right",
-             method: Optional[str] = None, rate_hz: Optional[float] = None) -> PlanOutcome:
-        """Retarget and verify; the trajectory is released only when the gate passes."""
+             method: Optional[str] = None, rate_hz: Optional[float] = None,
+             cancel: Optional[Callable[[], None]] = None,
+             on_stage: Optional[Callable[[str], None]] = None) -> PlanOutcome:
+        """Retarget and verify; the trajectory is released only when the gate passes.
+
+        ``PlanOutcome.results`` is then the gate's ``verification.ReleasedPlan`` (a
+        read-only mapping side -> RetargetResult), the only value a node may publish.
+        ``on_stage`` is called with ``"retargeting"`` and ``"verifying"`` as each begins;
+        ``cancel`` is passed to both stages.
+        """
         from ..robot import verification
 
-        candidate = self.retarget(seq, hand, side, method, rate_hz)
-        report, released = verification.gate(candidate, seq, hand, self.verification_config)
+        if on_stage is not None:
+            on_stage("retargeting")
+        candidate = self.retarget(seq, hand, side, method, rate_hz, cancel=cancel)
+        if on_stage is not None:
+            on_stage("verifying")
+        report, released = verification.gate(candidate, seq, hand, self.verification_config,
+                                             cancel=cancel)
         if released is None:
             return PlanOutcome(VERIFICATION_FAILED, "verification failed: " + report.reason(),
                                report, None, candidate)
-        return PlanOutcome(SUCCESS, "", report, dict(released), candidate)
+        return PlanOutcome(SUCCESS, "", report, released, candidate)
 
     # ---------------------------------------------------------------- language
-    def generate(self, text: str, **_: Any) -> List[HOISequence]:
-        """Text to HOI: needs the language model, which this model directory does not hold."""
-        raise HOIError(f"text-to-HOI needs a language model; {self.model_dir} has none "
-                       "(pass a sequence instead)", "text", MODEL_ERROR)
+    @property
+    def language_model_dir(self) -> str:
+        """``<model_dir>/language_model``."""
+        return os.path.join(self.model_dir, "language_model")
+
+    @property
+    def has_language_model(self) -> bool:
+        """True when the model directory holds a trained language model."""
+        from ..models.lm.checkpoint import is_lm_dir
+        return is_lm_dir(self.language_model_dir)
+
+    def language(self):
+        """Return the :class:`~hoigpt_ros.models.lm.runtime.LanguageRuntime` (loaded once)."""
+        if self._language is None:
+            if not self.has_language_model:
+                raise HOIError(f"text-to-HOI, captioning and completion need a language "
+                               f"model; {self.model_dir} has none", "model_dir", MODEL_ERROR)
+            from ..models.lm.runtime import LanguageRuntime
+            self._language = LanguageRuntime(self.language_model_dir,
+                                             backend=self.language_backend)
+        return self._language
+
+    def generate(self, text: str, object_id: Optional[str] = None,
+                 object_spec: Optional[dict] = None, duration: Optional[float] = None,
+                 num_samples: int = 1, seed: int = 0, temperature: float = 1.0,
+                 top_k: int = 0, top_p: float = 1.0, callback: Any = None,
+                 should_stop: Any = None) -> List[HOISequence]:
+        """Text to HOI: ``num_samples`` sequences with the object (library id or spec).
+
+        ``duration`` (s) fixes the length; None lets the model end the motion.
+        ``callback(sample, token_id)`` streams every generated token; ``should_stop()``
+        returning True cancels between tokens.
+        """
+        from ..models.lm.runtime import Sampling
+        if not object_id and not object_spec:
+            raise HOIError("name the object (a library id or a spec)", "object_id",
+                           UNKNOWN_OBJECT)
+        obj = self.object_for(object_id or "", object_spec)
+        return self.language().generate(text, obj, duration, num_samples,
+                                        Sampling(temperature, top_k, top_p, seed),
+                                        callback, should_stop)
+
+    def caption(self, seq: HOISequence) -> str:
+        """Caption ``seq`` (greedy)."""
+        seq.validate()
+        return self.language().caption(seq)
+
+    def complete(self, seq: HOISequence, mode: str, seed: int = 0, temperature: float = 1.0,
+                 text: str = "") -> HOISequence:
+        """Complete ``seq`` (same length).
+
+        ``predict``: first 20% given; ``interpolate``: middle 50% masked; ``hands``: hands
+        from the object's motion.
+        """
+        from ..models.lm.runtime import Sampling
+        seq.validate()
+        return self.language().complete(seq, mode, Sampling(temperature, 0, 1.0, seed), text)

@@ -1,49 +1,27 @@
-"""Helpers for integration tests that talk to node processes over real Fast DDS."""
+"""Helpers for integration tests that talk to node processes over real Fast DDS.
+
+Each test module claims its own ROS domain id (a lock file held while it runs, so two
+test runs on one machine never share one) and starts the node executables as processes
+(``start_process``, the same helper ``hoigpt bench stress`` uses).
+"""
 
 from __future__ import annotations
 
 import os
-import random
-import subprocess
-import sys
 import time
-from typing import Callable, List
+from typing import Callable
 
-REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from hoigpt_ros.cli.stress import (REPO, DomainClaim, ros_env, start_process,  # noqa: F401
+                                   stop_process)
+
+_claims = []
 
 
 def unique_domain_id() -> int:
-    """A ROS_DOMAIN_ID for this test run, so parallel runs do not hear each other."""
-    return random.Random(os.getpid() ^ time.time_ns()).randint(1, 101)
-
-
-def ros_env(domain_id: int) -> dict:
-    """The environment for a child process on ``domain_id`` (loopback only)."""
-    env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(domain_id)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["PYTHONPATH"] = REPO + os.pathsep + env.get("PYTHONPATH", "")
-    env["PYTHONUNBUFFERED"] = "1"
-    return env
-
-
-def start_process(args: List[str], domain_id: int, log_path: str) -> subprocess.Popen:
-    """Start ``python args...`` as a separate process, output to ``log_path``."""
-    log = open(log_path, "w")
-    return subprocess.Popen([sys.executable] + args, env=ros_env(domain_id), stdout=log,
-                            stderr=subprocess.STDOUT, cwd=REPO)
-
-
-def stop_process(proc: subprocess.Popen, timeout: float = 10.0) -> int:
-    """SIGINT, then SIGKILL after ``timeout``; returns the exit code."""
-    if proc.poll() is None:
-        proc.send_signal(2)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(5)
-    return proc.returncode
+    """Claim a ROS_DOMAIN_ID no other process on this machine holds (for this run)."""
+    claim = DomainClaim()
+    _claims.append(claim)
+    return claim.domain
 
 
 def spin_until(node, executor, predicate: Callable[[], bool], timeout: float) -> bool:
@@ -56,6 +34,31 @@ def spin_until(node, executor, predicate: Callable[[], bool], timeout: float) ->
     return predicate()
 
 
+def wait_for_exit(proc, timeout: float) -> bool:
+    """Wait until a process has exited (True) or ``timeout`` seconds pass (False)."""
+    deadline = time.monotonic() + timeout
+    while proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return proc.poll() is not None
+
+
+def copy_hand(dest):
+    """Copy the shipped allegro YAML and its URDFs into ``dest`` (a user's hand, URDFs beside)."""
+    import shutil
+
+    from hoigpt_ros.resources import share_path
+
+    shutil.copy(share_path("sim", "hands", "allegro_right.urdf"), dest / "right.urdf")
+    shutil.copy(share_path("sim", "hands", "allegro_left.urdf"), dest / "left.urdf")
+    text = share_path("config", "hands", "allegro.yaml").read_text()
+    lines = [line for line in text.splitlines() if not line.lstrip().startswith(
+        ("right:", "left:"))]
+    at = next(i for i, line in enumerate(lines) if line.startswith("urdf:"))
+    lines[at] = "urdf: {right: right.urdf, left: left.urdf}"
+    (dest / "my_hand.yaml").write_text("\n".join(lines) + "\n")
+    return dest / "my_hand.yaml"
+
+
 class RosClient:
     """rclpy in the test process on a private domain: one node and its executor."""
 
@@ -63,7 +66,8 @@ class RosClient:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
-        self.domain = unique_domain_id()
+        self.claim = DomainClaim()
+        self.domain = self.claim.domain
         os.environ["ROS_DOMAIN_ID"] = str(self.domain)
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         self.context = rclpy.context.Context()
@@ -72,9 +76,16 @@ class RosClient:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
+    def hoi_client(self):
+        """A :class:`hoigpt_ros.client.HOIClient` on this node and executor."""
+        from hoigpt_ros.client import HOIClient
+
+        return HOIClient(self.node, self.executor)
+
     def close(self) -> None:
-        """Destroy the node and shut this context down."""
+        """Destroy the node, shut this context down, give the domain id back."""
         import rclpy
 
         self.node.destroy_node()
         rclpy.shutdown(context=self.context)
+        self.claim.release()

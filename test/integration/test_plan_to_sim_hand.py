@@ -1,5 +1,9 @@
 """End to end over real DDS: ExecuteHOI on the plan node -> gate -> joint_trajectory ->
-the simulated MuJoCo hand follows it (the scenario of launch/sim.launch.py)."""
+the simulated MuJoCo hand follows it (the scenario of launch/sim.launch.py); the hand
+killed and restarted mid-trajectory leaves the planner unaffected."""
+
+import os
+import time
 
 import numpy as np
 import pytest
@@ -7,16 +11,19 @@ import pytest
 rclpy = pytest.importorskip("rclpy", reason="rclpy missing: run `make setup`")
 pytest.importorskip("hoigpt_msgs", reason="hoigpt_msgs not built: run `make setup`")
 
-from rclpy.action import ActionClient  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from hoigpt_msgs.action import ExecuteHOI  # noqa: E402
-from hoigpt_ros.nodes import conversions as conv  # noqa: E402
+from hoigpt_ros.cli.stress import hovering_plan  # noqa: E402
 
-from .ros_process import RosClient, spin_until, start_process, stop_process  # noqa: E402
-from .test_plan_node import hovering_plan  # noqa: E402
+from .ros_process import RosClient, start_process, stop_process  # noqa: E402
 
 pytestmark = pytest.mark.integration
+SIM_ARGS = ["-m", "hoigpt_ros.nodes.sim_hand_node", "--ros-args", "-p", "hand:=allegro",
+            "-p", "side:=right", "-p", "rate_factor:=2.0"]
+# The hand must be back within 5 s; most of a start is importing torch (through
+# core.rotations), which takes 3 s and more on a 2-core machine that is also training,
+# so a loaded machine (load average above its cores) gets twice the time.
+RESTART_BOUND_S = 5.0 if os.getloadavg()[0] < (os.cpu_count() or 1) else 10.0
 
 
 def curling_plan(frames: int = 45):
@@ -34,42 +41,42 @@ def curling_plan(frames: int = 45):
 
 @pytest.fixture(scope="module")
 def system(tmp_path_factory):
-    client = RosClient("e2e_client")
-    node, executor, domain = client.node, client.executor, client.domain
+    ros = RosClient("e2e_client")
     logs = tmp_path_factory.mktemp("e2e")
-    plan = start_process(["-m", "hoigpt_ros.nodes.plan_node"], domain, str(logs / "plan.log"))
-    sim = start_process(["-m", "hoigpt_ros.nodes.sim_hand_node", "--ros-args", "-p",
-                         "hand:=allegro", "-p", "side:=right", "-p", "rate_factor:=2.0"],
-                        domain, str(logs / "sim.log"))
-    states = []
-    node.create_subscription(JointState, "joint_states", states.append, 10)
-    yield {"node": node, "executor": executor, "states": states, "logs": logs}
-    for proc in (plan, sim):
+    plan = start_process(["-m", "hoigpt_ros.nodes.plan_node"], ros.domain,
+                         str(logs / "plan.log"))
+    state = {"ros": ros, "client": ros.hoi_client(), "states": [], "logs": logs,
+             "plan": plan}
+    state["sim"] = start_process(SIM_ARGS, ros.domain, str(logs / "sim.log"))
+    ros.node.create_subscription(JointState, "joint_states", state["states"].append, 10)
+    yield state
+    for proc in (plan, state["sim"]):
         stop_process(proc)
-    client.close()
+    state["client"].close()
+    ros.close()
 
 
-def test_verified_plan_drives_the_simulated_hand(system):
-    node, executor = system["node"], system["executor"]
-    client = ActionClient(node, ExecuteHOI, "execute_hoi")
-    assert client.wait_for_server(timeout_sec=60.0), (system["logs"] / "plan.log").read_text()
-    assert spin_until(node, executor, lambda: bool(system["states"]), 60.0), \
+def ready(system):
+    client, node = system["client"], system["ros"].node
+    assert client.wait_until_ready(90.0), (system["logs"] / "plan.log").read_text()
+    assert client.spin_until(lambda: bool(system["states"]), 60.0), \
         (system["logs"] / "sim.log").read_text()
     # The trajectory topic is volatile (a controller must never replay an old plan), so
     # wait until discovery has matched the plan node's publisher and the hand's subscriber.
-    assert spin_until(node, executor, lambda: node.count_publishers("joint_trajectory") >= 1
-                      and node.count_subscribers("joint_trajectory") >= 1, 30.0)
-    spin_until(node, executor, lambda: False, 2.0)
-    goal = ExecuteHOI.Goal(robot_hand="allegro", side="right",
-                           sequence=conv.sequence_to_msg(curling_plan()))
-    sent = client.send_goal_async(goal)
-    assert spin_until(node, executor, sent.done, 20.0)
-    result_future = sent.result().get_result_async()
-    assert spin_until(node, executor, result_future.done, 120.0)
-    result = result_future.result().result
-    assert result.error_code == ExecuteHOI.Result.SUCCESS, result.error_message
-    assert result.published
-    final = dict(zip(result.trajectory.joint_names, result.trajectory.points[-1].positions))
+    assert client.spin_until(lambda: node.count_publishers("joint_trajectory") >= 1
+                             and node.count_subscribers("joint_trajectory") >= 1, 30.0)
+    client.spin_until(lambda: False, 1.0)
+
+
+def test_verified_plan_drives_the_simulated_hand(system):
+    ready(system)
+    client = system["client"]
+    answer = client.execute(client.make_goal(curling_plan(), robot_hand="allegro",
+                                             side="right"))
+    assert answer.ok, answer.error_message
+    assert answer.published
+    trajectory = answer.result.trajectory
+    final = dict(zip(trajectory.joint_names, trajectory.points[-1].positions))
     moved = max(abs(v) for v in final.values())
     assert moved > 0.3, "the plan should curl some fingers"
 
@@ -78,9 +85,35 @@ def test_verified_plan_drives_the_simulated_hand(system):
         got = dict(zip(last.name, last.position))
         return all(abs(got[name] - target) < 0.05 for name, target in final.items())
 
-    ok = spin_until(node, executor, converged, 30.0)
+    ok = client.spin_until(converged, 30.0)
     got = dict(zip(system["states"][-1].name, system["states"][-1].position))
     worst = max(final, key=lambda n: abs(got[n] - final[n]))
     assert ok, (f"joint states did not reach the trajectory's last point: {worst} is "
                 f"{got[worst]:.3f}, target {final[worst]:.3f}\n"
                 + (system["logs"] / "sim.log").read_text()[-2000:])
+
+
+def test_killing_the_hand_mid_trajectory_leaves_the_planner_unaffected(system):
+    ready(system)
+    client = system["client"]
+    answer = client.execute(client.make_goal(curling_plan(240), robot_hand="allegro"))
+    assert answer.ok and answer.published, answer.error_message
+    count = len(system["states"])
+    assert client.spin_until(lambda: len(system["states"]) > count + 5, 10.0)
+    system["sim"].kill()  # mid-trajectory: 8 s of motion at rate_factor 2
+    system["sim"].wait(10)
+    objects = client.list_objects()  # the planner answers as before
+    assert len(objects) >= 12 and client.state == "ready"
+    dry = client.execute(client.make_goal(hovering_plan(), robot_hand="allegro",
+                                          dry_run=True))
+    assert dry.ok, dry.error_message
+    restarted = time.monotonic()
+    system["sim"] = start_process(SIM_ARGS, system["ros"].domain,
+                                  str(system["logs"] / "sim_restarted.log"))
+    count = len(system["states"])
+    assert client.spin_until(lambda: len(system["states"]) > count, 30.0)
+    back = time.monotonic() - restarted
+    assert back < RESTART_BOUND_S, f"the hand was back after {back:.1f} s"
+    assert system["plan"].poll() is None
+    again = client.execute(client.make_goal(curling_plan(), robot_hand="allegro"))
+    assert again.ok and again.published, again.error_message

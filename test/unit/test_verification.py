@@ -121,7 +121,8 @@ def test_plausible_plan_passes_and_is_released(hand, touch_report):
     assert names == set(ver.CHECKS)
     results, seq = touch_plan()
     gated_report, released = ver.gate(results, seq, hand, obj=BOX)
-    assert gated_report.passed and released is results
+    assert gated_report.passed
+    assert type(released) is ver.ReleasedPlan and set(released) == set(results)
 
 
 def test_report_to_dict_is_json(touch_report):

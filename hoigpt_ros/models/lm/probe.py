@@ -2,10 +2,11 @@
 
 * :func:`prompt_likelihood` — teacher-forced: the mean negative log-likelihood per
   target id (and next-id accuracy) of a sequence's HOI tokens given (a) its training-
-  template caption, (b) its held-out-template captions and (c) a paraphrase that means
-  the same chain of actions. The gap between (a) and (b)/(c) is what unfamiliar wording
-  costs; a model that understands the prompt keeps it small. Cheap enough to compare
-  prompt readers at equal training budgets.
+  template caption, (b) its held-out-template caption, (c) another sequence's caption
+  and (d) a paraphrase that means the same chain of actions (beside its canonical
+  caption). (c) minus (a) is how much the model reads the caption at all; (b) or (d)
+  minus (a) is what unfamiliar wording costs. Cheap enough to compare prompt readers
+  at equal training budgets.
 * :func:`motion_content` — generated motion judged without the language model: which
   hands touch the object (a keypoint within ``TOUCH_M`` of its surface), and for each
   named verb whether the motion shows it (the object rises for lift; tilts for pour /
@@ -53,12 +54,16 @@ def prompt_likelihood(model: Any, vocab: Any, cfg: Any, seqs: Sequence[Tokenized
     batcher = Batcher(vocab, cfg, reader)
     maker = ExampleMaker(vocab)
     model.eval()
-    rows: Dict[str, List[Any]] = {"training template": [], "held-out template": []}
-    for seq in seqs[:limit]:
+    rows: Dict[str, List[Any]] = {"training template": [], "held-out template": [],
+                                  "another sequence's caption": []}
+    chosen = [s for s in seqs[:limit] if s.captions]
+    for k, seq in enumerate(chosen):
         codes = seq.codes[:max_steps]
         target = maker.hoi_ids(codes) + [vocab.eos]
-        if seq.captions:
-            rows["training template"].append(_example(seq.captions[0], target))
+        rows["training template"].append(_example(seq.captions[0], target))
+        # the caption of the next sequence: how much the model reads the caption at all
+        other = chosen[(k + 1) % len(chosen)].captions[0]
+        rows["another sequence's caption"].append(_example(other, target))
         if seq.heldout:
             rows["held-out template"].append(_example(seq.heldout[0], target))
     rows["paraphrase"] = []

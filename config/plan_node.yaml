@@ -1,0 +1,59 @@
+# Parameters of plan_node (node name hoigpt_plan): a ros__parameters file for
+#   ros2 run hoigpt_ros plan_node --ros-args --params-file config/plan_node.yaml
+# and launch/sim.launch.py. The values are the node's defaults (declared in
+# hoigpt_ros/nodes/limits.py, PARAMETERS, with these descriptions and ranges;
+# test/unit/test_plan_config.py keeps the two equal). read-only: set at start only
+# (a peer cannot raise a limit at run time); dynamic: may change while it runs.
+hoigpt_plan:
+  ros__parameters:
+    # Model directory ('' = $HOIGPT_MODEL_DIR or the embedded default); read once at
+    # start. (read-only)
+    model_dir: ""
+    # Verification thresholds YAML ('' = config/verification.yaml); read once at start.
+    # (read-only)
+    verification_config: ""
+    # Robot hand used when a goal names none (a shipped hand name). (dynamic)
+    default_hand: "allegro"
+    # Hand side used when a goal names none: right, left or both. (dynamic)
+    default_side: "right"
+    # Trajectory rate in Hz (0 = the plan's frame rate). (dynamic, range [0, 1000])
+    rate_hz: 0.0
+    # Frame of published poses when the input header has none. (dynamic)
+    frame_id: "world"
+    # Directories (besides the package share and config/) under which goals may name hand
+    # YAMLs, URDFs and meshes. (read-only)
+    # allowed_dirs: ["/path/to/my/hands"]   (an empty list cannot be written here)
+    # Goals accepted at most at once (running + queued); a goal beyond is rejected as
+    # QUEUE_FULL. (read-only, range [1, 1000])
+    queue_length: 32
+    # Most frames in a goal's sequence. (read-only, range [2, 100000])
+    max_frames: 1800
+    # Longest sequence, (frames - 1) / fps and the last time_from_start (s). (read-only,
+    # range [0.1, 3600])
+    max_duration_s: 60.0
+    # Lowest sequence frame rate (Hz). (read-only, range [0.1, 1000])
+    min_fps: 1.0
+    # Highest sequence frame rate (Hz). (read-only, range [0.1, 1000])
+    max_fps: 240.0
+    # Most MuJoCo steps per replay ((settle + duration) / timestep). (read-only, range
+    # [100, 1e+07])
+    max_sim_steps: 40000
+    # Longest name string (robot_hand, side, object ids, frame_id, a caption). (read-only,
+    # range [16, 65536])
+    max_string_length: 256
+    # Longest goal text (characters). (read-only, range [16, 1.04858e+06])
+    max_text_length: 4096
+    # Longest object_spec_json (characters). (read-only, range [2, 1.67772e+07])
+    max_json_length: 65536
+    # Deepest nesting of object_spec_json. (read-only, range [1, 256])
+    max_json_depth: 16
+    # Most captions in a goal's sequence. (read-only, range [0, 10000])
+    max_captions: 16
+    # Largest goal, estimated serialized size (MB). (read-only, range [0.1, 1024])
+    max_message_mb: 16.0
+    # Most memory one goal may need, estimated before work and watched during it (MB).
+    # (read-only, range [16, 65536])
+    max_goal_memory_mb: 1024.0
+    # Largest hand YAML, URDF or mesh a goal may name (bytes). (read-only, range [1024,
+    # 1.07374e+09])
+    max_file_bytes: 10485760

@@ -1,0 +1,20 @@
+"""config/plan_node.yaml holds exactly the plan node's parameters at their defaults."""
+
+import pytest
+import yaml
+
+from hoigpt_ros.nodes import limits as lim
+from hoigpt_ros.resources import share_path
+
+pytestmark = pytest.mark.unit
+
+
+def test_the_parameter_file_matches_the_declared_defaults():
+    with open(share_path("config", "plan_node.yaml")) as fh:
+        data = yaml.safe_load(fh)
+    params = data["hoigpt_plan"]["ros__parameters"]
+    expected = {name: spec.default for name, spec in lim.PARAMETERS.items()
+                if not isinstance(spec.default, list)}  # string arrays stay commented out
+    assert params == expected
+    for name, value in params.items():
+        assert type(value) is type(lim.PARAMETERS[name].default), name
