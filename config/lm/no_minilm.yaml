@@ -45,7 +45,7 @@ stages:
     tasks: {t2hoi: 0.45, hoi2t: 0.2, predict: 0.12, interpolate: 0.12, hands: 0.11}
   # instruction tuning, whole sequences up to 12.8 s (short-to-long curriculum)
   - name: instruct_long
-    steps: 100
+    steps: 350
     max_steps: 96
     batch_size: 8
     lr: 0.0005

@@ -96,9 +96,9 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quick", action="store_true",
                    help="reduced protocol (64 items, 3 repetitions, 400 training sequences)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--max-sequences", type=int, help="test items (default 256; quick 64)")
+    p.add_argument("--max-sequences", type=int, help="test items (default 128; quick 64)")
     p.add_argument("--samples", type=int, help="draws per item of a stochastic method "
-                   "(default 3; quick 2)")
+                   "(default 2; quick 2)")
     p.add_argument("--plausibility-items", type=int,
                    help="items per draw whose IV / penetration is computed (default 32)")
     p.add_argument("--train-pool", type=int,

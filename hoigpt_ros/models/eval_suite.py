@@ -45,8 +45,11 @@ class EvalSettings:
     """How much of the paper's protocol a run does (see the module docstring)."""
 
     repeats: int = 20
-    max_sequences: int = 256  # test items per table (seeded subsample of the split)
-    samples: int = 3  # draws per item of a stochastic method (MModality: texts x samples)
+    # test items per table (a seeded subsample of the split) and draws per item of a
+    # stochastic method: with the language model's rows the whole default run took ~20 min
+    # on 2 cores at 128 x 2 (256 x 3 is three times that); the tables say so
+    max_sequences: int = 128
+    samples: int = 2
     plausibility_items: int = 32  # items per draw whose IV / penetration is computed
     frame_stride: int = 5  # penetration on every 5th frame, IV on every 10th
     train_pool: int = 0  # first training sequences the NN baselines search (0: all)
