@@ -23,3 +23,26 @@ def section_from_mapping(cls: Type[T], data: Optional[Mapping[str, Any]], sectio
     if unknown:
         raise InvalidInput(f"unknown key(s) {unknown}", f"{section}.{unknown[0]}")
     return cls(**data)
+
+
+def read_model_document(directory: str, fmt: str, field: str,
+                        name: str = "config.yaml") -> dict:
+    """Read a model directory's YAML config; HOIError(MODEL_ERROR) naming ``field``.
+
+    The document must be a mapping whose ``format`` is ``fmt`` (e.g.
+    ``hoigpt-tokenizer``): a missing, unreadable or foreign file is an error.
+    """
+    import os
+
+    import yaml
+
+    from .errors import MODEL_ERROR, HOIError
+    path = os.path.join(directory, name)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            doc = yaml.safe_load(fh)
+    except (OSError, yaml.YAMLError) as exc:
+        raise HOIError(f"cannot read {path}: {exc}", field, MODEL_ERROR) from exc
+    if not isinstance(doc, dict) or doc.get("format") != fmt:
+        raise HOIError(f"{path} is not a {fmt} config", field, MODEL_ERROR)
+    return doc

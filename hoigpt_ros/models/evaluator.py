@@ -32,7 +32,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ..core.config import section_from_mapping
+from ..core.config import read_model_document, section_from_mapping
 from ..core.errors import MODEL_ERROR, HOIError, InvalidInput
 from ..core.sequence import FRAME_DIM, HOISequence
 
@@ -301,16 +301,7 @@ def save_evaluator(directory: str, cfg: EvaluatorConfig, stats: MotionStats,
 
 def read_evaluator_config(directory: str) -> Dict[str, Any]:
     """Read the ``config.yaml`` of an evaluator directory (HOIError when it is not one)."""
-    import yaml
-    path = os.path.join(directory, "config.yaml")
-    try:
-        with open(path, encoding="utf-8") as fh:
-            doc = yaml.safe_load(fh)
-    except (OSError, yaml.YAMLError) as exc:
-        raise HOIError(f"cannot read {path}: {exc}", "evaluator", MODEL_ERROR) from exc
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise HOIError(f"{path} is not a {FORMAT} config", "evaluator", MODEL_ERROR)
-    return doc
+    return read_model_document(directory, FORMAT, "evaluator")
 
 
 def load_evaluator(directory: str) -> HOIEvaluator:

@@ -24,9 +24,9 @@ import os
 from typing import Any, Dict, Mapping, Optional, Tuple
 
 import numpy as np
-import yaml
 
 from ..core import rotations as rot
+from ..core.config import read_model_document
 from ..core.errors import MODEL_ERROR, HOIError, InvalidInput
 from ..core.sequence import FRAME_DIM, HAND_DIM, HOISequence
 from .features import CONDITION_DIM, PLACEMENT_DIM, Normalizer, placement_of
@@ -45,14 +45,7 @@ SHAPE_INPUT = "shape"  # (1, D) object condition c_o, the output of shape.onnx
 
 
 def _read_model_config(directory: str) -> Tuple[TokenizerConfig, RefineConfig]:
-    path = os.path.join(directory, "config.yaml")
-    try:
-        with open(path, encoding="utf-8") as fh:
-            doc = yaml.safe_load(fh)
-    except (OSError, yaml.YAMLError) as exc:
-        raise HOIError(f"cannot read {path}: {exc}", "config.yaml", MODEL_ERROR) from exc
-    if not isinstance(doc, dict) or doc.get("format") != "hoigpt-tokenizer":
-        raise HOIError(f"{path} is not a hoigpt-tokenizer config", "config.yaml", MODEL_ERROR)
+    doc = read_model_document(directory, "hoigpt-tokenizer", "config.yaml")
     return TokenizerConfig.from_dict(doc.get("model")), RefineConfig.from_dict(doc.get("refine"))
 
 

@@ -16,6 +16,7 @@ from typing import Any, Dict, Mapping, Tuple
 
 import yaml
 
+from ...core.config import read_model_document
 from ...core.errors import MODEL_ERROR, HOIError
 from .model import FORMAT, LMConfig, build_model
 from .vocab import HOIVocab
@@ -46,16 +47,8 @@ def save_lm_dir(directory: str, model: Any, vocab: HOIVocab, cfg: LMConfig,
 
 
 def read_lm_config(directory: str) -> Dict[str, Any]:
-    """``config.yaml`` of a language-model directory (HOIError when it is not one)."""
-    path = os.path.join(directory, CONFIG_FILE)
-    try:
-        with open(path, encoding="utf-8") as fh:
-            doc = yaml.safe_load(fh)
-    except (OSError, yaml.YAMLError) as exc:
-        raise HOIError(f"cannot read {path}: {exc}", "language_model", MODEL_ERROR) from exc
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise HOIError(f"{path} is not a {FORMAT} config", "language_model", MODEL_ERROR)
-    return doc
+    """Read ``config.yaml`` of a language-model directory (HOIError when it is not one)."""
+    return read_model_document(directory, FORMAT, "language_model", CONFIG_FILE)
 
 
 def is_lm_dir(directory: str) -> bool:
