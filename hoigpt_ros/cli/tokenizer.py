@@ -283,7 +283,7 @@ def _bench(args: argparse.Namespace) -> int:
         window = (doc.get("train") or {}).get("window", 64)
         print(f"training step, batch {step['batch_size']} x {window} frames, "
               f"{step['trainable_params'] / 1e6:.2f} M trainable parameters")
-        print("  REFERENCE.md baseline  width 256, no geometric losses: 1.10 s/step")
+        print("  measured baseline (2-core CPU): width 256, no geometric losses: 1.10 s/step")
         print(f"  this config            reconstruction only:   {step['recon_only_s']:.2f} s/step")
         if step["geometry"]:
             print(f"  this config            with geometric losses: "

@@ -1,6 +1,6 @@
 """The HOI sequence type and its 208-d per-frame feature layout.
 
-Frame feature (DESIGN.md): ``[left 0:99 | right 99:198 | object 198:208]``.
+Frame feature (README, "The HOI representation"): ``[left 0:99 | right 99:198 | object 198:208]``.
 Per hand 99 = wrist translation (3, metres, world frame) + 16 joint rotations as 6D
 (joint 0: global wrist orientation; 1-15: local finger rotations in MANO order).
 Object 10 = translation (3, metres) + 6D rotation (6) + articulation angle (1, rad).

@@ -1,4 +1,4 @@
-"""ARCTIC loader in the layout Text2HOI uses (REFERENCE.md "Text2HOI").
+"""ARCTIC loader in the layout Text2HOI uses (docs/DATA.md, "ARCTIC and GRAB loaders").
 
 Files of one sequence:
 

@@ -1,4 +1,4 @@
-"""GRAB loader in the layout Text2HOI uses (REFERENCE.md "Text2HOI").
+"""GRAB loader in the layout Text2HOI uses (docs/DATA.md, "ARCTIC and GRAB loaders").
 
 A GRAB file ``sN/<obj>_<action>_*.npz`` holds ``framerate`` (120), ``lhand`` / ``rhand``
 with ``params`` {``global_orient``, ``hand_pose`` (PCA), ``transl``, ``fullpose`` (45)},

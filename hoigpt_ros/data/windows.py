@@ -11,7 +11,7 @@ Each item is a dict of tensors:
 * ``seq_index`` / ``start`` — where the window came from.
 
 With ``mirror_left`` the left-hand slot holds the left hand mirrored into the right-hand
-frame (the shared-codebook convention of DESIGN.md); the right hand is unchanged.
+frame (the shared-codebook convention, README); the right hand is unchanged.
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ Run ``python -m hoigpt_ros.robot.hand_urdf_gen [OUT_DIR]`` to rewrite
 are committed, so nothing needs to run at install time).
 
 The hands are *-like* descriptions written by this project from published kinematic facts
-(joint names, limits, link lengths; see REFERENCE.md "Robot hands"): primitive geometry
+(joint names, limits, link lengths; the facts are in docs/ROBOT_HANDS.md): primitive geometry
 only (boxes, cylinders, spheres), the same shapes for visual and collision, and inertials
 computed from the primitives so that MuJoCo accepts every moving body.
 
