@@ -25,6 +25,14 @@ def section_from_mapping(cls: Type[T], data: Optional[Mapping[str, Any]], sectio
     return cls(**data)
 
 
+def require_positive_ints(cfg: Any, names: Any, section: str) -> None:
+    """Raise InvalidInput naming ``section.name`` unless each field is an int >= 1 (no bool)."""
+    for name in names:
+        value = getattr(cfg, name)
+        if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+            raise InvalidInput(f"must be a positive integer, got {value!r}", f"{section}.{name}")
+
+
 def read_model_document(directory: str, fmt: str, field: str,
                         name: str = "config.yaml") -> dict:
     """Read a model directory's YAML config; HOIError(MODEL_ERROR) naming ``field``.

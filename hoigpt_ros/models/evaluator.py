@@ -32,7 +32,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ..core.config import read_model_document, section_from_mapping
+from ..core.config import read_model_document, require_positive_ints, section_from_mapping
 from ..core.errors import MODEL_ERROR, HOIError, InvalidInput
 from ..core.sequence import FRAME_DIM, HOISequence
 
@@ -65,11 +65,8 @@ class EvaluatorConfig:
         if cfg.text_encoder not in TEXT_ENCODERS:
             raise InvalidInput(f"must be one of {TEXT_ENCODERS}, got {cfg.text_encoder!r}",
                                "model.text_encoder")
-        for name in ("width", "hidden", "embed_dim", "word_dim", "max_words", "frame_stride"):
-            value = getattr(cfg, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise InvalidInput(f"must be a positive integer, got {value!r}",
-                                   f"model.{name}")
+        require_positive_ints(cfg, ("width", "hidden", "embed_dim", "word_dim", "max_words",
+                                    "frame_stride"), "model")
         if not 0.0 <= float(cfg.dropout) < 1.0:
             raise InvalidInput(f"must be in [0, 1), got {cfg.dropout}", "model.dropout")
         return cfg

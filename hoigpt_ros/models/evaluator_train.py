@@ -15,11 +15,11 @@ import logging
 import os
 import time
 from dataclasses import dataclass
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ..core.config import section_from_mapping
+from ..core.config import require_positive_ints, section_from_mapping
 from ..core.errors import InvalidInput
 from ..core.sequence import HOISequence
 from .evaluator import (EvaluatorConfig, HOIEvaluator, MotionStats, build_modules,
@@ -51,10 +51,7 @@ class EvaluatorTrainConfig:
     def from_dict(cls, data: Optional[Mapping[str, Any]]) -> "EvaluatorTrainConfig":
         """Build from a mapping; unknown keys and bad values raise InvalidInput."""
         cfg = section_from_mapping(cls, data, "train")
-        for name in ("steps", "batch_size", "ckpt_every", "log_every"):
-            if not isinstance(getattr(cfg, name), int) or getattr(cfg, name) < 1:
-                raise InvalidInput(f"must be a positive integer, got {getattr(cfg, name)!r}",
-                                   f"train.{name}")
+        require_positive_ints(cfg, ("steps", "batch_size", "ckpt_every", "log_every"), "train")
         if not cfg.lr > 0 or not cfg.temperature > 0:
             raise InvalidInput("lr and temperature must be > 0", "train.lr")
         return cfg
@@ -299,10 +296,3 @@ def train_evaluator(doc: Mapping[str, Any], out_dir: str, data_dir: str, resume:
     log_to_run(LOGGER, out_dir)
     trainer = EvaluatorTrainer(doc, out_dir, train, val, resume, describe_corpus(data_dir))
     return trainer.run(max_minutes, progress)
-
-
-def list_configs() -> List[str]:
-    """Shipped evaluator configs (``config/evaluator/*.yaml``)."""
-    from ..resources import share_path
-    folder = share_path("config", "evaluator", must_exist=False)
-    return sorted(p.stem for p in folder.glob("*.yaml")) if folder.is_dir() else []

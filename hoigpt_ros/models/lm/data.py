@@ -148,15 +148,16 @@ class ExampleMaker:
         if not segs:
             start = int(rng.integers(0, w - max_steps + 1))
             return seq.codes[start:start + max_steps], str(rng.choice(seq.captions))
-        runs = [(i, j) for i in range(len(segs)) for j in range(i, len(segs))
-                if self._bounds(segs, i, j, w)[1] - self._bounds(segs, i, j, w)[0] <= max_steps]
+        spans = {(i, j): self._bounds(segs, i, j, w) for i in range(len(segs))
+                 for j in range(i, len(segs))}
+        runs = [ij for ij, (lo, hi) in spans.items() if hi - lo <= max_steps]
         if not runs:  # one action longer than the window: its first max_steps steps
             i = j = int(rng.integers(len(segs)))
-            lo = self._bounds(segs, i, j, w)[0]
+            lo = spans[(i, j)][0]
             bounds = (lo, lo + max_steps)
         else:
             i, j = runs[int(rng.integers(len(runs)))]
-            bounds = self._bounds(segs, i, j, w)
+            bounds = spans[(i, j)]
         clauses = [(s["verb"], s["hands"]) for s in segs[i:j + 1]]
         template = TRAIN_TEMPLATES[int(rng.integers(len(TRAIN_TEMPLATES)))]
         caption = describe(clauses, seq.object_name, (template,))[0]

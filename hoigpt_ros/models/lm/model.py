@@ -19,7 +19,7 @@ from typing import Any, Mapping, Optional, Tuple
 
 import numpy as np
 
-from ...core.config import section_from_mapping
+from ...core.config import require_positive_ints, section_from_mapping
 from ...core.errors import InvalidInput
 from .vocab import HOIVocab
 
@@ -51,13 +51,9 @@ class LMConfig:
     def from_dict(cls, data: Optional[Mapping[str, Any]]) -> "LMConfig":
         """Build from a mapping; unknown keys and bad values raise InvalidInput."""
         cfg = section_from_mapping(cls, data, "model")
-        for name in ("d_model", "d_ff", "d_kv", "num_heads", "num_layers",
-                     "num_decoder_layers", "text_vocab_size", "max_prompt_tokens",
-                     "max_steps"):
-            value = getattr(cfg, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise InvalidInput(f"must be a positive integer, got {value!r}",
-                                   f"model.{name}")
+        require_positive_ints(cfg, ("d_model", "d_ff", "d_kv", "num_heads", "num_layers",
+                                    "num_decoder_layers", "text_vocab_size",
+                                    "max_prompt_tokens", "max_steps"), "model")
         if cfg.prompt_reader not in PROMPT_READERS:
             raise InvalidInput(f"must be one of {PROMPT_READERS}, got {cfg.prompt_reader!r}",
                                "model.prompt_reader")

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from typing import Any, Callable, Dict, List, Optional, Sequence
+from typing import Any, Callable, List, Optional, Sequence
 
 import numpy as np
 
@@ -271,8 +271,3 @@ class LanguageRuntime:
         out.meta = dict(seq.meta, completion=mode)
         out.captions = list(seq.captions)
         return out
-
-
-def describe_lm(directory: str) -> Dict[str, Any]:
-    """Return what a language-model directory says of itself (config meta)."""
-    return dict(read_lm_config(directory).get("meta") or {})

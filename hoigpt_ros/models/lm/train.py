@@ -27,7 +27,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ...core.config import section_from_mapping
+from ...core.config import require_positive_ints, section_from_mapping
 from ...core.errors import InvalidInput
 from .data import Example, ExampleMaker, TokenizedSequence, load_token_corpus, vocabulary_texts
 from .model import LMConfig, pad_rows
@@ -59,10 +59,8 @@ class LMTrainConfig:
     def from_dict(cls, data: Optional[Mapping[str, Any]]) -> "LMTrainConfig":
         """Build from a mapping; unknown keys and bad values raise InvalidInput."""
         cfg = section_from_mapping(cls, data, "train")
-        for name in ("batch_size", "ckpt_every", "log_every", "val_examples"):
-            if not isinstance(getattr(cfg, name), int) or getattr(cfg, name) < 1:
-                raise InvalidInput(f"must be a positive integer, got {getattr(cfg, name)!r}",
-                                   f"train.{name}")
+        require_positive_ints(cfg, ("batch_size", "ckpt_every", "log_every", "val_examples"),
+                              "train")
         if not cfg.lr > 0:
             raise InvalidInput(f"must be > 0, got {cfg.lr}", "train.lr")
         return cfg
