@@ -10,7 +10,10 @@ drives it with :class:`hoigpt_ros.client.HOIClient`:
 * a valid goal afterwards;
 * a burst of ``--burst`` goals sent at once: answered, in order, lost; while they queue a
   ``list_objects`` call, a cancel and a new goal, each timed;
-* the node's resident memory over ``--sequential`` goals in a row.
+* the node's resident memory over ``--sequential`` goals in a row;
+* a simulated hand following a published plan, killed mid-trajectory and restarted
+  ``--restarts`` times: the planner's answers meanwhile and the seconds until the new
+  hand process publishes its first joint state.
 
 ``--source DIR`` starts the node from another source tree (e.g. ``git archive`` of an
 older commit) to compare; the client falls back to a node without a status topic.
@@ -38,6 +41,9 @@ DOMAIN_IDS = range(1, 102)  # ROS domain ids usable on Linux without port clashe
 LOCK_DIR = os.path.join(tempfile.gettempdir(), "hoigpt_ros_domains")
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 BIG = 1 << 20  # a 1 MiB string
+SIM_HAND_ARGS = ["-m", "hoigpt_ros.nodes.sim_hand_node", "--ros-args", "-p", "hand:=allegro",
+                 "-p", "side:=right", "-p", "rate_factor:=2.0"]
+SIM_HAND_BACK_S = 5.0  # the reliability target: the hand back within this after a restart
 
 
 # ------------------------------------------------------------------- domains
@@ -551,6 +557,51 @@ def run_sequential(nut: NodeUnderTest, count: int, timeout: float, warmup: int =
                 codes=codes)
 
 
+def run_sim_hand_restart(nut: NodeUnderTest, repeats: int, timeout: float
+                         ) -> Dict[str, Any]:
+    """Kill a simulated hand mid-trajectory ``repeats`` times; time each restart.
+
+    Each round publishes an 8 s plan (4 s at ``rate_factor`` 2), kills the hand once it
+    follows, checks that the planner still answers ``list_objects`` and a dry run, then
+    starts a new hand process and times it until its first ``joint_states`` message.
+    """
+    from sensor_msgs.msg import JointState
+
+    client, states = nut.client, []
+    sub = nut.node.create_subscription(JointState, "joint_states", states.append, 10)
+    log = os.path.join(nut.work_dir, "sim_hand.log")
+    proc = start_process(SIM_HAND_ARGS, nut.domain, log, nut.source)
+    back: List[Optional[float]] = []
+    planner: collections.Counter = collections.Counter()
+    try:
+        if not client.spin_until(lambda: bool(states), timeout):
+            raise RuntimeError("the simulated hand did not start: see " + log)
+        for _ in range(repeats):
+            goal = client.make_goal(hovering_plan(240), robot_hand="allegro", side="right")
+            planner[answer_label(client.execute(goal, timeout=timeout))] += 1
+            count = len(states)
+            client.spin_until(lambda: len(states) > count + 5, 10.0)
+            proc.kill()
+            proc.wait(10)
+            planner["list_objects ok" if client.list_objects(timeout=5.0) else
+                    "list_objects empty"] += 1
+            planner["dry " + answer_label(client.execute(valid_goal(), timeout=timeout))] += 1
+            count = len(states)
+            start = time.monotonic()
+            proc = start_process(SIM_HAND_ARGS, nut.domain, log, nut.source)
+            ok = client.spin_until(lambda: len(states) > count, timeout)
+            back.append(time.monotonic() - start if ok else None)
+    finally:
+        stop_process(proc)
+        nut.node.destroy_subscription(sub)
+    timed = sorted(b for b in back if b is not None)
+    return dict(restarts=len(back), back_s=back, lost=len(back) - len(timed),
+                median_s=timed[len(timed) // 2] if timed else None,
+                slowest_s=timed[-1] if timed else None, planner=planner,
+                within_target=bool(timed) and len(timed) == len(back)
+                and timed[-1] <= SIM_HAND_BACK_S)
+
+
 # -------------------------------------------------------------------- report
 def _codes(counter: Dict[str, int]) -> str:
     return ", ".join(f"{k} x{v}" for k, v in sorted(counter.items(), key=lambda kv: -kv[1]))
@@ -593,6 +644,13 @@ def print_report(figures: Dict[str, Any], out=sys.stdout) -> None:
         w(f"memory over {s['goals']} sequential goals: {s['rss_before_mb']:.0f} -> "
           f"{s['rss_after_mb']:.0f} MB ({s['growth_mb']:+.1f} MB), "
           f"{s['seconds_per_goal']:.2f} s per goal; {_codes(s['codes'])}\n")
+    if "sim_hand" in figures:
+        h = figures["sim_hand"]
+        w(f"simulated hand killed mid-trajectory x{h['restarts']}: back after "
+          + ", ".join(_seconds(b) for b in h["back_s"])
+          + f" (median {_seconds(h['median_s'])}, slowest {_seconds(h['slowest_s'])}, "
+          f"target {SIM_HAND_BACK_S:.0f} s: {'met' if h['within_target'] else 'MISSED'}); "
+          f"planner meanwhile: {_codes(h['planner'])}\n")
     w(f"node alive at the end: {figures.get('alive_at_end')}, exit code after SIGINT: "
       f"{figures.get('exit_code')}\n")
 
@@ -619,6 +677,9 @@ def run_stress(args: argparse.Namespace) -> int:
             ok &= figures["burst"]["lost"] == 0 and figures["burst"]["in_order"]
         if "sequential" in stages:
             figures["sequential"] = run_sequential(nut, args.sequential, args.timeout)
+        if "simhand" in stages:
+            figures["sim_hand"] = run_sim_hand_restart(nut, args.restarts, args.timeout)
+            ok &= figures["sim_hand"]["lost"] == 0
         figures["restarts"] = nut.restarts
         figures["alive_at_end"] = nut.alive
     finally:
@@ -636,12 +697,14 @@ def register_bench(bench_subparsers) -> None:
     """Add ``hoigpt bench stress``."""
     p = bench_subparsers.add_parser(
         "stress", help="the plan node under malformed goals, a burst, cancels and load")
-    p.add_argument("--stages", default="malformed,burst,sequential",
-                   help="comma list of malformed, burst, sequential")
+    p.add_argument("--stages", default="malformed,burst,sequential,simhand",
+                   help="comma list of malformed, burst, sequential, simhand")
     p.add_argument("--classes", default="", help="malformed classes to run (default: all)")
     p.add_argument("--burst", type=int, default=20, help="goals sent at once")
     p.add_argument("--sequential", type=int, default=100,
                    help="goals in a row for the memory figure")
+    p.add_argument("--restarts", type=int, default=3,
+                   help="simulated-hand kills and restarts (stage simhand)")
     p.add_argument("--timeout", type=float, default=60.0,
                    help="seconds a goal may take before the node counts as stuck")
     p.add_argument("--source", default=REPO,
@@ -654,4 +717,5 @@ def register_bench(bench_subparsers) -> None:
 
 __all__ = ["register_bench", "malformed_goals", "hovering_plan", "plan_through_table",
            "valid_goal", "DomainClaim", "NodeUnderTest", "run_malformed", "run_burst",
-           "run_sequential", "start_process", "stop_process", "ros_env", "rss_of"]
+           "run_sequential", "run_sim_hand_restart", "start_process", "stop_process",
+           "ros_env", "rss_of"]

@@ -18,10 +18,7 @@ import numpy as np
 from .errors import InvalidInput
 from .sequence import OBJECT_DIM, split_object_feature
 
-try:  # torch is optional for the core layer; only the loss functions need it
-    import torch
-except ImportError:  # pragma: no cover - exercised only without torch
-    torch = None
+from .array_backend import is_tensor, torch
 
 Array = Any
 _NN_BLOCK = 1 << 24  # elements of one distance block in the torch nearest-neighbour search
@@ -92,7 +89,7 @@ def point_cloud_distance(points: Array, cloud: Array, cloud_normals: Array,
     ``+1``, and that point's index. Torch tensors go to
     :func:`point_cloud_distance_torch`.
     """
-    if torch is not None and isinstance(points, torch.Tensor):
+    if is_tensor(points):
         return point_cloud_distance_torch(points, cloud, cloud_normals)
     from scipy.spatial import cKDTree
     p = np.asarray(points, dtype=np.float64)

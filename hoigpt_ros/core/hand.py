@@ -57,10 +57,7 @@ from .errors import InvalidInput
 from . import rotations as rot
 from .sequence import HAND_DIM, NUM_JOINTS
 
-try:  # torch is optional for the core layer
-    import torch
-except ImportError:  # pragma: no cover - exercised only without torch
-    torch = None
+from .array_backend import is_tensor as _is_torch, torch, torch_available
 
 Array = Any  # numpy.ndarray or torch.Tensor
 
@@ -199,9 +196,6 @@ class HandFK(NamedTuple):
 
 
 # ----------------------------------------------------------------- array helpers
-def _is_torch(x: Any) -> bool:
-    return torch is not None and isinstance(x, torch.Tensor)
-
 
 def _float(x: Array) -> Array:
     if _is_torch(x):
@@ -799,7 +793,7 @@ def fit_hand_to_keypoints(keypoints: Any, side: str = "right", scale: Any = 1.0,
     early once the mean keypoint error is below ``tolerance`` (m). Returns
     ``(wrist_translation (T, 3), rotmats (T, 16, 3, 3), mean_error_m)``.
     """
-    if torch is None:  # pragma: no cover - torch is a project dependency
+    if not torch_available():  # pragma: no cover - torch is a project dependency
         raise InvalidInput("torch is required for fitting", "keypoints")
     _check_side(side)
     kp_np = _check_keypoints(keypoints)

@@ -23,14 +23,11 @@ from typing import Any, Dict, NamedTuple, Optional
 
 import numpy as np
 
+from .array_backend import torch
 from .errors import InvalidInput
 from . import rotations as rot
 from .hand import _const, _float, _is_torch
 
-try:  # torch is optional for the core layer
-    import torch
-except ImportError:  # pragma: no cover - exercised only without torch
-    torch = None
 
 Array = Any
 

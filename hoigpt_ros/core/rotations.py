@@ -17,18 +17,11 @@ from typing import Any, Tuple
 
 import numpy as np
 
-try:  # torch is optional for the core layer
-    import torch
-except ImportError:  # pragma: no cover - exercised only without torch
-    torch = None
+from .array_backend import is_tensor as _is_torch, torch
 
 Array = Any  # numpy.ndarray or torch.Tensor
 
 _EPS = 1e-8
-
-
-def _is_torch(x: Array) -> bool:
-    return torch is not None and isinstance(x, torch.Tensor)
 
 
 def _xp(x: Array):

@@ -53,10 +53,7 @@ import numpy as np
 from ..core.errors import HOIError, InvalidInput
 from ..core.sequence import FRAME_DIM, HAND_DIM, OBJECT_DIM
 
-try:  # torch is needed for training; the onnxruntime path runs without it
-    import torch
-except ImportError:  # pragma: no cover
-    torch = None
+from ..core.array_backend import is_tensor as _is_torch, torch
 
 Array = Any
 STATS_FILE = "normalization.json"
@@ -84,10 +81,6 @@ def hand_mirror_signs(mirror: str = "sagittal") -> np.ndarray:
         raise InvalidInput(f"unknown mirror '{mirror}' (one of {', '.join(MIRRORS)})",
                            "mirror")
     return _SIGNS[mirror]
-
-
-def _is_torch(x: Array) -> bool:
-    return torch is not None and isinstance(x, torch.Tensor)
 
 
 def _const(values: np.ndarray, like: Array) -> Array:
