@@ -1,7 +1,7 @@
 """Tokenizer speed: encode+decode of a 300-frame sequence, onnxruntime vs torch.
 
 Same as ``hoigpt bench tokenizer``; ``--train-step`` also times training steps of the
-config (batch 64 x 64 frames) against the REFERENCE.md figure (width 256: 1.1 s/step).
+config (batch 64 x 64 frames).
 
     python bench/bench_tokenizer.py [--model DIR] [--config C] [--threads 2] [--train-step]
 """

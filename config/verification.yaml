@@ -1,4 +1,4 @@
-# MuJoCo verification gate (hoigpt_ros/robot/verification.py).
+# MuJoCo verification gate (hoigpt_ros/robot/verification/).
 #
 # A retargeted plan is replayed in MuJoCo twice:
 #   scripted - the object follows the plan kinematically and hand contacts exert no

@@ -43,3 +43,12 @@ def share_path(*parts: str, must_exist: bool = True) -> Path:
         raise HOIError(f"cannot find {os.path.join(*parts)} in {where}", parts[0])
     roots = share_roots()
     return (roots[0] if roots else Path(__file__).resolve().parents[1]).joinpath(*parts)
+
+
+MODEL_DIR_ENV = "HOIGPT_MODEL_DIR"
+
+
+def default_model_dir() -> str:
+    """``$HOIGPT_MODEL_DIR``, else the embedded ``models/default`` (source tree or share)."""
+    return os.environ.get(MODEL_DIR_ENV) or str(share_path("models", "default",
+                                                           must_exist=False))

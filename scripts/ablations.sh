@@ -18,7 +18,7 @@ train() {  # name [extra args...]
   [ -f "$runs/$name/train_state.pt" ] && resume=(--resume)
   echo "== training $name $*"
   hoigpt train tokenizer --config "config/tokenizer/$name.yaml" --data "$corpus" \
-    --out "$runs/$name" "${resume[@]}" --no-progress "$@"
+    --out "$runs/$name" "${resume[@]}" --quiet "$@"
 }
 
 geo=$(python -c "from hoigpt_ros.models.trainer import load_config as c; \

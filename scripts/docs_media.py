@@ -16,13 +16,12 @@ import tempfile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.join(ROOT, "bench"))
 
-from bench_gate_corpus import through_object, touching_sides  # noqa: E402
 from hoigpt_ros.data.corpus_io import CorpusReader  # noqa: E402
 from hoigpt_ros.data.procedural import synthesize_corpus  # noqa: E402
 from hoigpt_ros.robot import verification as ver  # noqa: E402
-from hoigpt_ros.robot.replay_video import render_replay  # noqa: E402
+from hoigpt_ros.robot.gate_bench import through_object, touching_sides  # noqa: E402
+from hoigpt_ros.viz.replay import render_replay  # noqa: E402
 from hoigpt_ros.robot.retarget import retarget_sequence  # noqa: E402
 from hoigpt_ros.viz.render import render_to_file  # noqa: E402
 

@@ -7,7 +7,7 @@
 # ratio applied to the human keypoints; low_pass_alpha: 0 < a <= 1 (1 = off);
 # max_velocity: rad/s, min with the URDF limits; hold_joints: joints kept at a value;
 # dex_retargeting: extra keys for dex-retargeting RetargetingConfig; default_method: the
-# method used when none is asked for, by the issue's rule from the same-run
+# method used when none is asked for, by the default-method rule on the same-run
 # `hoigpt bench retarget` (dls where it beats dex position and vector on both speed and
 # fingertip error, else the lowest-error dex method).
 name: allegro

@@ -25,9 +25,8 @@ loss:
   recon_object: 1.0
   velocity: 0.5
   commit: 0.02
-  # lambda, beta, gamma on cm-scale terms; 0.1 made the geometric terms ~75% of the loss
-  # and hand reconstruction 5x worse within 250 steps (default run, step 1000 -> 1250);
-  # 0.01 in the last 400 steps still raised test MPJPE from 26 to 59 mm (session 2).
+  # lambda, beta, gamma on cm-scale terms: kept small, because larger weights let the
+  # geometric terms dominate the loss and degrade the hand reconstruction.
   penetration: 0.003         # lambda, on squared cm
   contact_approach: 0.003    # beta, on cm
   contact_region: 0.003      # gamma

@@ -15,8 +15,7 @@ import time
 from typing import Any, Optional
 
 from ..core.sequence import HOISequence
-
-EXIT_OK, EXIT_REFUSED = 0, 1
+from . import EXIT_FAIL, EXIT_OK
 DEFAULT_TEXT = "Pick the mug up with your right hand, then put it back down."
 
 
@@ -54,13 +53,6 @@ def _sequence(args: Any) -> HOISequence:
     from ..data import procedural
 
     return procedural.generate_sequence(args.index)
-
-
-def _active_side(seq: HOISequence) -> str:
-    touched = seq.contact.any(axis=0)
-    if touched.all():
-        return "both"
-    return "left" if touched[0] else "right"
 
 
 def _tokenizer_round_trip(seq: HOISequence, model_dir: str, out: str) -> Optional[str]:
@@ -116,7 +108,7 @@ def run_demo(args: Any) -> int:
     t = _step(f"tokenizer round trip ({runtime.model_dir})")
     recon = _tokenizer_round_trip(seq, runtime.model_dir, args.out)
     _done(t)
-    side = _active_side(seq)
+    side = seq.active_side()
     t = _step(f"retarget to {args.hand} ({side}) and verify in MuJoCo")
     outcome = runtime.plan(seq, args.hand, side)
     print(outcome.report.summary())
@@ -128,7 +120,7 @@ def run_demo(args: Any) -> int:
     _done(t, f"plan {verdict}; trajectory -> {traj}")
     if not args.no_render:
         t = _step("render")
-        from ..robot.replay_video import render_replay
+        from ..viz.replay import render_replay
         from ..viz.render import render_to_file
 
         gif = os.path.join(args.out, "sequence.gif")
@@ -137,4 +129,4 @@ def run_demo(args: Any) -> int:
         replay = render_replay(outcome.candidate, seq, args.hand,
                                os.path.join(args.out, "replay.gif"), fps=15, progress=False)
         _done(t, f"{gif}, {replay}")
-    return EXIT_OK if outcome.released else EXIT_REFUSED
+    return EXIT_OK if outcome.released else EXIT_FAIL

@@ -7,29 +7,24 @@ import os
 
 from ..core.errors import InvalidInput
 from ..core.sequence import HOISequence
-
-EXIT_OK = 0
-
-
-def _output_path(out: str, side: str, both: bool) -> str:
-    if not both:
-        return out
-    stem, ext = os.path.splitext(out)
-    return f"{stem}_{side}{ext}"
+from . import EXIT_OK
+from .verify import SIDE_AUTO
 
 
 def run_retarget(args: argparse.Namespace) -> int:
-    """Retarget a sequence file and write the trajectory (one file per side)."""
+    """Retarget a sequence file and write one TRAJ.npz with every side's plan."""
     from ..robot.retarget import retarget_sequence
+    from ..robot.trajectory_file import save_plan
 
     if not os.path.isfile(args.seq):
         raise InvalidInput(f"no such file: {args.seq}", "seq")
-    if os.path.splitext(args.out)[1].lower() not in (".npz", ".yaml", ".yml"):
-        raise InvalidInput(f"must end in .npz or .yaml, got {args.out!r}", "out")
+    if os.path.splitext(args.out)[1].lower() != ".npz":
+        raise InvalidInput(f"must end in .npz, got {args.out!r}", "out")
     seq = HOISequence.load(args.seq)
-    results = retarget_sequence(seq, args.hand, args.side, args.method, args.rate)
-    for side, result in results.items():
-        path = result.save(_output_path(args.out, side, len(results) > 1))
+    side = seq.active_side() if args.side == SIDE_AUTO else args.side
+    results = retarget_sequence(seq, args.hand, side, args.method, args.rate)
+    path = save_plan(args.out, results, seq)
+    for result in results.values():
         print(f"{result.summary()} -> {path}")
     return EXIT_OK
 
@@ -61,7 +56,7 @@ def run_bench(args: argparse.Namespace) -> int:
           "values outside the joint limits; v/vmax: largest step / velocity bound")
     print(format_table(rows))
     decide_on = PATHS if args.decide_on == "both" else (args.decide_on,)
-    print(f"default method per hand (the issue's rule on this run, decided on the "
+    print(f"default method per hand (the default-method rule on this run, decided on the "
           f"{' and '.join(decide_on)} path):")
     print(format_defaults(rows, hands, args.side, decide_on))
     return EXIT_OK
@@ -75,12 +70,14 @@ def register(subparsers) -> None:
     p.add_argument("seq", help="HOI sequence .npz")
     p.add_argument("--hand", default="allegro",
                    help="allegro | leap | shadow | inspire | PATH.yaml (default allegro)")
-    p.add_argument("--side", default="right", choices=SIDE_CHOICES)
+    p.add_argument("--side", default=SIDE_AUTO, choices=(SIDE_AUTO,) + tuple(SIDE_CHOICES),
+                   help="hand(s) to retarget (default auto: the hands that touch the object)")
     p.add_argument("--method", default=None, choices=METHODS,
                    help="default: the hand YAML's default_method")
-    p.add_argument("--rate", type=float, default=None, help="output rate in Hz (default: fps)")
+    p.add_argument("--rate-hz", "--rate", dest="rate", type=float, default=None,
+                   help="output rate in Hz, like retarget_sequence's rate_hz (default: fps)")
     p.add_argument("--out", required=True,
-                   help="traj.npz or traj.yaml (with --side both: _left/_right appended)")
+                   help="TRAJ.npz: the sequence and every side's plan, read by hoigpt verify")
     p.set_defaults(func=run_retarget)
 
 

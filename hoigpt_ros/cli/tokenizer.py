@@ -88,7 +88,8 @@ def _register_train(subparsers: Any) -> None:
                    "codebooks and normalisation: fine-tuning; the model section must match")
     p.add_argument("--max-minutes", type=float, help="stop (resumably) after this long")
     p.add_argument("--max-steps", type=int, help="stop (resumably) after this many steps")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", "--no-progress", dest="no_progress", action="store_true",
+                   help="no progress bar")
     p.set_defaults(func=_train)
 
 

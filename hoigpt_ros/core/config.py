@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import fields
 from typing import Any, Mapping, Optional, Type, TypeVar
 
@@ -19,10 +20,23 @@ def section_from_mapping(cls: Type[T], data: Optional[Mapping[str, Any]], sectio
     if data is not None and not isinstance(data, Mapping):
         raise InvalidInput(f"must be a mapping, got {type(data).__name__}", section)
     data = dict(data or {})
-    unknown = sorted(set(data) - {f.name for f in fields(cls)})
+    known = [f.name for f in fields(cls)]
+    unknown = sorted(set(data) - set(known))
     if unknown:
-        raise InvalidInput(f"unknown key(s) {unknown}", f"{section}.{unknown[0]}")
+        raise InvalidInput(f"unknown key(s) {unknown} (known: {sorted(known)})",
+                           f"{section}.{unknown[0]}")
     return cls(**data)
+
+
+def require_number(value: Any, key: str, positive: bool = False) -> float:
+    """Return ``value`` as a finite float >= 0 (> 0 if ``positive``); errors name ``key``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InvalidInput(f"must be a number, got {type(value).__name__} {value!r}", key)
+    value = float(value)
+    if not math.isfinite(value) or value < 0 or (positive and value == 0):
+        raise InvalidInput(f"must be {'> 0' if positive else '>= 0'} and finite, got {value}",
+                           key)
+    return value
 
 
 def require_positive_ints(cfg: Any, names: Any, section: str) -> None:

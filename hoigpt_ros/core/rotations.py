@@ -268,3 +268,43 @@ def geodesic_angle(m1: Array, m2: Array) -> Array:
     if _is_torch(c):
         return torch.acos(c.clamp(-1.0, 1.0))
     return np.arccos(np.clip(c, -1.0, 1.0))
+
+
+# Quaternion order: this project uses (x, y, z, w); MuJoCo wants (w, x, y, z).
+def xyzw_to_wxyz(q: Array) -> Array:
+    """Reorder (..., 4) quaternions from ``(x, y, z, w)`` to MuJoCo's ``(w, x, y, z)``."""
+    return q[..., [3, 0, 1, 2]]
+
+
+def wxyz_to_xyzw(q: Array) -> Array:
+    """Reorder (..., 4) quaternions from MuJoCo's ``(w, x, y, z)`` to ``(x, y, z, w)``."""
+    return q[..., [1, 2, 3, 0]]
+
+
+def matrix_to_quaternion_wxyz(m: Array) -> Array:
+    """Rotation matrices (..., 3, 3) to unit quaternions ``(w, x, y, z)`` with ``w >= 0``."""
+    return xyzw_to_wxyz(matrix_to_quaternion(m))
+
+
+def quaternion_wxyz_to_matrix(q: Array) -> Array:
+    """Quaternions ``(w, x, y, z)`` (normalised here) to rotation matrices (..., 3, 3)."""
+    return quaternion_to_matrix(wxyz_to_xyzw(_as_float(q)))
+
+
+def slerp_matrices(r0: np.ndarray, r1: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Rotations (S, 3, 3) a fraction ``s`` (S,) of the way from ``r0`` to ``r1`` (3, 3)."""
+    delta = matrix_to_axis_angle(r0.T @ r1)
+    return r0[None] @ axis_angle_to_matrix(s[:, None] * delta[None])
+
+
+def slerp_quaternions(t_new: np.ndarray, t: np.ndarray, quat_xyzw: np.ndarray) -> np.ndarray:
+    """Spherical interpolation of (T, 4) ``(x, y, z, w)`` keyframes at times ``t_new``.
+
+    Held at the first and last keyframe outside ``[t[0], t[-1]]``; returns (N, 4) x,y,z,w.
+    """
+    from scipy.spatial.transform import Rotation, Slerp
+
+    rots = Rotation.from_quat(quat_xyzw)
+    if len(t) == 1:
+        return np.repeat(rots.as_quat()[None, 0], len(t_new), axis=0)
+    return Slerp(t, rots)(np.clip(t_new, t[0], t[-1])).as_quat()

@@ -134,6 +134,16 @@ class HOISequence:
             raise InvalidInput(f"must be 'left' or 'right', got {side!r}", "side")
         return self.left if side == "left" else self.right
 
+    def active_side(self) -> str:
+        """Return the hand(s) that touch the object: ``left``, ``right`` or ``both``.
+
+        ``right`` when no hand touches it (a sequence of approaches, say).
+        """
+        touched = self.contact.any(axis=0)
+        if touched.all():
+            return "both"
+        return "left" if touched[0] else "right"
+
     def slice(self, start: int, stop: int) -> "HOISequence":
         """Frames ``[start, stop)`` as a new sequence (time re-based to 0).
 

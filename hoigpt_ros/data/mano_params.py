@@ -8,7 +8,7 @@ user's own licensed files) the MANO hand is skinned and our hand model is fitted
 the mean-shape J0 of the MANO template is used (the shape-dependent part of J0, a
 few millimetres for adult hands, is ignored) and hand scale is 1.
 
-MANO's template frame differs from our hand frame (core/hand.py: right hand x wrist ->
+MANO's template frame differs from our hand frame (core/hand/: right hand x wrist ->
 tips, y pinky -> thumb, z back of the hand). In MANO's right template the fingers
 extend along -x, the thumb side is +z and the back of the hand +y, so a MANO pose maps
 to ours by the constant rotation ``C`` (``p_ours = C p_mano``): global orientation

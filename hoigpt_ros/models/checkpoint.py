@@ -18,6 +18,7 @@ import yaml
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
+from ..core.config import read_model_document
 from ..core.errors import MODEL_ERROR, HOIError
 from .features import Normalizer
 from .tokenizer import HOITokenizer, TokenizerConfig
@@ -60,14 +61,7 @@ def read_config(directory: str) -> Dict[str, Any]:
     if not os.path.isfile(path):
         raise HOIError(f"not a tokenizer model directory: {path} is missing", CONFIG_FILE,
                        MODEL_ERROR)
-    try:
-        with open(path, encoding="utf-8") as fh:
-            doc = yaml.safe_load(fh)
-    except (OSError, yaml.YAMLError) as exc:
-        raise HOIError(f"cannot read {path}: {exc}", CONFIG_FILE, MODEL_ERROR) from exc
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise HOIError(f"{path} is not a {FORMAT} config", CONFIG_FILE, MODEL_ERROR)
-    return doc
+    return read_model_document(directory, FORMAT, CONFIG_FILE, CONFIG_FILE)
 
 
 def load_weights(path: str) -> Dict[str, torch.Tensor]:

@@ -70,14 +70,13 @@ class LossConfig:
     codebook_freeze_step: int = 0
     mask_prob: float = 0.1
     translation: float = 1.0  # weight of the 3 translation columns in the reconstruction
-    # weight of each hand's 6 global (wrist) rotation columns in it: with the wrist pose
-    # of the ground truth the stage-5 model's active hands were at 0.7 mm, not 15.5 mm
+    # weight of each hand's 6 global (wrist) rotation columns in it: most of the hand
+    # keypoint error comes from the wrist rotation, which moves every joint
     root_rotation: float = 1.0
     # weight of a squared-error term on the object's (normalised) articulation angle.
-    # Under the L1 term alone every model up to stage 10 decoded the median, a closed lid,
-    # for every frame (3% of the corpus frames are open); weighting the column 20x or 60x
-    # in the L1 term did not change that in 1200 steps: its gradient is +-1 per frame,
-    # 97% of which say "closed". The squared error's grows with the miss.
+    # Under an L1 term the model decodes the median angle, a closed lid, for every frame
+    # (few corpus frames are open) however the column is weighted: L1's gradient is +-1
+    # per frame, and most frames say "closed". The squared error's grows with the miss.
     articulation: float = 0.0
     recon_loss: str = "smooth_l1"  # "l1" (the paper's eq. 3) or "smooth_l1" (T2M-GPT)
     keypoints: float = 0.0  # weight of the world keypoint distance (cm)
@@ -217,8 +216,7 @@ class TokenizerObjective(nn.Module):
             total = total + cfg.articulation * parts["articulation"]
         if cfg.keypoints > 0:
             # the decoded object is detached: hands sit on it (features relative to it),
-            # and without the detach this term moved the object to hide hand errors
-            # (object error 11.2 -> 15.3 mm in 2000 fine-tuning steps, 20 test sequences, NOTES.md)
+            # and without the detach this term moves the object to hide hand errors
             on_object = self.normalizer.denormalize(out["left"], out["right"],
                                                     out["object"].detach(), placement)
             parts["keypoints"] = self._keypoints(on_object, frames, weight, hand_scale, gen)

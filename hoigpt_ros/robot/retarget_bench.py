@@ -6,7 +6,7 @@ a drifting wrist. Each path (``keypoint``: the solver alone; ``world``: the full
 :func:`retarget_sequence` users run) x hand x method is timed on the same input in the same
 run; ratios are printed against dex-retargeting's ``position`` and ``vector`` optimisers,
 with joint-limit violations and the largest frame-to-frame step over the velocity bound.
-:func:`pick_default` applies the issue's rule to choose each hand's ``default_method``.
+:func:`pick_default` applies the default-method rule to choose each hand's ``default_method``.
 """
 
 from __future__ import annotations
@@ -135,7 +135,7 @@ def _losses(by_key: Dict[Tuple[str, str], Dict[str, object]], path: str) -> List
 
 def pick_default(rows: List[Dict[str, object]], hand: str,
                  decide_on: Sequence[str] = ("keypoint",)) -> Tuple[Optional[str], str]:
-    """Apply the issue's rule to one hand's rows: ``(method, why)``.
+    """Apply the default-method rule to one hand's rows: ``(method, why)``.
 
     ``dls`` if, on every path in ``decide_on``, it is faster than *and* has a lower mean
     fingertip error than each of dex-retargeting's position and vector optimisers; otherwise

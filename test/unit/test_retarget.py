@@ -15,6 +15,7 @@ from hoigpt_ros.robot.retarget import (DEFAULT_METHOD, METHODS, VELOCITY_MARGIN,
                                        retarget_keypoints, retarget_sequence,
                                        separate_points,
                                        sequence_keypoints, sequence_object)
+from hoigpt_ros.robot.trajectory_file import load_plan
 from hoigpt_ros.robot.retarget_bench import pick_default, synthetic_sequence
 
 pytestmark = pytest.mark.unit
@@ -105,12 +106,10 @@ def test_custom_hand_retargets(tmp_path):
     assert result.fingertip_error_m.max() < 2e-3
 
 
-@pytest.mark.parametrize("ext", [".npz", ".yaml"])
-def test_result_save_load_round_trip(tmp_path, ext):
+def test_result_dict_round_trip():
     seq = synthetic_sequence(12)
     result = retarget_sequence(seq, "inspire", "right", rate_hz=20.0)["right"]
-    path = result.save(str(tmp_path / f"traj{ext}"))
-    back = RetargetResult.load(path)
+    back = RetargetResult.from_dict(result.to_dict())
     assert back.joint_names == result.joint_names and back.hand == "inspire"
     np.testing.assert_allclose(back.positions, result.positions)
     np.testing.assert_allclose(back.wrist_poses, result.wrist_poses)
@@ -127,20 +126,19 @@ def test_bad_inputs_are_named():
         retarget_keypoints(np.zeros((5, 21, 3)), hand, method="magic")
     with pytest.raises(InvalidInput, match="side"):
         retarget_sequence(synthetic_sequence(4), "allegro", side="middle")
-    with pytest.raises(InvalidInput, match="out"):
-        retarget_keypoints(np.zeros((2, 21, 3)), hand).save("traj.csv")
     assert set(METHODS) == {"dls", "dex_position", "dex_vector", "dex_dexpilot"}
 
 
 def test_cli_retarget_and_bench(tmp_path, capsys):
     seq_path = synthetic_sequence(20).save(str(tmp_path / "seq.npz"))
-    out = tmp_path / "traj.yaml"
+    out = tmp_path / "traj.npz"
     assert main(["retarget", seq_path, "--hand", "leap", "--side", "both",
                  "--out", str(out)]) == 0
     line = capsys.readouterr().out
     assert "20 frames" in line and "mean fingertip error" in line
-    assert RetargetResult.load(str(tmp_path / "traj_left.yaml")).side == "left"
+    assert sorted(load_plan(str(out))) == ["left", "right"]
     assert main(["retarget", seq_path, "--hand", "nohand", "--out", str(out)]) == 2
+    assert main(["retarget", seq_path, "--out", str(tmp_path / "traj.yaml")]) == 2
     assert main(["bench", "retarget", "--frames", "10", "--hands", "allegro",
                  "--methods", "dls,dex_position,dex_vector"]) == 0
     table = capsys.readouterr().out

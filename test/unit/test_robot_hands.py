@@ -1,6 +1,8 @@
 """Robot hand descriptions: shipped URDFs in MuJoCo/pinocchio/dex-retargeting, YAML checks."""
 
+import importlib.util
 import os
+import sys
 
 import mujoco
 import numpy as np
@@ -8,12 +10,23 @@ import pinocchio as pin
 import pytest
 
 from hoigpt_ros.core.errors import UNKNOWN_HAND, HOIError, InvalidInput
-from hoigpt_ros.robot import hand_urdf_gen
 from hoigpt_ros.robot.hands import (FALLBACK_METHOD, RETARGET_METHODS, SIDES, list_hands,
                                     load_hand)
 from hoigpt_ros.robot.retarget_dex import DEX_TYPES, DexRetargeter
 
 pytestmark = pytest.mark.unit
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def _hand_urdf_gen():
+    """Import the developer script ``scripts/hand_urdf_gen.py`` (not part of the package)."""
+    path = os.path.join(REPO, "scripts", "hand_urdf_gen.py")
+    spec = importlib.util.spec_from_file_location("hand_urdf_gen", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up while it loads
+    spec.loader.exec_module(module)
+    return module
+
 
 SHIPPED = ("allegro", "inspire", "leap", "shadow")
 EXPECTED_JOINTS = {"allegro": (16, 16), "leap": (16, 16), "shadow": (20, 24), "inspire": (6, 12)}
@@ -113,7 +126,7 @@ def test_shadow_and_inspire_couplings():
 
 
 def test_generator_matches_committed_urdfs(tmp_path):
-    for path in hand_urdf_gen.write_all(str(tmp_path)):
+    for path in _hand_urdf_gen().write_all(str(tmp_path)):
         shipped = os.path.join(os.path.dirname(load_hand("allegro").urdf_path),
                                os.path.basename(path))
         with open(path) as new, open(shipped) as old:

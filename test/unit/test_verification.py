@@ -361,7 +361,7 @@ def test_cli_exit_codes(tmp_path, hand, capsys):
 
 def test_render_gif(tmp_path, hand):
     imageio = pytest.importorskip("imageio.v2")
-    from hoigpt_ros.robot.replay_video import render_replay
+    from hoigpt_ros.viz.replay import render_replay
     results, seq = touch_plan()
     out = render_replay(results, seq, hand, str(tmp_path / "replay.gif"), obj=BOX, fps=10,
                         width=64, height=48, progress=False)

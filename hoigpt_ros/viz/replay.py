@@ -7,18 +7,17 @@ where EGL is missing, run with ``MUJOCO_GL=osmesa``.
 from __future__ import annotations
 
 import os
+from typing import Any, List, Mapping
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import numpy as np
 
-from typing import Any, List, Mapping, Optional  # noqa: E402
+from ..core import headless  # noqa: F401  (MUJOCO_GL is set before mujoco loads)
+from ..core.errors import HOIError, InvalidInput
+from ..core.progress import progress_bar
+from ..robot import mujoco_scene as ms
+from ..robot import verification as ver
 
-import numpy as np  # noqa: E402
-
-from ..core.errors import HOIError, InvalidInput  # noqa: E402
-from . import mujoco_scene as ms  # noqa: E402
-from . import verification as ver  # noqa: E402
-
-import mujoco  # noqa: E402
+import mujoco  # noqa: E402  (after headless)
 
 VIDEO_FORMATS = (".gif", ".mp4")
 
@@ -87,25 +86,17 @@ def _render_frames(scene: ms.HandScene, tl: ver.Timeline, fps: float, width: int
     camera = _camera(tl)
     frames: List[np.ndarray] = []
     n = len(tl.step_time)
-    bar = _progress(len(range(0, n, every)) + (1 if (n - 1) % every else 0), progress)
+    bar = progress_bar(total=len(range(0, n, every)) + (1 if (n - 1) % every else 0),
+                       desc="rendering", unit="frame", enabled=progress)
 
     def grab(data: Any, step: int) -> None:
         renderer.update_scene(data, camera)
         frames.append(renderer.render().copy())
-        if bar is not None:
-            bar.update(1)
+        bar.update(1)
 
     try:
         ver.replay(scene, tl, every, on_sample=grab)
     finally:
         renderer.close()
-        if bar is not None:
-            bar.close()
+        bar.close()
     return frames
-
-
-def _progress(total: int, enabled: bool) -> Optional[Any]:
-    if not enabled:
-        return None
-    from tqdm import tqdm
-    return tqdm(total=total, desc="rendering", unit="frame")

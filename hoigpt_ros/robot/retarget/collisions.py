@@ -1,0 +1,405 @@
+"""Collision proxies of a robot hand (spheres on its links) and collision resolution."""
+
+from __future__ import annotations
+
+import functools
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from typing import Any, Dict, List, Optional, Tuple
+
+import numpy as np
+
+from ...core.errors import HOIError, InvalidInput
+from ...core.geometry import object_transform, signed_distance_world, to_object_frame
+from ..hands import RobotHand, load_hand
+from .options import WorldFitOptions
+
+
+@dataclass
+class CollisionProxy:
+    """Spheres standing in for a hand's URDF collision geometry: link, centre, radius."""
+
+    links: List[str]
+    centers: np.ndarray  # (P, 3) in each link's frame
+    radii: np.ndarray  # (P,)
+
+
+def _collision_points(geom: ET.Element, origin: np.ndarray) -> List[Tuple[np.ndarray, float]]:
+    """Sphere centres/radii covering one URDF collision primitive (in the link frame)."""
+    def place(local: np.ndarray) -> np.ndarray:
+        return origin[:3, :3] @ local + origin[:3, 3]
+
+    sphere, cyl, box = geom.find("sphere"), geom.find("cylinder"), geom.find("box")
+    if sphere is not None:
+        return [(place(np.zeros(3)), float(sphere.get("radius", "0")))]
+    if cyl is not None:
+        radius, length = float(cyl.get("radius", "0")), float(cyl.get("length", "0"))
+        count = max(2, int(np.ceil(length / max(radius, 1e-3))) + 1)
+        return [(place(np.array([0.0, 0.0, z])), radius)
+                for z in np.linspace(-length / 2, length / 2, count)]
+    if box is not None:  # a grid on each face, zero radius
+        size = np.array([float(v) for v in box.get("size", "0 0 0").split()])
+        grid = np.stack(np.meshgrid(*[np.linspace(-0.5, 0.5, 5)] * 3, indexing="ij"),
+                        -1).reshape(-1, 3)
+        surface = grid[np.abs(grid).max(axis=1) >= 0.5 - 1e-9] * size
+        return [(place(p), 0.0) for p in surface]
+    return []
+
+
+@functools.lru_cache(maxsize=16)
+def collision_proxy(urdf_path: str) -> CollisionProxy:
+    """Sphere proxy of every ``<collision>`` sphere/cylinder/box in the URDF."""
+    from ..retarget_kinematics import _origin
+    try:
+        root = ET.parse(urdf_path).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise InvalidInput(f"cannot parse URDF {urdf_path}: {exc}", "urdf") from None
+    links, centers, radii = [], [], []
+    for link in root.findall("link"):
+        for coll in link.findall("collision"):
+            geom = coll.find("geometry")
+            if geom is None:
+                continue
+            for center, radius in _collision_points(geom, _origin(coll, "collision")):
+                links.append(link.get("name", ""))
+                centers.append(center)
+                radii.append(radius)
+    return CollisionProxy(links, np.reshape(centers, (-1, 3)), np.asarray(radii))
+
+
+def proxy_points(hand: RobotHand, q: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Proxy sphere centres (T, P, 3) in the base frame for joints (T, J), and radii (P,)."""
+    proxy = collision_proxy(hand.urdf_path)
+    frames = hand.kinematics.forward(q)
+    rot = np.stack([frames[n][:, :3, :3] for n in proxy.links], axis=1)
+    trans = np.stack([frames[n][:, :3, 3] for n in proxy.links], axis=1)
+    return np.einsum("tpij,pj->tpi", rot, proxy.centers) + trans, proxy.radii
+
+
+@functools.lru_cache(maxsize=32)
+def _finger_radius_cached(urdf_path: str, yaml_path: str, side: str) -> float:
+    hand = load_hand(yaml_path, side)
+    proxy = collision_proxy(urdf_path)
+    tips = hand.fingertip_positions(hand.neutral()[None])[0]
+    centers, _ = proxy_points(hand, hand.neutral()[None])
+    gap = np.abs(np.linalg.norm(centers[0][:, None] - tips[None], axis=-1)
+                 - proxy.radii[:, None])  # ~0 for a sphere whose surface holds the tip
+    best = np.argmin(np.where(proxy.radii[:, None] > 0, gap, np.inf), axis=0)
+    return float(np.max(proxy.radii[best])) if proxy.radii.max(initial=0) > 0 else 0.0
+
+
+def finger_radius(hand: RobotHand) -> float:
+    """Radius (m) of the robot fingertip spheres (the proxy sphere at each fingertip)."""
+    return _finger_radius_cached(hand.urdf_path, hand.yaml_path, hand.side)
+
+
+def _object_bounds(obj: Any, obj_feats: np.ndarray) -> Optional[Tuple[np.ndarray, np.ndarray]]:
+    """Object-frame box (lo, hi) holding the object at every articulation of the sequence."""
+    art = np.asarray(object_transform(obj_feats)[2], dtype=np.float64).reshape(-1)
+    stride = max(len(art) // 16, 1)
+    samples = np.unique(np.r_[np.linspace(art.min(), art.max(), 9), art[::stride]])
+    try:
+        boxes = [obj.bounding_box(float(a)) for a in samples]
+    except (NotImplementedError, AttributeError, HOIError):
+        return None
+    return np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
+
+
+def proxy_signed_distance(obj: Any, world: np.ndarray, obj_feats: np.ndarray,
+                          reach: float) -> Tuple[np.ndarray, np.ndarray]:
+    """Signed distance (T, P) and normal (T, P, 3) of world points (T, P, 3) to the object.
+
+    Only points within ``reach`` of the object's bounding box are queried exactly (most
+    of a hand's collision spheres are far from the object); the others get their distance
+    to that box, a lower bound of the true distance, and a zero normal. Callers use the
+    result only where it is below ``reach``, so the answer there is exact.
+    """
+    bounds = _object_bounds(obj, obj_feats)
+    if bounds is None:
+        sd, _, normal = signed_distance_world(obj, world, obj_feats)
+        return np.asarray(sd), np.asarray(normal)
+    local = to_object_frame(world, obj_feats)
+    outside = np.maximum(np.maximum(bounds[0] - local, local - bounds[1]), 0.0)
+    sd = np.linalg.norm(outside, axis=-1)
+    normal = np.zeros(world.shape)
+    t, p = np.nonzero(sd <= reach)
+    if t.size:
+        near_sd, _, near_normal = signed_distance_world(obj, world[t, p][:, None],
+                                                        obj_feats[t])
+        sd[t, p] = np.asarray(near_sd)[:, 0]
+        normal[t, p] = np.asarray(near_normal)[:, 0]
+    return sd, normal
+
+
+def _penetration_push(hand: RobotHand, q: np.ndarray, rot_w: np.ndarray, pos_w: np.ndarray,
+                      obj: Any, obj_feats: Optional[np.ndarray],
+                      opts: WorldFitOptions) -> np.ndarray:
+    """World translation (T, 3) that lifts the proxy out of its deepest penetration."""
+    centers, radii = proxy_points(hand, q)
+    world = np.einsum("tij,tpj->tpi", rot_w, centers) + pos_w[:, None]
+    push = np.zeros((q.shape[0], 3))
+    table = radii - world[..., 2]  # (T, P) depth below the table plane
+    if obj is not None and obj_feats is not None:
+        reach = float(radii.max(initial=0.0)) + opts.tolerated_depth_m + 0.01
+        sd, normal = proxy_signed_distance(obj, world, obj_feats, reach)
+        depth = radii - sd
+        worst = np.argmax(depth, axis=1)
+        rows = np.arange(q.shape[0])
+        amount = depth[rows, worst] - opts.tolerated_depth_m
+        on = amount > 0
+        push[on] = np.asarray(normal)[rows, worst][on] * (amount[on, None]
+                                                          + opts.push_margin_m)
+    lift = table.max(axis=1) - opts.tolerated_depth_m
+    push[:, 2] = np.maximum(push[:, 2], np.where(lift > 0, lift + opts.push_margin_m, 0.0))
+    return push
+
+
+def _contact_pull(hand: RobotHand, q: np.ndarray, rot_w: np.ndarray, pos_w: np.ndarray,
+                  obj: Any, obj_feats: Optional[np.ndarray], contact: np.ndarray,
+                  opts: WorldFitOptions) -> np.ndarray:
+    """World translation (T, 3) closing a small gap to the object where the human touches it.
+
+    Humans often hold with finger sides or the palm, which the fingertip targets do not
+    place; where the labels say contact and the nearest proxy sphere is within
+    ``pull_band_m`` of the surface, the base moves that gap (less ``contact_squeeze_m``)
+    towards it.
+    """
+    pull = np.zeros((q.shape[0], 3))
+    if obj is None or obj_feats is None or not contact.any():
+        return pull
+    centers, radii = proxy_points(hand, q)
+    world = np.einsum("tij,tpj->tpi", rot_w, centers) + pos_w[:, None]
+    reach = float(radii.max(initial=0.0)) + opts.pull_band_m + 0.01
+    sd, normal = proxy_signed_distance(obj, world, obj_feats, reach)
+    gap = sd - radii
+    rows = np.arange(q.shape[0])
+    nearest = np.argmin(gap, axis=1)
+    amount = gap[rows, nearest] + opts.contact_squeeze_m
+    on = contact & (amount > 0) & (amount < opts.pull_band_m)
+    pull[on] = -np.asarray(normal)[rows, nearest][on] * amount[on, None]
+    return pull
+
+
+# Collision resolution on the robot's own collision proxy. The fingertip targets and the
+# finger-finger clearance act on bone lines; the pushes above move the base only. Where a
+# hand wraps an object (or pinches it) the robot's longer fingers still pass through it
+# or through each other, and no base translation can fix both sides. So, at the frames
+# where some proxy sphere is too deep in the object, the table or another finger, damped
+# Gauss-Newton steps on the joints *and* the base offset move exactly those spheres out.
+@dataclass
+class ProxyLayout:
+    """Per-hand constants of the proxy: joint ancestry, finger pairs that may collide."""
+
+    ancestry: np.ndarray  # (P, n_all) 1 where a moving joint moves the sphere's link
+    pair_a: np.ndarray  # (Q,) sphere index of each cross-finger pair
+    pair_b: np.ndarray  # (Q,)
+
+
+def _finger_of_links(hand: RobotHand) -> Dict[str, str]:
+    """Link -> the first link below the root on its branch (its finger; root -> '')."""
+    parent = {j.child: j.parent for j in hand.kinematics.model.joints}
+    root = hand.kinematics.model.root
+    out = {root: ""}
+    for link in parent:
+        top = link
+        while parent.get(top, root) != root:
+            top = parent[top]
+        out[link] = top
+    return out
+
+
+@functools.lru_cache(maxsize=32)
+def _proxy_layout_cached(urdf_path: str, yaml_path: str, side: str) -> ProxyLayout:
+    hand = load_hand(yaml_path, side)
+    kin = hand.kinematics
+    proxy = collision_proxy(urdf_path)
+    moving = {n: i for i, n in enumerate(kin.all_joint_names)}
+    ancestry = np.zeros((len(proxy.links), len(moving)))
+    for p, link in enumerate(proxy.links):
+        ancestry[p, [moving[j] for j in kin.ancestors(link)]] = 1.0
+    finger = _finger_of_links(hand)
+    owner = np.array([finger.get(link, "") for link in proxy.links])
+    ia, ib = np.triu_indices(len(owner), 1)
+    keep = (owner[ia] != owner[ib]) & (owner[ia] != "") & (owner[ib] != "") \
+        & (proxy.radii[ia] > 0) & (proxy.radii[ib] > 0)
+    ia, ib = ia[keep], ib[keep]
+    # Link pairs already touching at the zero pose are structural (the gate excludes them).
+    centers, radii = proxy_points(hand, hand.clip(np.zeros(hand.num_joints))[None])
+    gap = np.linalg.norm(centers[0, ia] - centers[0, ib], axis=-1) - radii[ia] - radii[ib]
+    links = np.array(proxy.links)
+    touching = {(a, b) for a, b in zip(links[ia][gap < 0], links[ib][gap < 0])}
+    keep = np.array([(a, b) not in touching and (b, a) not in touching
+                     for a, b in zip(links[ia], links[ib])], dtype=bool)
+    return ProxyLayout(ancestry, ia[keep], ib[keep])
+
+
+def _joint_axes(hand: RobotHand, q: np.ndarray) -> Tuple[Dict[str, np.ndarray], ...]:
+    """FK frames, and every moving joint's world axis and origin (T, n_all, 3) at ``q``."""
+    kin = hand.kinematics
+    frames = kin.forward(q)
+    joints = [kin.model.joint(n) for n in kin.all_joint_names]
+    jframes = np.stack([frames["@" + j.name] for j in joints], axis=1)  # (T, n_all, 4, 4)
+    axes = np.einsum("tnij,nj->tni", jframes[..., :3, :3], np.stack([j.axis for j in joints]))
+    return frames, axes, jframes[..., :3, 3]
+
+
+def point_jacobian(hand: RobotHand, axes: np.ndarray, origins: np.ndarray,
+                   centers: np.ndarray, spheres: np.ndarray) -> np.ndarray:
+    """Jacobians (K, 3, J) of proxy sphere centres (K, 3) w.r.t. the actuated joints.
+
+    ``axes``/``origins`` (K, n_all, 3) are the joint axes and origins of each row's frame
+    (:func:`_joint_axes`), ``spheres`` (K,) the proxy index of each centre.
+    """
+    kin = hand.kinematics
+    layout = _proxy_layout_cached(hand.urdf_path, hand.yaml_path, hand.side)
+    cols = np.cross(axes, centers[:, None] - origins)  # (K, n_all, 3)
+    prismatic = np.array([kin.model.joint(n).kind == "prismatic"
+                          for n in kin.all_joint_names])
+    cols[:, prismatic] = axes[:, prismatic]
+    cols = cols * layout.ancestry[spheres][..., None]
+    return np.einsum("kni,nj->kij", cols, kin.coupling)
+
+
+def _violations(hand: RobotHand, q: np.ndarray, world: np.ndarray, rot_w: np.ndarray,
+                obj: Any, obj_feats: Optional[np.ndarray], opts: WorldFitOptions
+                ) -> Tuple[np.ndarray, ...]:
+    """Object/table (T, P) and self (T, Q) excess depths, and the object normals (T, P, 3)."""
+    proxy = collision_proxy(hand.urdf_path)
+    layout = _proxy_layout_cached(hand.urdf_path, hand.yaml_path, hand.side)
+    radii = proxy.radii
+    obj_excess = np.full(world.shape[:2], -np.inf)
+    normal = np.zeros(world.shape)
+    if obj is not None and obj_feats is not None:
+        reach = float(radii.max(initial=0.0)) + 0.01
+        sd, normal = proxy_signed_distance(obj, world, obj_feats, reach)
+        obj_excess = radii - sd - opts.object_depth_goal_m
+    table_excess = radii - world[..., 2] - opts.object_depth_goal_m
+    # |a - b|^2 = |a|^2 + |b|^2 - 2 a.b over the finger spheres: one batched matrix product
+    # instead of gathering (T, Q, 3) differences (Q is thousands of pairs).
+    if len(layout.pair_a) == 0:  # no finger pairs can collide (e.g. a 1-DoF-finger hand)
+        return obj_excess, table_excess, np.zeros((len(world), 0)), normal
+    used, local = np.unique(np.r_[layout.pair_a, layout.pair_b], return_inverse=True)
+    pts = world[:, used] - world[:, used].mean(axis=1, keepdims=True)
+    sq_norm = np.einsum("tpi,tpi->tp", pts, pts)
+    gram = pts @ pts.transpose(0, 2, 1)
+    la, lb = local[:len(layout.pair_a)], local[len(layout.pair_a):]
+    flat = la * len(used) + lb
+    sq = sq_norm[:, la] + sq_norm[:, lb] - 2.0 * gram.reshape(len(world), -1)[:, flat]
+    dist = np.sqrt(np.clip(sq, 0.0, None))
+    self_excess = radii[layout.pair_a] + radii[layout.pair_b] + opts.self_gap_goal_m - dist
+    return obj_excess, table_excess, self_excess, normal
+
+
+def _resolution_step(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.ndarray,
+                     excess: Tuple[np.ndarray, ...],
+                     opts: WorldFitOptions) -> Tuple[np.ndarray, np.ndarray]:
+    """One damped Gauss-Newton step (on frames ``q``/``d`` given) out of the excesses."""
+    obj_excess, table_excess, self_excess, normal = excess
+    layout = _proxy_layout_cached(hand.urdf_path, hand.yaml_path, hand.side)
+    proxy = collision_proxy(hand.urdf_path)
+    count, joints = q.shape
+    free = np.array([n not in hand.hold_joints for n in hand.joint_names], dtype=float)
+    frames, axes, origins = _joint_axes(hand, q)
+    rot = np.stack([frames[n][:, :3, :3] for n in proxy.links], axis=1)
+    trans = np.stack([frames[n][:, :3, 3] for n in proxy.links], axis=1)
+    centers = np.einsum("tpij,pj->tpi", rot, proxy.centers) + trans
+
+    def rows_of(t: np.ndarray, p: np.ndarray, direction: np.ndarray,
+                with_offset: bool) -> np.ndarray:
+        jac = point_jacobian(hand, axes[t], origins[t], centers[t, p], p) * free
+        rows = np.einsum("ki,kij->kj", direction, jac)
+        return np.concatenate([rows, direction * float(with_offset)], axis=1)
+
+    up = np.einsum("tji,j->ti", rot_w, np.array([0.0, 0.0, 1.0]))
+    terms = []
+    for depth_excess, direction in ((obj_excess, None), (table_excess, up)):
+        t, p = np.nonzero(depth_excess > 0)
+        local = (np.einsum("kji,kj->ki", rot_w[t], normal[t, p]) if direction is None
+                 else direction[t])
+        terms.append((t, rows_of(t, p, local, True), depth_excess[t, p]))
+    t, k = np.nonzero(self_excess > 0)
+    a, b = layout.pair_a[k], layout.pair_b[k]
+    diff = centers[t, a] - centers[t, b]
+    unit = diff / np.linalg.norm(diff, axis=-1).clip(1e-9)[:, None]
+    terms.append((t, rows_of(t, a, unit, False) - rows_of(t, b, unit, False),
+                  self_excess[t, k]))
+    t = np.concatenate([x[0] for x in terms])
+    order = np.argsort(t, kind="stable")
+    rows = np.concatenate([x[1] for x in terms])[order]
+    res = np.concatenate([x[2] for x in terms])[order]
+    t = t[order]
+    hess = np.tile(np.diag(np.r_[np.full(joints, opts.resolve_damping),
+                                 np.full(3, opts.resolve_offset_damping)]), (count, 1, 1))
+    grad = np.zeros((count, joints + 3))
+    if t.size:  # rows sorted by frame: per-frame sums are contiguous segments
+        hit, starts = np.unique(t, return_index=True)
+        hess[hit] += np.add.reduceat(rows[:, :, None] * rows[:, None, :], starts, axis=0)
+        grad[hit] = np.add.reduceat(rows * res[:, None], starts, axis=0)
+    step = np.linalg.solve(hess, grad[..., None])[..., 0]
+    q = hand.clip(q + np.clip(step[:, :joints] * free, -opts.max_step, opts.max_step))
+    return q, d + np.clip(step[:, joints:], -opts.max_offset_step, opts.max_offset_step)
+
+
+def resolve_collisions(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.ndarray,
+                       pos_w: np.ndarray, obj: Any = None,
+                       obj_feats: Optional[np.ndarray] = None,
+                       options: Optional[WorldFitOptions] = None
+                       ) -> Tuple[np.ndarray, np.ndarray]:
+    """Joints (T, J) and base offsets (T, 3, wrist frame) with the proxy out of collisions.
+
+    Only frames where a proxy sphere is deeper than ``object_depth_goal_m`` in the object
+    or the table, or two fingers' spheres are closer than ``self_gap_goal_m``, change.
+    The midpoints between frames are checked too (a player interpolates the plan, and a
+    fast hand can pass through a small object between two clear frames): a step that
+    clears a midpoint is applied to both of its frames.
+    """
+    opts = options or WorldFitOptions()
+    q, d = q.copy(), d.copy()
+    feats = None if obj_feats is None else np.asarray(obj_feats, dtype=np.float64)
+    count = q.shape[0]
+    check = np.arange(2 * count - 1)  # states to test: all at first, then those that moved
+    for _ in range(opts.resolve_iterations):
+        states = [None if x is None else x[check]
+                  for x in _with_midpoints(q, d, rot_w, pos_w, feats)]
+        centers, _ = proxy_points(hand, states[0])
+        world = np.einsum("tij,tpj->tpi", states[2], centers + states[1][:, None]) \
+            + states[3][:, None]
+        excess = _violations(hand, states[0], world, states[2], obj, states[4], opts)
+        hit = np.flatnonzero(np.max([np.max(e, axis=1, initial=-np.inf) for e in excess[:3]],
+                                    axis=0) > 0)
+        if hit.size == 0:
+            break
+        bad = check[hit]
+        q_new, d_new = _resolution_step(hand, states[0][hit], states[1][hit],
+                                        states[2][hit], tuple(e[hit] for e in excess), opts)
+        states = [x[hit] for x in states[:2]]
+        dq, dd = q_new - states[0], d_new - states[1]
+        step_q, step_d, votes = np.zeros_like(q), np.zeros_like(d), np.zeros(count)
+        mid = bad >= count
+        for shift in (0, 1):  # midpoint k lies between frames k and k + 1
+            idx = np.where(mid, bad - count + shift, bad)
+            use = mid | (shift == 0)
+            np.add.at(step_q, idx[use], dq[use])
+            np.add.at(step_d, idx[use], dd[use])
+            np.add.at(votes, idx[use], 1.0)
+        # A frame gets the mean of its own step and those of its neighbouring midpoints.
+        step_q, step_d = (x / votes.clip(1.0)[:, None] for x in (step_q, step_d))
+        q = hand.clip(q + np.clip(step_q, -opts.max_step, opts.max_step))
+        d = d + np.clip(step_d, -opts.max_offset_step, opts.max_offset_step)
+        moved = np.flatnonzero(votes > 0)  # a moved frame and its two midpoints
+        check = np.unique(np.r_[moved, count + moved, count + moved - 1])
+        check = check[(check >= 0) & (check < 2 * count - 1) & (check != count - 1)]
+    return q, d
+
+
+def _with_midpoints(q: np.ndarray, d: np.ndarray, rot_w: np.ndarray, pos_w: np.ndarray,
+                    feats: Optional[np.ndarray]) -> Tuple[Any, ...]:
+    """Frames then the T - 1 midpoints between them: q, d, rot_w, pos_w, object features.
+
+    Midpoint rotations are the earlier frame's (the check needs only nearby points) and
+    object features are averaged (``rotation_6d_to_matrix`` re-orthonormalises).
+    """
+    def mid(x: Optional[np.ndarray]) -> Optional[np.ndarray]:
+        return None if x is None else np.concatenate([x, 0.5 * (x[:-1] + x[1:])])
+
+    return mid(q), mid(d), np.concatenate([rot_w, rot_w[:-1]]), mid(pos_w), mid(feats)

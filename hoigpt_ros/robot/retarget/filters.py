@@ -1,0 +1,55 @@
+"""Post-processing of joint trajectories: zero-phase low-pass, velocity bound, resampling."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.signal import lfilter
+
+from ...core import rotations as rot
+from ...core.hand import KEYPOINT_NAMES
+from ..hands import RobotHand
+
+
+def zero_phase_lowpass(q: np.ndarray, alpha: float) -> np.ndarray:
+    """One-pole low-pass ``y = a x + (1 - a) y_prev`` forward then backward (no lag)."""
+    if alpha >= 1.0 or q.shape[0] < 2:
+        return q
+    b, a = [alpha], [1.0, alpha - 1.0]
+    forward = lfilter(b, a, q, axis=0, zi=(1 - alpha) * q[:1])[0]
+    return lfilter(b, a, forward[::-1], axis=0, zi=(1 - alpha) * forward[-1:])[0][::-1]
+
+
+def bound_velocity(q: np.ndarray, max_velocity: np.ndarray, dt: float) -> np.ndarray:
+    """Limit each step to ``max_velocity * dt`` (forward pass; keeps values within limits).
+
+    Callers pass :data:`VELOCITY_MARGIN` times the limit: the gate's velocity check then has
+    headroom for the later resampling and central-difference velocities.
+    """
+    out = q.copy()
+    bound = np.asarray(max_velocity) * dt
+    for t in range(1, out.shape[0]):
+        out[t] = out[t - 1] + np.clip(out[t] - out[t - 1], -bound, bound)
+    return out
+
+
+def resample(times: np.ndarray, values: np.ndarray, new_times: np.ndarray) -> np.ndarray:
+    """Linear interpolation of (T, ...) ``values`` along time."""
+    flat = values.reshape(values.shape[0], -1)
+    cols = [np.interp(new_times, times, flat[:, i]) for i in range(flat.shape[1])]
+    return np.stack(cols, axis=1).reshape((len(new_times),) + values.shape[1:])
+
+
+def resample_poses(times: np.ndarray, poses: np.ndarray, new_times: np.ndarray) -> np.ndarray:
+    """Resample (T, 7) poses: linear translation, slerp rotation."""
+    if len(times) < 2:
+        return np.repeat(poses[:1], len(new_times), axis=0)
+    clipped = np.clip(new_times, times[0], times[-1])
+    return np.concatenate([resample(times, poses[:, :3], clipped),
+                           rot.slerp_quaternions(clipped, times, poses[:, 3:])], axis=1)
+
+
+def fingertip_errors(hand: RobotHand, q: np.ndarray, keypoints: np.ndarray) -> np.ndarray:
+    """(T,) mean distance (m) between robot fingertips and scaled human fingertips."""
+    tips = hand.fingertip_positions(q)
+    idx = [KEYPOINT_NAMES.index(k) for k in hand.fingertip_keypoints]
+    return np.linalg.norm(tips - hand.targets(keypoints)[:, idx], axis=-1).mean(axis=1)

@@ -1,0 +1,54 @@
+"""The typed options of the retargeting solvers (the DLS keypoint solve, the world fit)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass
+class DLSOptions:
+    """Knobs of the batched damped least-squares solver."""
+
+    iterations: int = 12
+    coarse_iterations: int = 40
+    coarse_stride: int = 8
+    damping: float = 1e-4  # Levenberg term added to J^T W J (units of m^2/rad^2)
+    smoothness: float = 1e-3  # weight of (q_t - mean(q_t-1, q_t+1)), Jacobi-style
+    max_step: float = 0.4  # rad per iteration and joint
+    tolerance: float = 1e-7  # stop when every frame's weighted squared error change is below
+
+
+# A robot hand is larger than a human one (Allegro ~1.4x) but the object is not, so with
+# its base at the human wrist the scaled fingers reach through the object. The world fit
+# therefore solves, per frame, the joints *and* a base offset d (wrist frame) so that the
+# robot fingertips land where the human fingertips are in the world (moved out of the
+# object, and spread where robot fingers are too thick to sit as close as human ones); a
+# finger-finger clearance term keeps the thicker robot fingers apart, and a collision
+# proxy read from the URDF then pushes the base out of any remaining object/table
+# penetration.
+@dataclass
+class WorldFitOptions:
+    """Knobs of the object-aware world-space fit (lengths in m)."""
+
+    iterations: int = 10
+    offset_damping: float = 1e-3  # Levenberg term on the base offset d
+    offset_smoothness: float = 1.0  # weight of (d_t - mean(d_t-1, d_t+1)), Jacobi-style
+    posture_weight: float = 1e-4  # pull toward the shape-preserving (scaled) solution
+    max_step: float = 0.3  # rad per iteration and joint
+    max_offset_step: float = 0.05  # m per iteration
+    contact_band_m: float = 0.02  # human tips closer than this to the object are contacts
+    fade_band_m: float = 0.02  # the fingertip-radius shift fades out over this much more
+    push_iterations: int = 3  # collision push-out passes
+    push_margin_m: float = 0.002  # clearance added to each push (m)
+    tolerated_depth_m: float = 0.004  # proxy penetration left alone (m)
+    tip_surface_offset_m: float = 0.0  # extra clearance of contact tips off the surface (m)
+    contact_squeeze_m: float = 0.001  # contact spheres sit this far into the surface (m)
+    tip_gap_m: float = 0.003  # clearance between neighbouring robot fingertip spheres (m)
+    pull_band_m: float = 0.015  # gaps to the object closed where the labels say contact (m)
+    separation_passes: int = 3  # spread-then-unpenetrate passes over the tip targets
+    clearance_weight: float = 3.0  # finger-finger clearance residuals vs fingertip ones
+    resolve_iterations: int = 6  # collision-resolution passes on joints and base offset
+    object_depth_goal_m: float = 0.002  # proxy spheres pressed deeper are pushed out (m)
+    self_gap_goal_m: float = 0.002  # clearance sought between spheres of two fingers (m)
+    resolve_damping: float = 1e-4  # Levenberg term of the resolution steps
+    resolve_offset_damping: float = 1e-3  # ... on the base offset (joints move first)
