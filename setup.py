@@ -19,6 +19,10 @@ def tree(folder: str) -> list:
 
 
 NODES = [
+    "hoigpt_generator = hoigpt_ros.nodes.generator_node:main",
+    "hoigpt_captioner = hoigpt_ros.nodes.captioner_node:main",
+    "hoigpt_planner = hoigpt_ros.nodes.plan_node:main",
+    "hoigpt_sim_hand = hoigpt_ros.nodes.sim_hand_node:main",
     "plan_node = hoigpt_ros.nodes.plan_node:main",
     "sim_hand_node = hoigpt_ros.nodes.sim_hand_node:main",
 ]

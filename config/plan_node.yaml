@@ -26,6 +26,18 @@ hoigpt_plan:
     # Goals accepted at most at once (running + queued); a goal beyond is rejected as
     # QUEUE_FULL. (read-only, range [1, 1000])
     queue_length: 32
+    # Samples a text goal draws from the language model (seeds seed, seed + 1, ...) until
+    # one passes the gate. (dynamic, range [1, 32])
+    max_samples: 4
+    # Where text goals are generated: in_process (this node's runtime) or action (the
+    # generate_hoi action of a hoigpt_generator node, possibly on another machine).
+    # (read-only)
+    generator: "in_process"
+    # Action name of the generator (generator: action). (read-only)
+    generator_action: "generate_hoi"
+    # Longest wait for one generation over the action (s), server discovery included.
+    # (read-only, range [1, 3600])
+    generator_timeout_s: 60.0
     # Most frames in a goal's sequence. (read-only, range [2, 100000])
     max_frames: 1800
     # Longest sequence, (frames - 1) / fps and the last time_from_start (s). (read-only,

@@ -1,4 +1,4 @@
-"""``HOIClient``: talk to the plan node from Python (in the manner of nav2_simple_commander).
+"""``HOIClient``: talk to the HOIGPT nodes from Python (in the manner of nav2_simple_commander).
 
     import rclpy
     from hoigpt_ros.client import HOIClient
@@ -19,6 +19,20 @@ answer took), and the catalogue listed (:meth:`HOIClient.list_objects`,
 with status ``REJECTED`` and the node's reason (code and message, from the
 ``goal_rejections`` topic). The client spins its own executor in the calling thread;
 use one client from one thread.
+
+The generator node (``hoigpt_generator``) is reached through the same client:
+
+    client.wait_for_generator(timeout=60.0)
+    made = client.generate("pick up the mug with the right hand", object_id="mug",
+                           duration=2.0, feedback_callback=lambda fb: print(
+                               fb.tokens_generated, fb.tokens_total))
+    if made.ok: seqs = made.core_sequences()     # hoigpt_ros.core HOISequence objects
+    done = client.complete(seqs[0], mode="predict")            # CompleteResult
+    text = client.caption(seqs[0])                             # CaptionResult
+    print(text.ok, text.caption)
+
+:meth:`HOIClient.send_generate` / :meth:`HOIClient.send_complete` send without waiting
+(then :meth:`HOIClient.wait`, :meth:`HOIClient.cancel`), as :meth:`HOIClient.send`.
 """
 
 from __future__ import annotations
@@ -36,8 +50,8 @@ from rclpy.node import Node
 from std_msgs.msg import String
 from unique_identifier_msgs.msg import UUID
 
-from hoigpt_msgs.action import ExecuteHOI
-from hoigpt_msgs.srv import ListObjects, ListRobotHands
+from hoigpt_msgs.action import CompleteHOI, ExecuteHOI, GenerateHOI
+from hoigpt_msgs.srv import CaptionHOI, ListObjects, ListRobotHands
 
 from .core.errors import ERROR_NAMES, SUCCESS
 from .nodes.spin import SERVICE_QOS, latched_qos
@@ -50,6 +64,12 @@ STATUS_NAMES = {
 }
 NO_CODE = -1  # error_code of a result that never came (timeout, no reason received)
 REJECTION_WAIT_S = 1.0  # how long a rejected goal waits for its reason
+PLANNER_NODE = "hoigpt_plan"  # the plan node's name: whose status ``status`` holds
+STATUS_DEPTH = 20  # latched status messages kept: one per node of a bring-up, and spare
+GENERATOR_NODE = "hoigpt_generator"  # the generator's node name (its status says it)
+COMPLETION_MODES = {"predict": CompleteHOI.Goal.MODE_PREDICT,
+                    "interpolate": CompleteHOI.Goal.MODE_INTERPOLATE,
+                    "hands": CompleteHOI.Goal.MODE_HANDS_FROM_OBJECT}
 
 
 @dataclass
@@ -87,20 +107,88 @@ class HOIResult:
 
     @property
     def published(self) -> bool:
-        """Whether the node published the trajectory."""
-        return bool(self.result is not None and self.result.published)
+        """Whether the node published the trajectory (``ExecuteHOI`` only)."""
+        return bool(getattr(self.result, "published", False))
 
     @property
     def report(self) -> Any:
-        """The ``VerificationReport`` message (None without a result)."""
-        return None if self.result is None else self.result.report
+        """The ``VerificationReport`` message (None without an ``ExecuteHOI`` result)."""
+        return getattr(self.result, "report", None)
+
+
+def _core(msg: Any) -> Any:
+    from .nodes.conversions import msg_to_sequence
+
+    return msg_to_sequence(msg)
+
+
+@dataclass
+class GenerateResult(HOIResult):
+    """The answer to a ``generate_hoi`` goal (``result``: ``GenerateHOI.Result``)."""
+
+    @property
+    def sequences(self) -> list:
+        """The generated ``hoigpt_msgs/HOISequence`` messages (empty without a result)."""
+        return list(getattr(self.result, "sequences", []))
+
+    def core_sequences(self) -> list:
+        """Return the generated sequences as core ``HOISequence`` objects."""
+        return [_core(msg) for msg in self.sequences]
+
+
+@dataclass
+class CompleteResult(HOIResult):
+    """The answer to a ``complete_hoi`` goal (``result``: ``CompleteHOI.Result``)."""
+
+    @property
+    def sequence(self) -> Any:
+        """The completed ``hoigpt_msgs/HOISequence`` (None without a result)."""
+        return self.result.sequence if self.ok else None
+
+    def core_sequence(self) -> Any:
+        """Return the completed sequence as a core ``HOISequence`` (None without a result)."""
+        return None if self.sequence is None else _core(self.sequence)
+
+
+@dataclass
+class CaptionResult:
+    """The answer to a ``caption_hoi`` call.
+
+    ``status``: ``SUCCEEDED`` (an answer came; its ``error_code`` says whether it is a
+    caption), ``TIMEOUT`` (no answer in time) or ``UNAVAILABLE`` (no service).
+    """
+
+    status: str
+    error_code: int
+    error_message: str
+    captions: List[str] = field(default_factory=list)
+    answer_s: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        """An answer with error code SUCCESS."""
+        return self.status == "SUCCEEDED" and self.error_code == SUCCESS
+
+    @property
+    def caption(self) -> str:
+        """Return the first caption, or '' when none came."""
+        return self.captions[0] if self.captions else ""
+
+    @property
+    def code_name(self) -> str:
+        """The error code's name, ``NONE`` when no code came."""
+        return ERROR_NAMES.get(self.error_code, "NONE" if self.error_code == NO_CODE
+                               else str(self.error_code))
 
 
 class HOIGoal:
     """A goal in flight: send time, goal handle, result (see :meth:`HOIClient.send`)."""
 
-    def __init__(self, goal: Any, sent_at: float, send_future: Any) -> None:
+    def __init__(self, goal: Any, sent_at: float, send_future: Any,
+                 result_type: type = HOIResult) -> None:
         self.goal = goal
+        self.result_type = result_type  # the answer's class (GenerateResult...)
+        self.feedback: Any = None  # the latest feedback message
         self.sent_at = sent_at
         self.send_future = send_future
         self.handle: Any = None
@@ -118,15 +206,20 @@ class HOIGoal:
 
 
 class HOIClient:
-    """A client of one plan node (``execute_hoi`` and its services, ``status``)."""
+    """A client of the plan node (``execute_hoi``, its services, ``status``) and the generator.
+
+    The generator's actions and service (``generate_hoi``, ``complete_hoi``,
+    ``caption_hoi``) are made on first use, so a plan-node client creates none.
+    """
 
     def __init__(self, node: Optional[Node] = None, executor: Any = None, *,
                  namespace: str = "", context: Any = None, name: str = "hoi_client",
-                 action_name: str = "execute_hoi") -> None:
+                 action_name: str = "execute_hoi", planner_node: str = PLANNER_NODE) -> None:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
         self._owns_node = node is None
+        self.planner_node = planner_node
         self.node = node or rclpy.create_node(name, namespace=namespace, context=context)
         if executor is None:
             executor = SingleThreadedExecutor(context=self.node.context)
@@ -140,17 +233,28 @@ class HOIClient:
                           ListRobotHands: self.node.create_client(ListRobotHands,
                                                                   "list_robot_hands")}
         self.status: Dict[str, Any] = {}
+        self.statuses: Dict[str, Dict[str, Any]] = {}  # node name -> its latest status
+        self._generator: Dict[str, Any] = {}  # the generator's clients, made on first use
         self._rejections: "OrderedDict[str, dict]" = OrderedDict()
         self._subscriptions = [
-            self.node.create_subscription(String, "status", self._on_status, latched_qos()),
+            self.node.create_subscription(String, "status", self._on_status,
+                                          latched_qos(STATUS_DEPTH)),
             self.node.create_subscription(String, "goal_rejections", self._on_rejection, 100)]
 
     # ------------------------------------------------------------ plumbing
     def _on_status(self, msg: String) -> None:
+        # Every node of a bring-up announces itself on the same relative ``status`` topic;
+        # ``status`` is the planner's (or a node's that does not say its name).
         try:
-            self.status = json.loads(msg.data)
+            data = json.loads(msg.data)
         except ValueError:
-            self.status = {"state": "unreadable"}
+            data = {"state": "unreadable"}
+        if not isinstance(data, dict):
+            return
+        name = str(data.get("node", ""))
+        self.statuses[name] = data
+        if name.rsplit("/", 1)[-1] in ("", self.planner_node):
+            self.status = data
 
     def _on_rejection(self, msg: String) -> None:
         try:
@@ -174,10 +278,14 @@ class HOIClient:
     def close(self) -> None:
         """Destroy what this client made (its node too, when it made it)."""
         self.action.destroy()
+        for name in ("generate_hoi", "complete_hoi"):
+            if name in self._generator:
+                self._generator[name].destroy()
         if self._owns_node:
             self.node.destroy_node()
             return
-        for client in self._services.values():
+        for client in list(self._services.values()) + [
+                self._generator[k] for k in ("caption_hoi",) if k in self._generator]:
             self.node.destroy_client(client)
         for subscription in self._subscriptions:
             self.node.destroy_subscription(subscription)
@@ -222,16 +330,23 @@ class HOIClient:
         """Send a goal without waiting; returns the :class:`HOIGoal` to :meth:`wait` on."""
         if goal is None:
             goal = self.make_goal(**fields)
+        return self._send(self.action, goal, feedback_callback, HOIResult)
+
+    def _send(self, action: ActionClient, goal: Any,
+              feedback_callback: Optional[Callable[[Any], None]], result_type: type) -> HOIGoal:
         flight: Optional[HOIGoal] = None
 
         def on_feedback(msg: Any) -> None:
-            flight.stages.append(msg.feedback.stage)
+            flight.feedback = msg.feedback
+            if not flight.stages or flight.stages[-1] != msg.feedback.stage \
+                    or action is self.action:  # token feedback repeats its stage
+                flight.stages.append(msg.feedback.stage)
             if feedback_callback is not None:
                 feedback_callback(msg.feedback)
 
         goal_uuid = UUID(uuid=list(uuid.uuid4().bytes))
-        flight = HOIGoal(goal, time.monotonic(), self.action.send_goal_async(
-            goal, feedback_callback=on_feedback, goal_uuid=goal_uuid))
+        flight = HOIGoal(goal, time.monotonic(), action.send_goal_async(
+            goal, feedback_callback=on_feedback, goal_uuid=goal_uuid), result_type)
         flight.goal_id = bytes(goal_uuid.uuid).hex()
         return flight
 
@@ -252,15 +367,15 @@ class HOIClient:
             if reason is not None or now - flight.rejected_at > REJECTION_WAIT_S:
                 reason = reason or {"error_code": NO_CODE, "error_message":
                                     "rejected (no reason received)"}
-                flight.answer = HOIResult("REJECTED", int(reason["error_code"]),
-                                          str(reason["error_message"]), None,
-                                          now - flight.sent_at, list(flight.stages))
+                flight.answer = flight.result_type(
+                    "REJECTED", int(reason["error_code"]), str(reason["error_message"]),
+                    None, now - flight.sent_at, list(flight.stages))
         elif flight.result_future is not None and flight.result_future.done():
             wrapped = flight.result_future.result()
             res = wrapped.result
-            flight.answer = HOIResult(STATUS_NAMES.get(wrapped.status, str(wrapped.status)),
-                                      int(res.error_code), res.error_message, res,
-                                      now - flight.sent_at, list(flight.stages))
+            flight.answer = flight.result_type(
+                STATUS_NAMES.get(wrapped.status, str(wrapped.status)), int(res.error_code),
+                res.error_message, res, now - flight.sent_at, list(flight.stages))
 
     def wait(self, flights: Iterable[HOIGoal], timeout: float = 120.0) -> List[HOIResult]:
         """Spin until every goal has its answer (or ``timeout``); answers in the same order."""
@@ -274,9 +389,9 @@ class HOIClient:
         self.spin_until(all_done, timeout)
         for flight in flights:
             if not flight.done:
-                flight.answer = HOIResult("TIMEOUT", NO_CODE, f"no answer within {timeout:g} s",
-                                          None, time.monotonic() - flight.sent_at,
-                                          list(flight.stages))
+                flight.answer = flight.result_type(
+                    "TIMEOUT", NO_CODE, f"no answer within {timeout:g} s", None,
+                    time.monotonic() - flight.sent_at, list(flight.stages))
         return [f.answer for f in flights]
 
     def execute(self, goal: Any = None,
@@ -319,5 +434,126 @@ class HOIClient:
         """Return the robot hands the node knows (``hoigpt_msgs/RobotHandInfo``)."""
         return list(self._call(ListRobotHands, timeout).hands)
 
+    # ---------------------------------------------------------- generator
+    def _generator_client(self, name: str) -> Any:
+        """Return the generator's action or service client ``name`` (made on first use)."""
+        if name not in self._generator:
+            if name == "caption_hoi":
+                made = self.node.create_client(CaptionHOI, name, qos_profile=SERVICE_QOS)
+            else:
+                made = ActionClient(self.node, GenerateHOI if name == "generate_hoi"
+                                    else CompleteHOI, name,
+                                    goal_service_qos_profile=SERVICE_QOS,
+                                    result_service_qos_profile=SERVICE_QOS,
+                                    cancel_service_qos_profile=SERVICE_QOS)
+            self._generator[name] = made
+        return self._generator[name]
 
-__all__ = ["HOIClient", "HOIGoal", "HOIResult", "NO_CODE"]
+    def wait_for_generator(self, timeout: float = 60.0, node: str = GENERATOR_NODE) -> bool:
+        """Wait until the generator node ``node`` says ``ready`` and its interfaces answer."""
+        actions = [self._generator_client(n) for n in ("generate_hoi", "complete_hoi")]
+        caption = self._generator_client("caption_hoi")
+
+        def ready() -> bool:
+            said = any(name.rsplit("/", 1)[-1] == node and s.get("state") == "ready"
+                       for name, s in self.statuses.items())
+            return (said and all(a.server_is_ready() for a in actions)
+                    and caption.service_is_ready())
+        return self.spin_until(ready, timeout)
+
+    @staticmethod
+    def mesh_msg(vertices: Any, triangles: Any) -> Any:
+        """``shape_msgs/Mesh`` of (V, 3) vertices (m) and (F, 3) vertex indices."""
+        from geometry_msgs.msg import Point
+        from shape_msgs.msg import Mesh, MeshTriangle
+
+        mesh = Mesh()
+        mesh.vertices = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in vertices]
+        mesh.triangles = [MeshTriangle(vertex_indices=[int(i) for i in t]) for t in triangles]
+        return mesh
+
+    @staticmethod
+    def make_generate_goal(text: str = "", object_id: str = "", mesh: Any = None,
+                           **fields: Any) -> Any:
+        """Build a ``GenerateHOI.Goal``; ``mesh``: a ``shape_msgs/Mesh`` or (V, F) arrays."""
+        goal = GenerateHOI.Goal(text=text)
+        goal.object.object_id = object_id
+        if mesh is not None:
+            goal.object.mesh = mesh if hasattr(mesh, "triangles") \
+                else HOIClient.mesh_msg(*mesh)
+        for key, value in fields.items():
+            if key == "scale":
+                goal.object.scale = float(value)
+            else:
+                setattr(goal, key, value)
+        return goal
+
+    def send_generate(self, text: str = "", object_id: str = "", goal: Any = None,
+                      feedback_callback: Optional[Callable[[Any], None]] = None,
+                      **fields: Any) -> HOIGoal:
+        """Send a ``generate_hoi`` goal without waiting (fields: :meth:`make_generate_goal`)."""
+        goal = goal if goal is not None else self.make_generate_goal(text, object_id,
+                                                                     **fields)
+        return self._send(self._generator_client("generate_hoi"), goal, feedback_callback,
+                          GenerateResult)
+
+    def generate(self, text: str = "", object_id: str = "", goal: Any = None,
+                 feedback_callback: Optional[Callable[[Any], None]] = None,
+                 timeout: float = 120.0, **fields: Any) -> GenerateResult:
+        """Generate HOI sequences from text and wait (``duration``, ``num_samples``, ...)."""
+        return self.wait([self.send_generate(text, object_id, goal, feedback_callback,
+                                             **fields)], timeout)[0]
+
+    @staticmethod
+    def make_complete_goal(partial: Any, mode: str = "predict", **fields: Any) -> Any:
+        """Build a ``CompleteHOI.Goal``; ``partial``: a core ``HOISequence`` or a message."""
+        if mode not in COMPLETION_MODES:
+            raise ValueError(f"mode must be one of {', '.join(COMPLETION_MODES)}, got {mode!r}")
+        if not hasattr(partial, "frames"):
+            from .nodes.conversions import sequence_to_msg
+
+            partial = sequence_to_msg(partial)
+        goal = CompleteHOI.Goal(partial=partial, mode=COMPLETION_MODES[mode])
+        for key, value in fields.items():
+            setattr(goal, key, value)
+        return goal
+
+    def send_complete(self, partial: Any = None, mode: str = "predict", goal: Any = None,
+                      feedback_callback: Optional[Callable[[Any], None]] = None,
+                      **fields: Any) -> HOIGoal:
+        """Send a ``complete_hoi`` goal without waiting (``text``, ``seed``, ``duration``)."""
+        goal = goal if goal is not None else self.make_complete_goal(partial, mode, **fields)
+        return self._send(self._generator_client("complete_hoi"), goal, feedback_callback,
+                          CompleteResult)
+
+    def complete(self, partial: Any = None, mode: str = "predict", goal: Any = None,
+                 feedback_callback: Optional[Callable[[Any], None]] = None,
+                 timeout: float = 120.0, **fields: Any) -> CompleteResult:
+        """Complete a sequence (``predict``, ``interpolate`` or ``hands``) and wait."""
+        return self.wait([self.send_complete(partial, mode, goal, feedback_callback,
+                                             **fields)], timeout)[0]
+
+    def caption(self, sequence: Any = None, request: Any = None, timeout: float = 60.0,
+                **fields: Any) -> CaptionResult:
+        """Caption a sequence (core ``HOISequence`` or message) through ``caption_hoi``."""
+        client = self._generator_client("caption_hoi")
+        if request is None:
+            if not hasattr(sequence, "frames"):
+                from .nodes.conversions import sequence_to_msg
+
+                sequence = sequence_to_msg(sequence)
+            request = CaptionHOI.Request(sequence=sequence, **fields)
+        start = time.monotonic()
+        if not self.spin_until(client.service_is_ready, timeout):
+            return CaptionResult("UNAVAILABLE", NO_CODE, f"{client.srv_name} is not available")
+        future = client.call_async(request)
+        if not self.spin_until(future.done, max(0.0, timeout - (time.monotonic() - start))):
+            return CaptionResult("TIMEOUT", NO_CODE, f"no answer within {timeout:g} s",
+                                 answer_s=time.monotonic() - start)
+        answer = future.result()
+        return CaptionResult("SUCCEEDED", int(answer.error_code), answer.error_message,
+                             list(answer.captions), time.monotonic() - start)
+
+
+__all__ = ["HOIClient", "HOIGoal", "HOIResult", "GenerateResult", "CompleteResult",
+           "CaptionResult", "NO_CODE"]

@@ -180,7 +180,8 @@ def _export(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------- evaluation
-def _paraphrases(path: str) -> List[dict]:
+def load_paraphrases(path: str) -> List[dict]:
+    """Return the paraphrase items of ``path`` (default ``config/lm/paraphrases.yaml``)."""
     import yaml
     from ..resources import share_path
     path = path or str(share_path("config", "lm", "paraphrases.yaml"))
@@ -198,7 +199,7 @@ def _eval_prompts(args: argparse.Namespace) -> int:
     from ..models.lm.data import load_token_corpus
     from ..models.lm.model import LMConfig
     from ..models.lm.probe import prompt_likelihood
-    items = _paraphrases(args.paraphrases)
+    items = load_paraphrases(args.paraphrases)
     print(f"teacher-forced t2hoi target NLL per id (accuracy) on {args.split}; "
           f"paraphrases matched to {args.match_split} sequences")
     columns = ("training template", "held-out template", "another sequence's caption",
@@ -222,7 +223,7 @@ def _eval_paraphrases(args: argparse.Namespace) -> int:
     import json
     from ..models.lm.probe import paraphrase_content
     rt = _runtime(args)
-    res = paraphrase_content(rt.language(), _paraphrases(args.paraphrases), args.seed,
+    res = paraphrase_content(rt.language(), load_paraphrases(args.paraphrases), args.seed,
                              args.limit, not args.quiet)
     print(f"paraphrase prompts whose generated motion does what they say: {res['passed']} / "
           f"{res['count']} ({100 * res['rate']:.1f}%); right hands touching: "

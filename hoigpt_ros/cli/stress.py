@@ -651,6 +651,10 @@ def print_report(figures: Dict[str, Any], out=sys.stdout) -> None:
           + f" (median {_seconds(h['median_s'])}, slowest {_seconds(h['slowest_s'])}, "
           f"target {SIM_HAND_BACK_S:.0f} s: {'met' if h['within_target'] else 'MISSED'}); "
           f"planner meanwhile: {_codes(h['planner'])}\n")
+    if "generator" in figures:
+        from .stress_generator import print_generator_report
+
+        print_generator_report(figures["generator"], out)
     w(f"node alive at the end: {figures.get('alive_at_end')}, exit code after SIGINT: "
       f"{figures.get('exit_code')}\n")
 
@@ -680,6 +684,11 @@ def run_stress(args: argparse.Namespace) -> int:
         if "simhand" in stages:
             figures["sim_hand"] = run_sim_hand_restart(nut, args.restarts, args.timeout)
             ok &= figures["sim_hand"]["lost"] == 0
+        if "generator" in stages:  # its own module: stress_generator.py
+            from .stress_generator import run_generator_stage
+
+            figures["generator"] = run_generator_stage(work_dir, args)
+            ok &= figures["generator"]["ok"]
         figures["restarts"] = nut.restarts
         figures["alive_at_end"] = nut.alive
     finally:
@@ -697,8 +706,8 @@ def register_bench(bench_subparsers) -> None:
     """Add ``hoigpt bench stress``."""
     p = bench_subparsers.add_parser(
         "stress", help="the plan node under malformed goals, a burst, cancels and load")
-    p.add_argument("--stages", default="malformed,burst,sequential,simhand",
-                   help="comma list of malformed, burst, sequential, simhand")
+    p.add_argument("--stages", default="malformed,burst,sequential,simhand,generator",
+                   help="comma list of malformed, burst, sequential, simhand, generator")
     p.add_argument("--classes", default="", help="malformed classes to run (default: all)")
     p.add_argument("--burst", type=int, default=20, help="goals sent at once")
     p.add_argument("--sequential", type=int, default=100,
@@ -712,6 +721,9 @@ def register_bench(bench_subparsers) -> None:
     p.add_argument("--memory-limit-mb", type=float, default=8000.0,
                    help="address-space limit of the node process (0 = none)")
     p.add_argument("--json", default="", help="also write the figures to this JSON file")
+    from .stress_generator import add_arguments
+
+    add_arguments(p)
     p.set_defaults(func=run_stress)
 
 

@@ -30,6 +30,7 @@ from ..core.sequence import (NUM_JOINTS, HOISequence, object_feature, split_hand
                              split_object_feature)
 
 SIDES = {"left": HandPose.SIDE_LEFT, "right": HandPose.SIDE_RIGHT}
+KEYPOINTS_PER_HAND = 21
 
 
 # ----------------------------------------------------------------- small pieces
@@ -337,6 +338,104 @@ def header_or_default(header: Optional[object], frame_id: str = "world"):
     return out
 
 
+# ------------------------------------------------------------- observed frames
+def _rest_hand() -> np.ndarray:
+    return np.concatenate([np.zeros(3), np.tile(rot.identity_6d(), NUM_JOINTS)])
+
+
+def _observed_keypoints(msg: HandPose, field: str) -> Optional[np.ndarray]:
+    """Return the 21 keypoints of an observed hand as (21, 3), or None when it has none."""
+    count = len(msg.keypoints)
+    if count == 0:
+        return None
+    if count != KEYPOINTS_PER_HAND:
+        raise InvalidInput(f"must hold 0 or {KEYPOINTS_PER_HAND} points, got {count}",
+                           f"{field}.keypoints")
+    points = np.array([(p.x, p.y, p.z) for p in msg.keypoints], dtype=np.float64)
+    if not np.all(np.isfinite(points)):
+        raise InvalidInput("must be finite", f"{field}.keypoints")
+    return points
+
+
+def _observed_hand(msg: HandPose, field: str, previous: Optional[np.ndarray]) -> tuple:
+    """(99-d feature, keypoints or None, scale, shape) of one observed hand.
+
+    A hand given as keypoints keeps a placeholder feature (the fit replaces it); an
+    absent hand (``present`` false) keeps its previous pose, so a tracker may send
+    anything in its fields.
+    """
+    scale = float(msg.scale)
+    shape = np.asarray(msg.shape, dtype=np.float64)
+    if not np.isfinite(scale) or scale < 0 or not np.all(np.isfinite(shape)):
+        raise InvalidInput("scale and shape must be finite (scale >= 0)", field)
+    keypoints = _observed_keypoints(msg, field) if msg.present else None
+    if keypoints is None and msg.present:
+        feature = msg_to_hand(msg, field)[0]
+    else:
+        feature = previous.copy() if previous is not None else _rest_hand()
+    return feature, keypoints, scale or 1.0, shape
+
+
+def frame_to_observation(frame: HOIFrame, field: str = "frame", previous=None):
+    """Convert an observed ``HOIFrame`` to a segmentation ``Observation`` (errors name the field).
+
+    ``previous`` (the stream's last ``Observation``) gives the pose of an absent hand.
+    """
+    from ..runtime.segmentation import Observation
+
+    hands = [_observed_hand(getattr(frame, side), f"{field}.{side}",
+                            None if previous is None else getattr(previous, side))
+             for side in ("left", "right")]
+    position, rotmat = msg_to_pose(frame.object.pose, f"{field}.object.pose")
+    articulation = float(frame.object.articulation)
+    if not np.isfinite(articulation):
+        raise InvalidInput("must be finite", f"{field}.object.articulation")
+    obj = object_feature(position[None], rotmat[None], np.array([articulation]))[0]
+    contact = np.array([frame.left.in_contact and frame.left.present,
+                        frame.right.in_contact and frame.right.present], dtype=bool)
+    return Observation(duration_to_seconds(frame.time_from_start), hands[0][0], hands[1][0],
+                       obj, contact, (hands[0][1], hands[1][1]),
+                       np.array([hands[0][2], hands[1][2]]),
+                       np.stack([hands[0][3], hands[1][3]]))
+
+
+def msg_to_observations(msg: HOISequenceMsg, field: str = "sequence") -> list:
+    """Convert the frames of a ``HOISequence`` message to observations (poses or keypoints)."""
+    out: list = []
+    for i, frame in enumerate(msg.frames):
+        out.append(frame_to_observation(frame, f"{field}.frames[{i}]",
+                                        out[-1] if out else None))
+    return out
+
+
+def observation_to_frame(obs, keypoints: bool = False) -> HOIFrame:
+    """Convert an ``Observation`` (fitted) to an ``HOIFrame``.
+
+    With ``keypoints`` the hands are sent as a keypoint tracker would: the 21 FK points
+    of each hand, with a default wrist pose and zero finger rotations.
+    """
+    from geometry_msgs.msg import Point
+
+    from ..core.hand import hand_fk_from_feature
+
+    frame = HOIFrame(time_from_start=seconds_to_duration(obs.time))
+    for k, side in enumerate(("left", "right")):
+        feature = np.asarray(getattr(obs, side), dtype=np.float64)
+        msg = hand_to_msg(feature, side, bool(obs.contact[k]), float(obs.scale[k]),
+                          obs.shape[k])
+        if keypoints:
+            points = np.asarray(hand_fk_from_feature(feature, side, float(obs.scale[k]))
+                                .keypoints)
+            msg.keypoints = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in points]
+            msg.wrist, msg.finger_axis_angle = Pose(), np.zeros(45, dtype=np.float32)
+        setattr(frame, side, msg)
+    trans, rotmat, art = split_object_feature(np.asarray(obs.object, dtype=np.float64))
+    frame.object.pose = pose_to_msg(trans, rotmat)
+    frame.object.articulation = float(art)
+    return frame
+
+
 __all__ = ["sequence_to_msg", "msg_to_sequence", "hand_to_msg", "msg_to_hand", "pose_to_msg",
            "msg_to_pose", "duration_to_seconds", "seconds_to_duration", "header_or_default",
-           "trajectory_to_msg", "wrist_poses_to_msgs", "report_to_msg"]
+           "trajectory_to_msg", "wrist_poses_to_msgs", "report_to_msg",
+           "frame_to_observation", "msg_to_observations", "observation_to_frame"]

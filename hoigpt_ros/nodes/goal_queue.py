@@ -1,11 +1,12 @@
-"""The plan node's goal queue: one goal runs, the others wait in arrival order (no rclpy).
+"""A node's goal queue: one goal runs, the others wait in arrival order (no rclpy).
 
 The ros2/examples pattern (``server_queue_goals``): the goal callback reserves a place
 (:meth:`GoalQueue.reserve`, refused when full or closed), the accepted-goal callback
 hands the goal to :meth:`GoalQueue.accepted`, which says whether it starts now or waits,
 and a finished goal's :meth:`GoalQueue.finished` names the next one. No executor thread
 ever waits here: the lock is held only to update the deque. A queued goal that is
-canceled leaves the queue at once (:meth:`GoalQueue.remove`).
+canceled leaves the queue at once (:meth:`GoalQueue.remove`). One queue may serve
+several actions of a node (the generator's ``generate_hoi`` and ``complete_hoi``).
 """
 
 from __future__ import annotations
@@ -23,10 +24,12 @@ RESERVATION_TTL_S = 10.0  # a place reserved by an accepted goal that never arri
 class GoalQueue:
     """FIFO of accepted goals with at most ``capacity`` running + queued + reserved."""
 
-    def __init__(self, capacity: int) -> None:
+    def __init__(self, capacity: int, action: str = "execute_hoi",
+                 node: str = "the plan node") -> None:
         if capacity < 1:
             raise ValueError("capacity must be >= 1")
         self.capacity = int(capacity)
+        self.action, self.node = action, node  # named in the refusals
         self._lock = threading.Lock()
         self._queue: Deque[Any] = deque()
         self._current: Optional[Any] = None
@@ -38,13 +41,13 @@ class GoalQueue:
         now = time.monotonic()
         with self._lock:
             if self._closed:
-                raise HOIError("the plan node is shutting down", "execute_hoi", UNAVAILABLE)
+                raise HOIError(f"{self.node} is shutting down", self.action, UNAVAILABLE)
             while self._reserved and now - self._reserved[0] > RESERVATION_TTL_S:
                 self._reserved.popleft()
             taken = len(self._queue) + (self._current is not None) + len(self._reserved)
             if taken >= self.capacity:
                 raise HOIError(f"the queue is full: {taken} goals running or queued, "
-                               f"queue_length is {self.capacity}", "execute_hoi", QUEUE_FULL)
+                               f"queue_length is {self.capacity}", self.action, QUEUE_FULL)
             self._reserved.append(now)
 
     def accepted(self, handle: Any) -> Optional[Any]:

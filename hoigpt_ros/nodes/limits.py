@@ -77,6 +77,16 @@ PARAMETERS: Dict[str, ParamSpec] = {
                               "under which goals may name hand YAMLs, URDFs and meshes."),
     "queue_length": ParamSpec(32, "Goals accepted at most at once (running + queued); a "
                               "goal beyond is rejected as QUEUE_FULL.", 1, 1000),
+    "max_samples": ParamSpec(4, "Samples a text goal draws from the language model (seeds "
+                             "seed, seed + 1, ...) until one passes the gate.", 1, 32,
+                             read_only=False),
+    "generator": ParamSpec("in_process", "Where text goals are generated: in_process (this "
+                           "node's runtime) or action (the generate_hoi action of a "
+                           "hoigpt_generator node, possibly on another machine)."),
+    "generator_action": ParamSpec("generate_hoi", "Action name of the generator (generator: "
+                                  "action)."),
+    "generator_timeout_s": ParamSpec(60.0, "Longest wait for one generation over the action "
+                                     "(s), server discovery included.", 1.0, 3600.0),
     # ------------------------------------------------------------------ limits
     "max_frames": ParamSpec(1800, "Most frames in a goal's sequence.", 2, 100000),
     "max_duration_s": ParamSpec(60.0, "Longest sequence, (frames - 1) / fps and the last "
@@ -445,6 +455,35 @@ def check_goal(goal: Any, limits: Limits, catalogue: Catalogue, roots: FileRoots
     return GoalSummary(n, fps, duration, steps, memory, message_mb, hand, path, side, False)
 
 
+def check_sequence_message(seq: Any, limits: Limits, catalogue: Catalogue, roots: FileRoots,
+                           field: str = "sequence") -> float:
+    """Check a ``HOISequence`` message that comes alone (a service request); return its MB.
+
+    Strings, frame count, rate and duration, the estimated size and the object
+    (``object_spec_json`` under the file roots, else a library ``object_id``), as for a
+    goal's sequence; errors name ``field`` and the limit.
+    """
+    _text(seq.object_id, f"{field}.object_id", limits.max_string_length,
+          "max_string_length")
+    _text(seq.header.frame_id, f"{field}.header.frame_id", limits.max_string_length,
+          "max_string_length")
+    if len(seq.captions) > limits.max_captions:
+        raise InvalidInput(f"{len(seq.captions)} captions, more than max_captions "
+                           f"({limits.max_captions})", f"{field}.captions")
+    _check_frames(seq, limits)
+    message_mb = _message_mb(seq)
+    _over(message_mb, limits.max_message_mb, "max_message_mb", field,
+          "estimated message size (MB)")
+    if seq.object_spec_json:
+        check_object_spec(parse_json(seq.object_spec_json, f"{field}.object_spec_json",
+                                     limits), f"{field}.object_spec_json", limits,
+                          catalogue, roots)
+    elif seq.object_id and seq.object_id not in catalogue.objects:
+        raise HOIError(f"unknown object {shown(seq.object_id)} and no object_spec_json",
+                       f"{field}.object_id", UNKNOWN_OBJECT)
+    return message_mb
+
+
 # ------------------------------------------------------------------- sequences
 def _bound(values: np.ndarray, limit: float, field: str, what: str) -> None:
     bad = np.abs(values) > limit
@@ -473,6 +512,22 @@ def check_sequence(seq: Any, field: str = "sequence") -> None:
                                f"{field}.frames[0].{name}.shape")
 
 
+def check_observation(obs: Any, field: str = "frame") -> None:
+    """Bound an observed frame's positions (wrists, keypoints, object) to +-MAX_POSITION_M."""
+    limit = MAX_POSITION_M
+    for k, side in enumerate(("left", "right")):
+        points = obs.keypoints[k]
+        if points is not None and np.abs(points).max() > limit:
+            raise InvalidInput(f"position (m) beyond +-{limit:g}", f"{field}.{side}.keypoints")
+        if np.abs(getattr(obs, side)[:3]).max() > limit:
+            raise InvalidInput(f"position (m) beyond +-{limit:g}", f"{field}.{side}.wrist")
+    if np.abs(obs.object[:3]).max() > limit:
+        raise InvalidInput(f"position (m) beyond +-{limit:g}", f"{field}.object.pose")
+    if abs(obs.object[9]) > MAX_ANGLE_RAD:
+        raise InvalidInput(f"angle (rad) beyond +-{MAX_ANGLE_RAD:g}",
+                           f"{field}.object.articulation")
+
+
 def parameter_names() -> List[str]:
     """Names of the limit parameters (the fields of :class:`Limits`)."""
     return [f.name for f in fields(Limits)]
@@ -484,6 +539,7 @@ def dirs_value(value: Optional[Sequence[str]]) -> List[str]:
 
 
 __all__ = ["PARAMETERS", "ParamSpec", "Limits", "Catalogue", "Simulation", "GoalSummary",
-           "check_goal", "check_sequence", "check_object_spec", "parse_json", "json_depth",
+           "check_goal", "check_sequence", "check_sequence_message", "check_observation",
+           "check_object_spec", "parse_json", "json_depth",
            "clip", "shown", "estimate_sim_steps", "estimate_memory_mb", "parameter_names",
            "dirs_value"]

@@ -58,6 +58,7 @@ from ..runtime.facade import Runtime
 from . import conversions as conv
 from . import limits as lim
 from .file_roots import FileRoots, check_hand_file
+from .generator_link import make_generator
 from .goal_queue import GoalQueue
 from .release import TrajectoryRelease
 from .spin import SERVICE_QOS, StatusPublisher, latched_qos, run_node
@@ -158,6 +159,9 @@ class PlanNode(Node):
                                          self.limits.max_file_bytes)
         self.runtime = Runtime(values["model_dir"] or None,
                                values["verification_config"] or None)
+        self.generator = make_generator(values["generator"], self, self.runtime,
+                                        values["generator_action"],
+                                        values["generator_timeout_s"])
         self.sim = self._load_robot_path()
         self.catalogue = self._catalogue()
         self._check_defaults(values["default_hand"], values["default_side"])
@@ -380,10 +384,11 @@ class PlanNode(Node):
             self.get_logger().warning(f"execute_hoi [{ERROR_NAMES.get(code, code)}]: "
                                       f"{lim.clip(result.error_message)}")
 
-    def _feedback(self, handle, check) -> Callable[[str], None]:
+    def _feedback(self, handle, check, attempt: int = 0) -> Callable[[str], None]:
         def stage(name: str, progress: float = 0.0) -> None:
             check()
-            handle.publish_feedback(ExecuteHOI.Feedback(stage=name, progress=float(progress)))
+            handle.publish_feedback(ExecuteHOI.Feedback(stage=name, progress=float(progress),
+                                                        attempt=attempt))
         return stage
 
     def _run(self, handle, result) -> None:
@@ -392,20 +397,17 @@ class PlanNode(Node):
         stage = self._feedback(handle, check)
         stage("parsing")
         summary, seq = self._check_goal(goal)  # parameters may have changed since acceptance
-        if summary.generate:
-            stage("generating")
-            seq = self.runtime.generate(goal.text, object_id=goal.object.object_id or None,
-                                        seed=goal.seed, should_stop=lambda: _stops(check))[0]
-        self._prepare(goal, seq, summary)
-        hand = summary.hand_path or summary.hand
         if summary.hand_path:
             check_hand_file(self.roots, summary.hand_path)
-        rate = self.get_parameter("rate_hz").value or None
         header = conv.header_or_default(goal.sequence.header if goal.sequence.frames else None,
                                         self.get_parameter("frame_id").value)
         header.stamp = self.get_clock().now().to_msg()
-        outcome = self.runtime.plan(seq, hand, summary.side, rate_hz=rate, cancel=check,
-                                    on_stage=stage)
+        if summary.generate:
+            seq, outcome = self._sample_until_released(handle, goal, summary, check, header,
+                                                       result)
+        else:
+            self._prepare(goal, seq, summary)
+            outcome = self._plan(seq, summary, check, stage)
         check()
         result.report = conv.report_to_msg(outcome.report, header)
         result.plan = conv.sequence_to_msg(seq, header.stamp, header.frame_id)
@@ -424,6 +426,36 @@ class PlanNode(Node):
             result.trajectory = self._release.publish(released, header)
             result.published = True
         result.error_code = SUCCESS
+
+    def _plan(self, seq, summary: lim.GoalSummary, check, stage):
+        rate = self.get_parameter("rate_hz").value or None
+        return self.runtime.plan(seq, summary.hand_path or summary.hand, summary.side,
+                                 rate_hz=rate, cancel=check, on_stage=stage)
+
+    def _sample_until_released(self, handle, goal, summary: lim.GoalSummary, check, header,
+                               result):
+        """Draw up to ``max_samples`` sequences (seeds seed, seed + 1, ...) until one passes.
+
+        Every attempt's report goes into ``result.attempts``; only a refusal by the gate
+        draws again (an input or model error ends the goal at once).
+        """
+        samples = int(self.get_parameter("max_samples").value)
+        for attempt in range(samples):
+            stage = self._feedback(handle, check, attempt)
+            stage("generating", attempt / samples)
+            seq = self.generator.generate(goal.text, goal.object, goal.seed + attempt, check)
+            self._prepare(goal, seq, summary)
+            outcome = self._plan(seq, summary, check, stage)
+            if outcome.report is not None:
+                result.attempts.append(conv.report_to_msg(outcome.report, header))
+            if outcome.error_code != VERIFICATION_FAILED:
+                break
+            self.get_logger().info(f"sample {attempt + 1} of {samples} refused: "
+                                   f"{lim.clip(outcome.error_message, 300)}")
+        if outcome.error_code == VERIFICATION_FAILED and samples > 1:
+            outcome.error_message = (f"none of {samples} samples passed the gate; the last: "
+                                     f"{outcome.error_message}")
+        return seq, outcome
 
     def _prepare(self, goal, seq, summary: lim.GoalSummary) -> None:
         """Bound the sequence, apply the goal's object, build the object (input errors)."""
@@ -455,15 +487,6 @@ class PlanNode(Node):
             except (ValueError, TypeError, KeyError, OverflowError, ZeroDivisionError) as exc:
                 raise InvalidInput(f"cannot build the object: {lim.clip(exc, 200)}",
                                    "sequence.object_spec_json") from None
-
-
-def _stops(check: Callable[[], None]) -> bool:
-    """Whether a cancel check would stop the goal (for callers that poll a predicate)."""
-    try:
-        check()
-    except Canceled:
-        return True
-    return False
 
 
 def _traceback() -> str:

@@ -15,7 +15,7 @@ import signal
 import sys
 import threading
 import time
-from typing import Any, Callable, List, Optional
+from typing import Any, Callable, Dict, List, Optional
 
 import rclpy
 from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
@@ -62,6 +62,40 @@ class StatusPublisher:
             self.fields.update(fields)
             data = dict(self.fields, state=self.state, stamp=time.time())
             self._pub.publish(self._msg_type(data=json.dumps(data, sort_keys=True)))
+
+
+def parameter_descriptor(name: str, spec: Any):
+    """``ParameterDescriptor`` of a :class:`~.limits.ParamSpec`: description, range, read-only."""
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+    desc = ParameterDescriptor(name=name, description=spec.description,
+                               read_only=spec.read_only)
+    if spec.low is None:
+        return desc
+    if isinstance(spec.default, int):
+        desc.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
+                                           step=1)]
+    else:
+        desc.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+    return desc
+
+
+def declare_parameters(node: Node, specs: Dict[str, Any]) -> Dict[str, Any]:
+    """Declare every ``ParamSpec`` of ``specs`` on ``node``; return the values it starts with.
+
+    A list default declares a string array (an unset one reads as ``[]``).
+    """
+    from rclpy.parameter import Parameter
+
+    values = {}
+    for name, spec in specs.items():
+        is_list = isinstance(spec.default, list)
+        default = Parameter.Type.STRING_ARRAY if is_list else spec.default
+        node.declare_parameter(name, default, parameter_descriptor(name, spec))
+        value = node.get_parameter_or(name, Parameter(name, value=[])).value
+        values[name] = list(value or []) if is_list else value
+    return values
 
 
 def _parameter_errors() -> tuple:

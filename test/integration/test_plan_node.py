@@ -167,13 +167,21 @@ def test_bad_goals_get_error_codes_and_node_stays_up(ros, edit, status, code, fi
     assert ros["proc"].poll() is None
 
 
-def test_text_goal_is_generated_or_refused_by_the_model(ros):
-    g = goal(text="lift the box", object_id="box")
+def test_text_goal_draws_samples_until_the_gate_passes(ros):
+    g = goal(text="lift the box with the right hand", object_id="box", dry_run=True, seed=3)
     g.sequence = type(g.sequence)()
-    answer = ros["client"].execute(g)
-    assert answer.error_code in (R.MODEL_ERROR, R.SUCCESS, R.VERIFICATION_FAILED), answer
-    if answer.error_code == R.MODEL_ERROR:
-        assert answer.status == "ABORTED" and "model" in answer.error_message
+    answer = ros["client"].execute(g, timeout=240.0)
+    assert answer.error_code in (R.SUCCESS, R.VERIFICATION_FAILED), answer.error_message
+    attempts = answer.result.attempts
+    samples = lim.PARAMETERS["max_samples"].default
+    assert 1 <= len(attempts) <= samples
+    assert [a.passed for a in attempts[:-1]] == [False] * (len(attempts) - 1)
+    if answer.error_code == R.SUCCESS:  # the first sample that passed ends the search
+        assert attempts[-1].passed and answer.result.report.passed
+        assert len(answer.result.plan.frames) > 0 and not answer.published
+    else:
+        assert len(attempts) == samples and f"none of {samples} samples" in \
+            answer.error_message
     assert "generating" in answer.stages
 
 

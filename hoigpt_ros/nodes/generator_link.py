@@ -1,0 +1,128 @@
+"""How the planner gets a sequence from text: in its own process, or over a generator's action.
+
+Both sources have one method, ``generate(text, object_msg, seed, check)``, returning a
+core :class:`~hoigpt_ros.core.sequence.HOISequence`; ``check()`` raises
+:class:`~hoigpt_ros.core.errors.Canceled` when the planner's goal is canceled.
+
+:class:`ActionGenerator` lets the planner and a ``hoigpt_generator`` node run in separate
+processes (or machines): it waits for the server at most ``timeout_s``, polls every
+:data:`POLL_S` for the planner's cancel (forwarding it to the generator's goal), and
+ends a generation whose server stops answering with ``MODEL_ERROR`` once the timeout
+has passed, so goals in flight never hang on a dead generator.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any, Callable
+
+from ..core.errors import MODEL_ERROR, SUCCESS, Canceled, HOIError
+from ..core.sequence import HOISequence
+
+POLL_S = 0.05  # how often a wait looks at the goal's cancel flag and the deadline
+GENERATORS = ("in_process", "action")
+
+
+def cancel_requested(check: Callable[[], None]) -> bool:
+    """Whether a cancel check would stop the goal (for callers that poll a predicate)."""
+    try:
+        check()
+    except Canceled:
+        return True
+    return False
+
+
+class InProcessGenerator:
+    """Generation by the planner's own :class:`~hoigpt_ros.runtime.facade.Runtime`."""
+
+    def __init__(self, runtime: Any) -> None:
+        self.runtime = runtime
+
+    def generate(self, text: str, object_msg: Any, seed: int,
+                 check: Callable[[], None]) -> HOISequence:
+        """Return one sequence for ``text`` with the goal's object (library id)."""
+        return self.runtime.generate(text, object_id=object_msg.object_id or None, seed=seed,
+                                     should_stop=lambda: cancel_requested(check))[0]
+
+
+class ActionGenerator:
+    """Generation over a ``hoigpt_generator``'s ``GenerateHOI`` action (see the module)."""
+
+    def __init__(self, node: Any, action_name: str, timeout_s: float) -> None:
+        from rclpy.action import ActionClient
+        from rclpy.callback_groups import ReentrantCallbackGroup
+
+        from hoigpt_msgs.action import GenerateHOI
+
+        from .spin import SERVICE_QOS
+
+        self._action = GenerateHOI
+        self.name, self.timeout_s = action_name, float(timeout_s)
+        self.client = ActionClient(node, GenerateHOI, action_name,
+                                   callback_group=ReentrantCallbackGroup(),
+                                   goal_service_qos_profile=SERVICE_QOS,
+                                   result_service_qos_profile=SERVICE_QOS,
+                                   cancel_service_qos_profile=SERVICE_QOS)
+
+    def generate(self, text: str, object_msg: Any, seed: int,
+                 check: Callable[[], None]) -> HOISequence:
+        """Send one GenerateHOI goal and return its first sequence (see the module)."""
+        from .conversions import msg_to_sequence
+
+        deadline = time.monotonic() + self.timeout_s
+        self._wait(self.client.server_is_ready, deadline, check,
+                   f"no generator serves the action '{self.name}'")
+        goal = self._action.Goal(text=text, object=object_msg, num_samples=1,
+                                 seed=int(seed) % (1 << 32))
+        handle = self._wait_future(self.client.send_goal_async(goal), deadline, check,
+                                   "the generator did not answer the goal request")
+        if not handle.accepted:
+            raise HOIError(f"the generator on '{self.name}' rejected the goal (its "
+                           "goal_rejections topic says why)", "text", MODEL_ERROR)
+        try:
+            response = self._wait_future(handle.get_result_async(), deadline, check,
+                                         "the generator did not finish")
+        except (Canceled, HOIError):
+            handle.cancel_goal_async()
+            raise
+        result = response.result
+        if result.error_code != SUCCESS:
+            raise HOIError(f"generator: {result.error_message}", "text", result.error_code)
+        if not result.sequences:
+            raise HOIError("the generator returned no sequence", "text", MODEL_ERROR)
+        return msg_to_sequence(result.sequences[0], "generated sequence")
+
+    def _wait_future(self, future: Any, deadline: float, check: Callable[[], None],
+                     what: str) -> Any:
+        done = threading.Event()
+        future.add_done_callback(lambda _: done.set())
+        self._wait(done.is_set, deadline, check, what)
+        return future.result()
+
+    def _wait(self, ready: Callable[[], bool], deadline: float, check: Callable[[], None],
+              what: str) -> None:
+        while not ready():
+            check()
+            if time.monotonic() >= deadline:
+                raise HOIError(f"{what} within generator_timeout_s ({self.timeout_s:g} s)",
+                               "generator", MODEL_ERROR)
+            time.sleep(POLL_S)
+
+    def close(self) -> None:
+        """Destroy the action client."""
+        self.client.destroy()
+
+
+def make_generator(kind: str, node: Any, runtime: Any, action_name: str,
+                   timeout_s: float) -> Any:
+    """Build the generation source the ``generator`` parameter names."""
+    if kind == "in_process":
+        return InProcessGenerator(runtime)
+    if kind == "action":
+        return ActionGenerator(node, action_name, timeout_s)
+    raise HOIError(f"must be one of {', '.join(GENERATORS)}, got {kind!r}", "generator")
+
+
+__all__ = ["ActionGenerator", "cancel_requested", "InProcessGenerator", "make_generator",
+           "GENERATORS", "POLL_S"]
