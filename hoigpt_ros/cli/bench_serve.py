@@ -98,7 +98,7 @@ def ros_latency(text: str, hand: str, goals: int) -> Dict[str, Any]:
     from ..nodes.bringup import parse_arguments
     from .plan import Connection
     from .serve import Bringup
-    from .stress import DomainClaim
+    from .node_processes import DomainClaim
 
     claim = DomainClaim()
     os.environ["ROS_DOMAIN_ID"] = str(claim.domain)

@@ -198,7 +198,7 @@ def _eval_prompts(args: argparse.Namespace) -> int:
     from ..models.lm.checkpoint import load_lm_dir
     from ..models.lm.data import load_token_corpus
     from ..models.lm.model import LMConfig
-    from ..models.lm.probe import prompt_likelihood
+    from ..models.lm.probe import caption_reading, prompt_likelihood
     items = load_paraphrases(args.paraphrases)
     print(f"teacher-forced t2hoi target NLL per id (accuracy) on {args.split}; "
           f"paraphrases matched to {args.match_split} sequences")
@@ -216,6 +216,9 @@ def _eval_prompts(args: argparse.Namespace) -> int:
                         else f"{'-':>28}" for n in columns)
         step = (doc.get("meta") or {}).get("step", "?")
         print(f"{os.path.basename(os.path.normpath(model_dir)) + f' @{step}':<28}{cells}")
+        reading = caption_reading(model, vocab, cfg, seqs, limit=args.limit)
+        print(f"{'':<28}hoi2t caption NLL per id (accuracy): " + ", ".join(
+            f"{name} {r['nll']:.3f} ({r['acc']:.3f})" for name, r in reading.items()))
     return 0
 
 

@@ -110,7 +110,7 @@ def _ask(connection: Connection, args: argparse.Namespace, out: str) -> bool:
 def _ros_demo(args: argparse.Namespace) -> int:
     from ..nodes.bringup import parse_arguments
     from .serve import Bringup
-    from .stress import DomainClaim
+    from .node_processes import DomainClaim
 
     out = os.path.abspath(args.out)
     os.makedirs(out, exist_ok=True)

@@ -19,7 +19,9 @@ import sys
 import time
 from typing import Any, Callable, Dict, List, Tuple
 
-from .stress import BIG, NodeUnderTest, answer_label, rss_of, start_process
+from .node_processes import rss_of, start_process
+from .stress import NodeUnderTest, answer_label
+from .stress_cases import BIG
 
 PROMPT = "pick up the mug with the right hand"
 RSS_TARGET_MB = 2000.0

@@ -64,11 +64,10 @@ from . import conversions as conv
 from . import generator_limits as gl
 from . import limits as lim
 from . import markers
+from .action_server import (CANCEL_WAIT_S, RESULT_TIMEOUT_S, GoalIdActionServer, goal_id,
+                            rss_mb, share_dirs, trim_memory)
 from .file_roots import FileRoots
 from .goal_queue import GoalQueue
-# The plan node's process helpers, shared rather than copied.
-from .plan_node import (CANCEL_WAIT_S, RESULT_TIMEOUT_S, GoalIdActionServer, goal_id,
-                        rss_mb, share_dirs, trim_memory)
 from .spin import SERVICE_QOS, StatusPublisher, declare_parameters, latched_qos, run_node
 
 NODE_NAME = "hoigpt_generator"

@@ -30,9 +30,7 @@ Parameters: :data:`.limits.PARAMETERS` (descriptions, ranges, read-only flags) a
 
 from __future__ import annotations
 
-import ctypes
 import json
-import os
 import sys
 import threading
 import time
@@ -40,7 +38,7 @@ from typing import Any, Callable, Optional
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action import CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -57,65 +55,13 @@ from ..core.errors import (CANCELED, ERROR_NAMES, INTERNAL_ERROR, SUCCESS,
 from ..runtime.facade import Runtime
 from . import conversions as conv
 from . import limits as lim
+from .action_server import (CANCEL_WAIT_S, RESULT_TIMEOUT_S, GoalIdActionServer, goal_id,
+                            rss_mb, share_dirs, trim_memory)
 from .file_roots import FileRoots, check_hand_file
 from .generator_link import make_generator
 from .goal_queue import GoalQueue
 from .release import TrajectoryRelease
 from .spin import SERVICE_QOS, StatusPublisher, latched_qos, run_node
-
-_request = threading.local()  # the goal UUID of the goal request being checked, per thread
-CANCEL_WAIT_S = 1.0  # a canceled waiting goal waits this long for the CANCELING state
-RESULT_TIMEOUT_S = 60  # a finished goal's result is kept this long for late clients
-
-
-class GoalIdActionServer(ActionServer):
-    """An ``ActionServer`` whose goal callback can learn the goal's UUID (:func:`goal_id`).
-
-    rclpy hands the goal callback the goal alone; the UUID is what a client can match a
-    rejection reason with. ``_execute_goal_request`` (rclpy Dashing to Kilted) calls the
-    goal callback synchronously, so a thread-local set just before is the request's.
-    """
-
-    async def _execute_goal_request(self, request_header_and_message):
-        _request.goal_id = bytes(request_header_and_message[1].goal_id.uuid).hex()
-        try:
-            await super()._execute_goal_request(request_header_and_message)
-        finally:
-            _request.goal_id = ""
-
-
-def goal_id() -> str:
-    """Return the UUID (hex) of the goal request this thread is checking ('' if unknown)."""
-    return getattr(_request, "goal_id", "")
-
-
-def _libc():
-    try:
-        return ctypes.CDLL("libc.so.6")
-    except OSError:  # not glibc
-        return None
-
-
-_LIBC = _libc()
-
-
-def trim_memory() -> None:
-    """Give the heap's free memory back to the system (glibc ``malloc_trim``).
-
-    A goal allocates and frees a few hundred MB in many threads; glibc keeps the freed
-    pages in its arenas, so without this the resident size wanders by tens of MB.
-    """
-    if _LIBC is not None:
-        _LIBC.malloc_trim(0)
-
-
-def rss_mb() -> float:
-    """Resident memory of this process (MB); 0 where /proc is missing."""
-    try:
-        with open("/proc/self/statm") as fh:
-            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
-    except (OSError, ValueError, IndexError):
-        return 0.0
 
 
 def _descriptor(name: str, spec: lim.ParamSpec) -> ParameterDescriptor:
@@ -128,17 +74,6 @@ def _descriptor(name: str, spec: lim.ParamSpec) -> ParameterDescriptor:
         desc.floating_point_range = [FloatingPointRange(from_value=float(spec.low),
                                                         to_value=float(spec.high), step=0.0)]
     return desc
-
-
-def share_dirs() -> list:
-    """Return the package's file roots: config/ and sim/ of each share root, the hands dirs."""
-    from ..resources import share_roots
-    from ..robot.hands import hands_config_dirs
-
-    dirs = []
-    for root in share_roots():
-        dirs += [str(root / "config"), str(root / "sim")]
-    return dirs + hands_config_dirs()
 
 
 class PlanNode(Node):

@@ -277,3 +277,16 @@ def test_motion_content_judges_corpus_motion_and_catches_a_frozen_object():
         if judged == 4:
             break
     assert judged == 4
+
+
+def test_lm_prompts_reports_whether_the_captioner_reads_its_input(tiny_lm, token_corpus):
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, "-m", "hoigpt_ros", "eval", "lm-prompts", "--models",
+                          tiny_lm, "--tokens", token_corpus, "--split", "train",
+                          "--match-split", "train", "--limit", "3"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    line = next(ln for ln in out.stdout.splitlines() if "hoi2t caption NLL" in ln)
+    figures = [float(x.split()[0]) for x in line.split("caption ")[2:]]
+    assert len(figures) == 2 and all(f > 0 for f in figures), line

@@ -81,6 +81,34 @@ def prompt_likelihood(model: Any, vocab: Any, cfg: Any, seqs: Sequence[Tokenized
             for name, ex in rows.items() if ex}
 
 
+def caption_reading(model: Any, vocab: Any, cfg: Any, seqs: Sequence[TokenizedSequence],
+                    max_steps: int = 32, limit: int = 64) -> Dict[str, Dict[str, float]]:
+    """Teacher-forced hoi2t NLL of each sequence's own caption and of another's.
+
+    Equal figures mean the captioner does not read its HOI input: it writes the
+    corpus' most likely caption whatever the motion.
+    """
+    from .data import Example
+    from .train import Batcher
+    reader = None
+    if cfg.prompt_reader == "minilm":
+        from ..pretrained_text import shared_encoder
+        reader = shared_encoder()
+    batcher, maker = Batcher(vocab, cfg, reader), ExampleMaker(vocab)
+    model.eval()
+    chosen = [s for s in seqs[:limit] if s.captions]
+    rows: Dict[str, List[Any]] = {"own caption": [], "another sequence's caption": []}
+    for k, seq in enumerate(chosen):
+        ids = maker.hoi_ids(seq.codes[:max_steps])
+        other = chosen[(k + 7) % len(chosen)].captions[0]
+        for name, text in (("own caption", seq.captions[0]),
+                           ("another sequence's caption", other)):
+            rows[name].append(Example("hoi2t", instruction("hoi2t"), ids,
+                                      vocab.encode_text(text) + [vocab.eos]))
+    return {name: dict(_nll(model, batcher, ex), count=len(ex))
+            for name, ex in rows.items() if ex}
+
+
 def _example(text: str, target: List[int]):
     from .data import Example
     return Example("t2hoi", instruction("t2hoi", text), [], target)
