@@ -36,8 +36,21 @@ def cancel_requested(check: Callable[[], None]) -> bool:
 class InProcessGenerator:
     """Generation by the planner's own :class:`~hoigpt_ros.runtime.facade.Runtime`."""
 
+    WARMUP_TEXT = "Pick up the box with the right hand."
+
     def __init__(self, runtime: Any) -> None:
         self.runtime = runtime
+        self._ready = False
+
+    def prepare(self) -> None:
+        """Load the language model and its text encoder once (a 0.2 s warm-up generation).
+
+        The planner calls this before it starts watching a text goal's memory: loading
+        the model (~1 GB) is the node's one-time cost, not the goal's.
+        """
+        if not self._ready:
+            self.runtime.generate(self.WARMUP_TEXT, object_id="box", duration=0.2)
+            self._ready = True
 
     def generate(self, text: str, object_msg: Any, seed: int,
                  check: Callable[[], None]) -> HOISequence:
@@ -64,6 +77,9 @@ class ActionGenerator:
                                    goal_service_qos_profile=SERVICE_QOS,
                                    result_service_qos_profile=SERVICE_QOS,
                                    cancel_service_qos_profile=SERVICE_QOS)
+
+    def prepare(self) -> None:
+        """Do nothing: the generator node holds the model."""
 
     def generate(self, text: str, object_msg: Any, seed: int,
                  check: Callable[[], None]) -> HOISequence:

@@ -328,6 +328,8 @@ class PlanNode(Node):
 
     def _run(self, handle, result) -> None:
         goal = handle.request
+        if not goal.sequence.frames and self.runtime.has_language_model:
+            self.generator.prepare()  # the model's one-time load is not this goal's memory
         check = self._cancel_check(handle, rss_mb())
         stage = self._feedback(handle, check)
         stage("parsing")
