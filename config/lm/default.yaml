@@ -50,3 +50,16 @@ stages:
     batch_size: 8
     lr: 0.0005
     tasks: {t2hoi: 0.45, hoi2t: 0.2, predict: 0.12, interpolate: 0.12, hands: 0.11}
+  # more instruction tuning (the same tasks, captioning weighted up), short then long spans
+  - name: instruct_more_short
+    steps: 500
+    max_steps: 32
+    batch_size: 24
+    lr: 0.0007
+    tasks: {t2hoi: 0.35, hoi2t: 0.3, predict: 0.12, interpolate: 0.12, hands: 0.11}
+  - name: instruct_more_long
+    steps: 500
+    max_steps: 96
+    batch_size: 8
+    lr: 0.0004
+    tasks: {t2hoi: 0.35, hoi2t: 0.3, predict: 0.12, interpolate: 0.12, hands: 0.11}

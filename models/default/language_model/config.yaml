@@ -78,12 +78,29 @@ train:
       predict: 0.12
       interpolate: 0.12
       hands: 0.11
+  - name: instruct_more_short
+    steps: 500
+    max_steps: 32
+    batch_size: 24
+    lr: 0.0007
+    tasks: &id001
+      t2hoi: 0.35
+      hoi2t: 0.3
+      predict: 0.12
+      interpolate: 0.12
+      hands: 0.11
+  - name: instruct_more_long
+    steps: 500
+    max_steps: 96
+    batch_size: 8
+    lr: 0.0004
+    tasks: *id001
 meta:
-  step: 850
-  total_steps: 850
-  status: complete
-  stage: instruct_long
-  stage_step: 350
+  step: 1675
+  total_steps: 1850
+  status: running
+  stage: instruct_more_long
+  stage_step: 325
   token_corpus:
     corpus:
       name: hoigpt-procedural
@@ -91,13 +108,13 @@ meta:
     seed: 1
     tokenizer: tokenizer
     train_sequences: 5173
-  val_hands_loss: 5.939541816711426
-  val_hands_acc: 0.16922339797019958
-  val_hoi2t_loss: 0.8970525860786438
-  val_hoi2t_acc: 0.7895981073379517
-  val_interpolate_loss: 5.76831579208374
-  val_interpolate_acc: 0.22042499482631683
-  val_predict_loss: 5.917013168334961
-  val_predict_acc: 0.18818514049053192
-  val_t2hoi_loss: 6.0172271728515625
-  val_t2hoi_acc: 0.17372363805770874
+  val_hands_loss: 4.5812201499938965
+  val_hands_acc: 0.387503981590271
+  val_hoi2t_loss: 0.6417046785354614
+  val_hoi2t_acc: 0.8045705556869507
+  val_interpolate_loss: 4.466261863708496
+  val_interpolate_acc: 0.42435774207115173
+  val_predict_loss: 4.54420804977417
+  val_predict_acc: 0.4009338319301605
+  val_t2hoi_loss: 4.6553497314453125
+  val_t2hoi_acc: 0.3728872537612915
