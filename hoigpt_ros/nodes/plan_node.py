@@ -328,7 +328,7 @@ class PlanNode(Node):
 
     def _run(self, handle, result) -> None:
         goal = handle.request
-        if not goal.sequence.frames and self.runtime.has_language_model:
+        if not goal.sequence.frames:  # a text goal; without a model this is its MODEL_ERROR
             self.generator.prepare()  # the model's one-time load is not this goal's memory
         check = self._cancel_check(handle, rss_mb())
         stage = self._feedback(handle, check)
