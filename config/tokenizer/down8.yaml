@@ -1,5 +1,6 @@
-# 8x temporal down-sampling (the public HOIGPT default): half the LM sequence length.
-base: default.yaml
+# 8x temporal down-sampling (the public HOIGPT default): half the LM sequence length;
+# stage 1's recipe otherwise.
+base: stages/stage01_reconstruction.yaml
 name: down8
 description: HOI tokenizer with 8x temporal down-sampling
 model:

@@ -1,5 +1,5 @@
 # A tiny model for smoke runs and tests (seconds per hundred steps).
-base: default.yaml
+base: stages/stage01_reconstruction.yaml
 name: tiny
 description: tiny smoke-test tokenizer
 model: {width: 32, code_dim: 32, depth: 2, hand_codes: 64, object_codes: 64, joint_codes: 64,

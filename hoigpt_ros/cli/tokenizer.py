@@ -3,6 +3,8 @@
 * ``hoigpt train tokenizer --config C [--data CORPUS] [--out RUN] [--resume]
   [--init-from MODEL] [--max-minutes M]`` (also under
   ``torchrun --nproc_per_node=N -m hoigpt_ros ...``)
+* ``hoigpt train tokenizer --recipe default [--out DIR] [--corpora DIR] [--dry-run]``
+  (the shipped tokenizer's stages in order, resumable)
 * ``hoigpt tokenize SEQ.npz --model DIR --out tokens.json``
 * ``hoigpt detokenize tokens.json --model DIR --object-from SEQ.npz --out recon.npz``
 * ``hoigpt eval tokenizer --runs R1 R2 ... --data CORPUS --split test [--evaluator DIR]``
@@ -50,6 +52,10 @@ def group(subparsers: Any, name: str, help_text: str) -> Any:
 # --------------------------------------------------------------------- train
 def _train(args: argparse.Namespace) -> int:
     from ..models.trainer import load_config, train_tokenizer
+    if args.recipe:
+        return _train_recipe(args)
+    if args.corpora or args.dry_run:
+        raise InvalidInput("--corpora and --dry-run need --recipe", "recipe")
     config_path = args.config or default_config_path()
     doc = load_config(config_path)
     name = os.path.splitext(os.path.basename(config_path))[0]
@@ -72,6 +78,37 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+# options that a recipe sets per stage itself
+_NOT_WITH_RECIPE = ("config", "data", "resume", "branch_from", "init_from", "max_steps")
+
+
+def _train_recipe(args: argparse.Namespace) -> int:
+    from ..models.trainer import load_recipe, plan, recipe_path, run_recipe
+    given = [name for name in _NOT_WITH_RECIPE if getattr(args, name)]
+    if given:
+        raise InvalidInput(f"--{given[0].replace('_', '-')} cannot be combined with --recipe "
+                           "(each stage names its config, corpus and start; rerunning "
+                           "resumes)", "recipe")
+    recipe = load_recipe(recipe_path(args.recipe))
+    name = os.path.splitext(os.path.basename(recipe.path))[0]
+    out = args.out or os.path.join("runs", "tokenizer", f"recipe_{name}")
+    for row in plan(recipe, out):
+        start = f"from {row['init_from']}" if row["init_from"] else "from scratch"
+        reached = "not started" if row["reached"] is None else f"at step {row['reached']}"
+        print(f"{row['name']}: {os.path.basename(row['config'])} on "
+              f"{row['data'] or 'the config data'}, steps to {row['stop_at']} of "
+              f"{row['steps']}, {start}; {reached}")
+    if args.dry_run:
+        return 0
+    summary = run_recipe(recipe, out, args.corpora, args.max_minutes,
+                         progress=not args.no_progress)
+    for record in summary["stages"]:
+        print(f"{record['stage']}: steps {record['from_step']} -> {record['to_step']} in "
+              f"{record['seconds']:.0f} s")
+    print(f"recipe {name} {summary['status']}; model directory: {summary['model']}")
+    return 0
+
+
 def _register_train(subparsers: Any) -> None:
     p = group(subparsers, "train", "train a model").add_parser(
         "tokenizer", help="train the HOI tokenizer (VQ-VAE)")
@@ -86,6 +123,14 @@ def _register_train(subparsers: Any) -> None:
     p.add_argument("--init-from", metavar="MODEL",
                    help="start a new run (step 0, fresh schedule) from MODEL's weights, "
                    "codebooks and normalisation: fine-tuning; the model section must match")
+    p.add_argument("--recipe", metavar="NAME|PATH",
+                   help="train a recipe's stages in order, each from the previous stage's "
+                   "model (config/tokenizer/recipes/NAME.yaml; `default` reproduces the "
+                   "shipped tokenizer); rerun to resume")
+    p.add_argument("--corpora", metavar="DIR", help="--recipe: folder of the recipe's "
+                   "corpora by name, made there when missing (default <out>/corpora)")
+    p.add_argument("--dry-run", action="store_true",
+                   help="--recipe: print the stages and how far each got, train nothing")
     p.add_argument("--max-minutes", type=float, help="stop (resumably) after this long")
     p.add_argument("--max-steps", type=int, help="stop (resumably) after this many steps")
     p.add_argument("--quiet", "--no-progress", dest="no_progress", action="store_true",

@@ -49,9 +49,9 @@ def _read_model_config(directory: str) -> Tuple[TokenizerConfig, RefineConfig]:
     return TokenizerConfig.from_dict(doc.get("model")), RefineConfig.from_dict(doc.get("refine"))
 
 
-# onnxruntime's own default (one thread per core) was slower for these small graphs:
-# 31.4 ms with 2 threads against 16.4 ms with 1 for a 300-frame round trip on 2 cores
-# (`hoigpt bench tokenizer`, default model, 2026-12-15).
+# onnxruntime's own default (one thread per core) is slower for these small graphs on a
+# 2-core CPU: 31.4 ms with 2 threads against 16.4 ms with 1 for a 300-frame round trip
+# (`hoigpt bench tokenizer` times both).
 DEFAULT_ONNX_THREADS = 1
 
 

@@ -61,14 +61,24 @@ def tick(state, seconds, step=0.01):
         state["ros"].executor.spin_once(timeout_sec=0.002)
 
 
-def caught_up(state):
-    """Spin until the hand's latest state is stamped at the clock's latest time."""
+def caught_up(state, timeout=20.0):
+    """Tick on until the hand has published a state stamped at the clock's latest time.
+
+    The hand steps its physics in a 50 Hz timer of the simulated clock, so a state
+    stamped one timer period behind the clock still has physics to run (a timer already
+    due fires later, even with the clock stopped); only a state stamped at the clock's
+    latest time says the physics has caught up with it.
+    """
     def latest():
         if not state["joints"]:
             return False
         stamp = state["joints"][-1].header.stamp
-        return stamp.sec + stamp.nanosec * 1e-9 >= state["now"] - 0.021
-    assert spin(state, latest, 10.0)
+        return stamp.sec + stamp.nanosec * 1e-9 >= state["now"] - 1e-3
+    for _ in range(int(timeout / 2.0)):
+        if spin(state, latest, 2.0):
+            return
+        tick(state, 0.01)  # the clock's latest time was between two timer periods
+    raise AssertionError(f"no joint state stamped at the clock's time {state['now']:.3f}")
 
 
 def position(state, name):

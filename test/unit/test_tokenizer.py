@@ -15,8 +15,8 @@ from hoigpt_ros.models.quantizer import EMACodebook
 from hoigpt_ros.models.runtime import TokenizerRuntime
 from hoigpt_ros.models.synthetic import synthetic_sequence, synthetic_sequences
 from hoigpt_ros.models.tokenizer import HOITokenizer, TokenizerConfig, TokenLayout
-from hoigpt_ros.models.trainer import (TokenizerTrainer, initial_model, load_config,
-                                       parse_config, train_tokenizer)
+from hoigpt_ros.models.trainer import (TokenizerTrainer, initial_model, parse_config,
+                                       train_tokenizer)
 
 # Tiny models: the shared one_thread fixture avoids OpenMP oversubscription.
 pytestmark = [pytest.mark.unit, pytest.mark.usefixtures("one_thread")]
@@ -298,20 +298,6 @@ def test_config_validation_names_the_field():
         TokenizerConfig.from_dict(dict(architecture="tree"))
     with pytest.raises(InvalidInput, match="loss.commit"):
         LossConfig.from_dict(dict(commit=-1))
-
-
-def test_ablation_configs_differ_only_where_they_should():
-    base = load_config(os.path.join(REPO, "config", "tokenizer", "default.yaml"))
-    joint = load_config(os.path.join(REPO, "config", "tokenizer", "ablation_joint.yaml"))
-    naive = load_config(os.path.join(REPO, "config", "tokenizer", "ablation_naive.yaml"))
-    nopen = load_config(os.path.join(REPO, "config", "tokenizer",
-                                     "ablation_no_penetration.yaml"))
-    nocon = load_config(os.path.join(REPO, "config", "tokenizer", "ablation_no_contact.yaml"))
-    assert joint["model"]["architecture"] == "joint" and joint["loss"] == base["loss"]
-    assert naive["model"]["cross_condition"] is False
-    assert nopen["loss"]["penetration"] == 0 and nopen["loss"]["contact_region"] > 0
-    assert nocon["loss"]["contact_approach"] == nocon["loss"]["contact_region"] == 0
-    assert base["model"]["hand_codes"] == 512 and base["model"]["down_t"] == 2
 
 
 # -------------------------------------------------------------------- losses

@@ -97,8 +97,16 @@ def _merge(base: Dict[str, Any], over: Mapping[str, Any]) -> Dict[str, Any]:
     return out
 
 
-def load_config(path: str) -> Dict[str, Any]:
-    """Read a tokenizer YAML config; ``base: other.yaml`` (relative) is merged underneath."""
+def load_config(path: str, _seen: Tuple[str, ...] = ()) -> Dict[str, Any]:
+    """Read a tokenizer YAML config with its ``base:`` configs merged underneath.
+
+    ``base`` is one path or a list of paths, relative to the config's folder; a list is
+    merged in order (each later one over the earlier), then the config's own keys over
+    them. A config that reaches itself through its bases raises InvalidInput.
+    """
+    real = os.path.realpath(path)
+    if real in _seen:
+        raise InvalidInput(f"{path} includes itself through its bases", "base")
     try:
         with open(path, encoding="utf-8") as fh:
             doc = yaml.safe_load(fh) or {}
@@ -106,10 +114,16 @@ def load_config(path: str) -> Dict[str, Any]:
         raise InvalidInput(f"cannot read {path}: {exc}", "config") from exc
     if not isinstance(doc, dict):
         raise InvalidInput(f"{path} must hold a mapping", "config")
-    base = doc.pop("base", None)
-    if base:
-        doc = _merge(load_config(os.path.join(os.path.dirname(path), base)), doc)
-    return doc
+    bases = doc.pop("base", None) or []
+    if isinstance(bases, str):
+        bases = [bases]
+    if not isinstance(bases, list) or not all(isinstance(b, str) for b in bases):
+        raise InvalidInput(f"{path}: must be a path or a list of paths, got {bases!r}", "base")
+    merged: Dict[str, Any] = {}
+    for base in bases:
+        merged = _merge(merged, load_config(os.path.join(os.path.dirname(path), base),
+                                            _seen + (real,)))
+    return _merge(merged, doc)
 
 
 def parse_config(doc: Mapping[str, Any]) -> Tuple[TokenizerConfig, LossConfig, TrainConfig]:

@@ -6,7 +6,7 @@ import math
 import os
 import shutil
 from dataclasses import asdict
-from typing import Any, Dict, Mapping, Tuple
+from typing import Any, Dict, Mapping, Optional, Tuple
 
 import torch
 
@@ -39,16 +39,13 @@ def initial_model(source: str, model_cfg: TokenizerConfig, refit_codebooks: bool
         raise InvalidInput(f"no such model directory: {source}", "init_from")
     model, normalizer, saved = load_model_dir(source)
     theirs, ours = asdict(model.config), asdict(model_cfg)
-    free = CODEBOOK_UPDATE_KEYS + (CODEBOOK_SIZE_KEYS if refit_codebooks else ())
-    if ours["decoder_context"] >= theirs["decoder_context"]:
-        free += ("decoder_context",)
-    for key in ours:
-        if theirs[key] != ours[key] and key not in free:
-            hint = (" (a codebook size may change only with loss.quantize_start_step > 0)"
-                    if key in CODEBOOK_SIZE_KEYS else "")
-            raise InvalidInput(f"{source} has {key}={theirs[key]!r}, this config "
-                               f"{ours[key]!r}: fine-tuning needs the same model{hint}",
-                               f"model.{key}")
+    key = model_mismatch(model.config, model_cfg, refit_codebooks)
+    if key is not None:
+        hint = (" (a codebook size may change only with loss.quantize_start_step > 0)"
+                if key in CODEBOOK_SIZE_KEYS else "")
+        raise InvalidInput(f"{source} has {key}={theirs[key]!r}, this config "
+                           f"{ours[key]!r}: fine-tuning needs the same model{hint}",
+                           f"model.{key}")
     if any(theirs[key] != ours[key] for key in CODEBOOK_SIZE_KEYS + ("decoder_context",)):
         model = _rebuilt_model(model, model_cfg)
     model.config = model_cfg  # the codebooks update as the new config says
@@ -58,6 +55,20 @@ def initial_model(source: str, model_cfg: TokenizerConfig, refit_codebooks: bool
     lineage = dict(zip(LINEAGE_KEYS, (describe_run(source),
                                       (saved.get("meta") or {}).get("step"))))
     return model, normalizer, lineage
+
+
+def model_mismatch(theirs: TokenizerConfig, ours: TokenizerConfig, refit_codebooks: bool
+                   ) -> Optional[str]:
+    """Return the first ``model`` key a run from a ``theirs`` model may not set to ``ours``.
+
+    Free to differ: ``CODEBOOK_UPDATE_KEYS``, ``CODEBOOK_SIZE_KEYS`` when the run refits
+    its codebooks, and a ``decoder_context`` that grows. None when nothing else differs.
+    """
+    old, new = asdict(theirs), asdict(ours)
+    free = CODEBOOK_UPDATE_KEYS + (CODEBOOK_SIZE_KEYS if refit_codebooks else ())
+    if new["decoder_context"] >= old["decoder_context"]:
+        free += ("decoder_context",)
+    return next((key for key in new if old[key] != new[key] and key not in free), None)
 
 
 def _rebuilt_model(source: HOITokenizer, model_cfg: TokenizerConfig) -> HOITokenizer:

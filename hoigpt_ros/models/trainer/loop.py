@@ -15,6 +15,7 @@ import torch.distributed as dist
 from ...core.errors import HOIError, InvalidInput
 from ...core.progress import progress_bar
 from ..checkpoint import load_model_dir, read_config, save_model_dir, write_model_card
+from ..export import export_onnx
 from ..features import Normalizer
 from ..losses import TokenizerObjective
 from ..runtime import ONNX_FILES
@@ -249,7 +250,6 @@ class TokenizerTrainer:
         """ONNX graphs of the current weights, so the directory serves the runtime."""
         if self.rank != 0:
             return
-        from ..export import export_onnx
         try:
             export_onnx(self.model.eval(), directory or self.out_dir)
         except Exception as exc:  # the weights are saved; a failed export must not lose them
