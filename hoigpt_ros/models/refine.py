@@ -19,6 +19,7 @@ corpus clouds carry no part labels, so articulation is not applied, as in the lo
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from functools import lru_cache
 from typing import Any, Dict, Mapping, Optional, Tuple
 
 import numpy as np
@@ -126,6 +127,7 @@ def _surface(feats: np.ndarray, side: str, scale: float) -> np.ndarray:
     return hand.hand_surface(hand.hand_fk_from_feature(feats, side, scale), side)[0]
 
 
+@lru_cache(maxsize=None)
 def hand_reach(side: str = "right") -> float:
     """Largest wrist-to-surface-sample distance (m, unit scale) of the flat rest hand.
 

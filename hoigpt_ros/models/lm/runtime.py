@@ -19,6 +19,7 @@ import numpy as np
 
 from ...core.errors import MODEL_ERROR, HOIError, InvalidInput
 from ...core.sequence import HOISequence
+from ..attach import AttachConfig, attach_hands
 from .checkpoint import is_lm_dir, read_lm_config
 from .data import INTERP_KEEP, PREDICT_GIVEN
 from .decode import OnnxLM, TorchLM
@@ -98,6 +99,8 @@ class LanguageRuntime:
         else:
             self.lm = OnnxLM(lm_dir, self.cfg, self.vocab, threads)
         self.frames_per_step = self.tokenizer.config.downsample
+        self.attach_config = AttachConfig.from_dict(self.doc.get("attach"))
+        self.last_attach_report: Optional[dict] = None
 
     @property
     def backend(self) -> str:
@@ -202,15 +205,31 @@ class LanguageRuntime:
 
     # --------------------------------------------------------- sequences
     def decode(self, codes: np.ndarray, obj: Any, num_frames: Optional[int] = None,
-               seed: int = 0, refine: Optional[bool] = None) -> HOISequence:
-        """Codes -> HOISequence on ``obj``'s point cloud (an ``ObjectModel``)."""
+               seed: int = 0, refine: Optional[bool] = None,
+               attach: Optional[bool] = None) -> HOISequence:
+        """Codes -> HOISequence on ``obj``'s point cloud (an ``ObjectModel``).
+
+        ``refine``: the tokenizer's penetration refinement (None: the tokenizer's
+        default); ``attach``: hands onto the moving object and contact labels
+        (:mod:`..attach`; None: ``attach.enabled`` of the model's config, default on).
+        """
         points, normals = obj.sample_surface(self.tokenizer.config.num_points, seed=seed)
         tokens = {k: codes[:, i] for i, k in enumerate(self.tokenizer.token_keys)}
         total = len(codes) * self.frames_per_step
         seq = self.tokenizer.decode(tokens, points, normals,
                                     min(num_frames or total, total), FPS,
                                     obj.id, refine=refine)
+        seq = self.attached(seq, obj, attach)
         seq.meta["object_spec"] = obj.spec()
+        return seq
+
+    def attached(self, seq: HOISequence, obj: Any, attach: Optional[bool] = None
+                 ) -> HOISequence:
+        """``seq`` with its hands attached to ``obj`` where it moves, contact labelled."""
+        self.last_attach_report = None
+        if not (self.attach_config.enabled if attach is None else attach):
+            return seq
+        seq, self.last_attach_report = attach_hands(seq, obj, self.attach_config)
         return seq
 
     def sequence_codes(self, seq: HOISequence) -> np.ndarray:
@@ -244,12 +263,13 @@ class LanguageRuntime:
         return self.codes_to_text(self.sequence_codes(seq))
 
     def complete(self, seq: HOISequence, mode: str, sampling: Optional[Sampling] = None,
-                 text: str = "") -> HOISequence:
+                 text: str = "", obj: Any = None) -> HOISequence:
         """Complete ``seq`` (the result has its length).
 
         ``predict`` keeps the first 20% and predicts the rest; ``interpolate`` keeps the
         first and last 25% and fills the middle; ``hands`` keeps the object's motion and
-        generates the hands.
+        generates the hands. With ``obj`` (the sequence's ``ObjectModel``) the hands are
+        attached to it and contact labelled, as in :meth:`decode`.
         """
         if mode not in COMPLETION_MODES:
             raise InvalidInput(f"must be one of {COMPLETION_MODES}, got {mode!r}", "mode")
@@ -268,6 +288,8 @@ class LanguageRuntime:
         out = self.tokenizer.decode(tokens, seq.object_points, seq.object_normals,
                                     seq.num_frames, seq.fps, seq.object_id,
                                     hand_scale=seq.hand_scale)
+        if obj is not None:
+            out = self.attached(out, obj)
         out.meta = dict(seq.meta, completion=mode)
         out.captions = list(seq.captions)
         return out

@@ -1,0 +1,89 @@
+"""Decode-time contact attachment (models/attach.py) on real corpus sequences and objects."""
+
+import numpy as np
+import pytest
+
+from hoigpt_ros.core import objects
+from hoigpt_ros.core.errors import InvalidInput
+from hoigpt_ros.data import procedural
+from hoigpt_ros.models.attach import (AttachConfig, attach_hands, label_contacts,
+                                      support_frames)
+
+pytestmark = pytest.mark.unit
+
+
+@pytest.fixture(scope="module")
+def corpus_case():
+    seq = procedural.generate_sequence(9)  # a can lifted and put down by the right hand
+    obj = objects.object_from_spec(seq.meta["object_spec"])
+    return seq, obj
+
+
+def test_labels_agree_with_the_corpus_labels(corpus_case):
+    seq, obj = corpus_case
+    labels = label_contacts(seq, obj)
+    assert labels.shape == seq.contact.shape
+    assert np.mean(labels == seq.contact) > 0.9
+    assert labels[:, 1].any()
+
+
+def test_a_hand_hovering_beside_the_lifted_object_is_brought_onto_it(corpus_case):
+    seq, obj = corpus_case
+    needs = support_frames(seq)
+    assert needs.sum() > 10
+    off = seq.copy()
+    off.right[:, 1] += 0.015  # 1.5 cm off the can in every frame (fingers clear of it)
+    assert not label_contacts(off, obj)[needs, 1].any()
+    out, report = attach_hands(off, obj)
+    still = support_frames(out) & ~out.contact.any(axis=1)
+    assert report["unsupported_after"] < report["unsupported_before"]
+    assert still.sum() <= 2, still.sum()
+    assert out.contact[needs, 1].mean() > 0.9
+    # moves are bounded by the displacement, and nothing changes far from the carry
+    moved = np.linalg.norm(out.right[:, :3] - off.right[:, :3], axis=1)
+    assert moved.max() < 0.03
+    quiet = np.ones(seq.num_frames, bool)
+    for k in np.flatnonzero(needs):
+        quiet[max(0, k - 15):k + 16] = False
+    assert quiet.any() and moved[quiet].max() < 1e-6
+    # rotations and the left hand are untouched
+    assert np.array_equal(out.right[:, 3:], off.right[:, 3:])
+    assert np.array_equal(out.left, off.left)
+
+
+def test_an_object_drifting_with_no_hand_near_is_held_still(corpus_case):
+    seq, obj = corpus_case
+    drift = seq.copy()
+    rng = np.random.default_rng(0)
+    drift.object[:, :2] += np.cumsum(rng.normal(0, 0.002, (seq.num_frames, 2)), axis=0)
+    for side in ("left", "right"):
+        getattr(drift, side)[:, 0] += 1.0  # both hands a metre away
+    out, report = attach_hands(drift, obj)
+    # nothing is near in any frame: nothing tells the object's pose, it is left as is
+    assert report["held_frames"] == 0
+    hands_back = drift.copy()
+    hands_back.right[:] = seq.right  # the right hand returns for the carry
+    out, report = attach_hands(hands_back, obj)
+    assert report["held_frames"] > 0
+    far = ~support_frames(seq) & ~label_contacts(seq, obj).any(axis=1)
+    steps = np.linalg.norm(np.diff(out.object[:, :2], axis=0), axis=1)
+    # with no hand within reach the object stands still (steps of held runs are 0)
+    assert np.median(steps[far[1:]]) < 1e-6
+
+
+def test_bad_settings_name_the_field():
+    with pytest.raises(InvalidInput, match="attach.max_reach_m"):
+        AttachConfig.from_dict({"max_reach_m": 0.01, "attach_radius_m": 0.03})
+    with pytest.raises(InvalidInput, match="attach.squeeze_m"):
+        AttachConfig.from_dict({"squeeze_m": float("nan")})
+    with pytest.raises(InvalidInput, match="attach"):
+        AttachConfig.from_dict({"sqeeze_m": 0.001})
+
+
+def test_a_sequence_shorter_than_the_ramps_is_attached(corpus_case):
+    seq, obj = corpus_case
+    needs = np.flatnonzero(support_frames(seq))
+    short = seq.slice(int(needs[0]), int(needs[0]) + 6)
+    out, report = attach_hands(short, obj)
+    assert out.num_frames == 6 and report["support_frames"] >= 0
+    assert out.contact.shape == (6, 2)
