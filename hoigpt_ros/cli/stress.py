@@ -310,6 +310,10 @@ def print_report(figures: Dict[str, Any], out=sys.stdout) -> None:
         from .stress_generator import print_generator_report
 
         print_generator_report(figures["generator"], out)
+    if "language" in figures:
+        from .stress_language import print_language_report
+
+        print_language_report(figures["language"], out)
     w(f"node alive at the end: {figures.get('alive_at_end')}, exit code after SIGINT: "
       f"{figures.get('exit_code')}\n")
 
@@ -344,6 +348,11 @@ def run_stress(args: argparse.Namespace) -> int:
 
             figures["generator"] = run_generator_stage(work_dir, args)
             ok &= figures["generator"]["ok"]
+        if "language" in stages:  # complete / caption / captioner: stress_language.py
+            from .stress_language import run_language_stage
+
+            figures["language"] = run_language_stage(work_dir, args)
+            ok &= figures["language"]["ok"]
         figures["restarts"] = nut.restarts
         figures["alive_at_end"] = nut.alive
     finally:
@@ -361,8 +370,9 @@ def register_bench(bench_subparsers) -> None:
     """Add ``hoigpt bench stress``."""
     p = bench_subparsers.add_parser(
         "stress", help="the plan node under malformed goals, a burst, cancels and load")
-    p.add_argument("--stages", default="malformed,burst,sequential,simhand,generator",
-                   help="comma list of malformed, burst, sequential, simhand, generator")
+    p.add_argument("--stages", default="malformed,burst,sequential,simhand,generator,language",
+                   help="comma list of malformed, burst, sequential, simhand, generator, "
+                   "language")
     p.add_argument("--classes", default="", help="malformed classes to run (default: all)")
     p.add_argument("--burst", type=int, default=20, help="goals sent at once")
     p.add_argument("--sequential", type=int, default=100,
@@ -376,9 +386,10 @@ def register_bench(bench_subparsers) -> None:
     p.add_argument("--memory-limit-mb", type=float, default=8000.0,
                    help="address-space limit of the node process (0 = none)")
     p.add_argument("--json", default="", help="also write the figures to this JSON file")
-    from .stress_generator import add_arguments
+    from . import stress_generator, stress_language
 
-    add_arguments(p)
+    stress_generator.add_arguments(p)
+    stress_language.add_arguments(p)
     p.set_defaults(func=run_stress)
 
 

@@ -36,9 +36,9 @@ from .refine import REACH_MARGIN, hand_reach
 
 
 PASSES = 3
-# the nearest-sample search for moves reads every GAP_STRIDE-th surface sample (~400 of
-# 1241, a few mm apart; the squeeze covers the spacing); contact labels read them all
-GAP_STRIDE = 3
+# the nearest-sample search for moves reads every GAP_STRIDE-th surface sample (~200 of
+# 1241; the passes and the squeeze cover the spacing); contact labels read them all
+GAP_STRIDE = 6
 
 
 @dataclass
@@ -121,22 +121,28 @@ def support_frames(seq: HOISequence, config: AttachConfig = AttachConfig()) -> n
 class _HandSurfaces:
     """The hands' surface samples of a sequence whose wrists only translate.
 
-    Forward kinematics runs once per hand; after that the samples of a frame follow its
-    wrist translation (the only thing attachment changes).
+    Forward kinematics runs once per hand and frame, for the frames asked for; after
+    that the samples of a frame follow its wrist translation (the only thing attachment
+    changes).
     """
 
     def __init__(self, seq: HOISequence) -> None:
         self.seq = seq
-        self._base: Dict[str, Tuple[np.ndarray, np.ndarray]] = {}
+        count, n = len(hand.surface_layout()[0]), seq.num_frames
+        self._base = {side: (np.zeros((n, 3)), np.zeros((n, count, 3)), np.zeros(n, bool))
+                      for side in HAND_SIDES}
 
     def points(self, side: str, rows: np.ndarray, stride: int = 1) -> np.ndarray:
         """World surface samples (R, P, 3) of ``side`` at frames ``rows`` (every ``stride``th)."""
-        if side not in self._base:
+        rows = np.asarray(rows, dtype=np.int64)
+        wrist, samples, done = self._base[side]
+        todo = rows[~done[rows]]
+        if len(todo):
             k = HAND_SIDES.index(side)
-            feats = np.asarray(self.seq.hand(side), np.float64)
+            feats = np.asarray(self.seq.hand(side), np.float64)[todo]
             fk = hand.hand_fk_from_feature(feats, side, float(self.seq.hand_scale[k]))
-            self._base[side] = (feats[:, :3].copy(), np.asarray(hand.hand_surface(fk, side)[0]))
-        wrist, samples = self._base[side]
+            samples[todo] = hand.hand_surface(fk, side)[0]
+            wrist[todo], done[todo] = feats[:, :3], True
         shift = np.asarray(self.seq.hand(side), np.float64)[rows, :3] - wrist[rows]
         return samples[rows, ::stride] + shift[:, None, :]
 
@@ -255,8 +261,11 @@ def _blend_back(track: np.ndarray, stop: int, frames: int) -> None:
 
 
 def hold_unreachable(seq: HOISequence, obj: Any, reach: float, blend: int = 8,
-                     hands: Optional[_HandSurfaces] = None) -> int:
+                     hands: Optional[_HandSurfaces] = None,
+                     needs: Optional[np.ndarray] = None) -> int:
     """Keep the object still (in place) in the frames where no hand is within ``reach``.
+
+    ``needs`` (T,) bool limits this to the frames where the object moves (default all).
 
     Each run of such frames takes the pose of the frame before it (after it, for a run
     at the start): a decoded object that drifts, slides or spins on its own stands
@@ -265,12 +274,16 @@ def hold_unreachable(seq: HOISequence, obj: Any, reach: float, blend: int = 8,
     frames whose pose changed.
     """
     hands = hands or _HandSurfaces(seq)
-    rows = np.arange(seq.num_frames)
+    rows = np.arange(seq.num_frames) if needs is None else np.flatnonzero(needs)
+    if not len(rows):
+        return 0
     gap = np.min([_nearest_gap(obj, hands, side, rows, reach)[0] for side in HAND_SIDES],
                  axis=0)
+    if gap.min() > reach or len(rows) == seq.num_frames and (gap > reach).all():
+        return 0  # the object moves and no hand is ever near: a plan to refuse, not fix
     rows = rows[gap > reach]
-    if not len(rows) or len(rows) == seq.num_frames:
-        return 0  # no hand ever near: nothing tells which pose is the object's
+    if not len(rows):
+        return 0
     before = seq.object.copy()
     breaks = np.flatnonzero(np.diff(rows) > 1)
     for start, stop in zip(np.r_[rows[0], rows[breaks + 1]], np.r_[rows[breaks], rows[-1]]):
@@ -323,14 +336,17 @@ def _reachable(seq: HOISequence, obj: Any, side: str, margin: float) -> np.ndarr
 
 
 def label_contacts(seq: HOISequence, obj: Any, threshold: float = 0.005,
-                   hands: Optional[_HandSurfaces] = None) -> np.ndarray:
-    """(T, 2) bool contact (left, right): some hand surface sample within ``threshold``."""
+                   hands: Optional[_HandSurfaces] = None, stride: int = 1) -> np.ndarray:
+    """(T, 2) bool contact (left, right): some hand surface sample within ``threshold``.
+
+    ``stride`` > 1 reads every stride-th sample only (a cheaper, coarser answer).
+    """
     hands = hands or _HandSurfaces(seq)
     out = np.zeros((seq.num_frames, 2), dtype=bool)
     for k, side in enumerate(HAND_SIDES):
         rows = np.flatnonzero(_reachable(seq, obj, side, threshold))
         if len(rows):
-            sd, _ = _culled_distance(obj, hands.points(side, rows),
+            sd, _ = _culled_distance(obj, hands.points(side, rows, stride),
                                      np.asarray(seq.object, np.float64)[rows],
                                      _object_box(seq, obj), threshold)
             out[rows, k] = sd.min(axis=1) < threshold
@@ -346,17 +362,19 @@ def attach_hands(seq: HOISequence, obj: Any, config: AttachConfig = AttachConfig
     hand can reach it (:func:`hold_unreachable`). The report: ``support_frames`` (frames
     where the object needs a hand), ``held_frames``, ``unsupported_before`` /
     ``unsupported_after`` (frames where the object needs a hand and none is within
-    ``contact_distance_m``, before anything changed / after), ``mean_move_mm`` /
+    ``contact_distance_m``, before anything changed (on every GAP_STRIDE-th sample) /
+    after), ``mean_move_mm`` /
     ``max_move_mm`` (wrist moves over the moved hand-frames) and ``contact_frames``
     (frames labelled in contact).
     """
     config.validate()
     out = seq.copy()
     hands = _HandSurfaces(out)
-    before = label_contacts(out, obj, config.contact_distance_m, hands)
+    before = label_contacts(out, obj, config.contact_distance_m, hands, GAP_STRIDE)  # report
     unsupported = support_frames(out, config) & ~before.any(axis=1)
     smooth_object(out, config.smooth_object_frames)
-    held = hold_unreachable(out, obj, config.max_reach_m, int(config.ramp_frames), hands)
+    held = hold_unreachable(out, obj, config.max_reach_m, int(config.ramp_frames), hands,
+                            support_frames(out, config))
     needs = support_frames(out, config)
     total = {side: np.zeros((out.num_frames, 3)) for side in HAND_SIDES}
     for _ in range(PASSES):  # smoothing leaves short bursts short of the surface: again

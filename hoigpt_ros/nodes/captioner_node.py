@@ -46,7 +46,7 @@ from ..runtime.facade import Runtime
 from . import conversions as conv
 from . import limits as lim
 from .file_roots import FileRoots
-from .spin import StatusPublisher, declare_parameters, latched_qos, run_node
+from .spin import StatusPublisher, declare_parameters, exit_process, latched_qos, run_node
 
 SERVICE_CODES = (SUCCESS, INVALID_INPUT, UNKNOWN_OBJECT, MODEL_ERROR, INTERNAL_ERROR)
 LOG_EVERY_S = 5.0  # a flood of bad frames logs one line per this many seconds
@@ -306,7 +306,7 @@ class CaptionerNode(Node):
 
 def main(args=None) -> int:
     """Console script ``hoigpt_captioner``."""
-    return run_node(CaptionerNode, "hoigpt_captioner", args)
+    return exit_process(run_node(CaptionerNode, "hoigpt_captioner", args))
 
 
 if __name__ == "__main__":

@@ -68,7 +68,8 @@ from .action_server import (CANCEL_WAIT_S, RESULT_TIMEOUT_S, GoalIdActionServer,
                             rss_mb, share_dirs, trim_memory)
 from .file_roots import FileRoots
 from .goal_queue import GoalQueue
-from .spin import SERVICE_QOS, StatusPublisher, declare_parameters, latched_qos, run_node
+from .spin import (SERVICE_QOS, StatusPublisher, declare_parameters, exit_process, latched_qos,
+                   run_node)
 
 NODE_NAME = "hoigpt_generator"
 WARMUP_TEXT = "pick up the box with the right hand"
@@ -439,7 +440,7 @@ class GeneratorNode(Node):
 
 def main(args: Optional[List[str]] = None) -> int:
     """Console script ``hoigpt_generator``."""
-    return run_node(GeneratorNode, NODE_NAME, args)
+    return exit_process(run_node(GeneratorNode, NODE_NAME, args))
 
 
 if __name__ == "__main__":

@@ -11,11 +11,13 @@ once.
 from __future__ import annotations
 
 import json
+import logging
+import os
 import signal
 import sys
 import threading
 import time
-from typing import Any, Callable, Dict, List, Optional
+from typing import Any, Callable, Dict, List, NoReturn, Optional
 
 import rclpy
 from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
@@ -103,6 +105,23 @@ def _parameter_errors() -> tuple:
                                   InvalidParameterValueException, ParameterException)
 
     return (InvalidParameterTypeException, InvalidParameterValueException, ParameterException)
+
+
+def exit_process(code: int) -> NoReturn:
+    """Exit with ``code`` now, after a node's clean shutdown, skipping interpreter teardown.
+
+    Unloading the native libraries a model node holds (onnxruntime sessions, torch) at
+    interpreter exit took 8 s for the generator, longer than a supervisor waits after
+    SIGINT before it kills; by now the node, its executor and rclpy are shut down and
+    the clients have their answers, so nothing is left to tear down.
+    """
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
 
 
 def run_node(make_node: Callable[[], Node], name: str, argv: Optional[List[str]] = None,
