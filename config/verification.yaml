@@ -83,6 +83,26 @@ checks:
   # 0.9 of the limit (retarget.VELOCITY_MARGIN), so 1.0 is the true limit with headroom.
   joint_velocity_ratio: 1.0
 
+# Fidelity to the human plan (robot/verification/fidelity.py): the checks above judge
+# whether the robot's motion is physically plausible, these whether it is the motion the
+# plan asks for. Needs the hand YAML's fingertip map (a hand given as a bare URDF skips
+# them, and the report says so). Each line: unit, what passes - and why.
+fidelity:
+  # m: mean distance of the robot fingertips from the retargeting targets (the human
+  # fingertips as the world fit places them, or the YAML-scaled keypoints on the human
+  # wrist, whichever the plan follows better). Passing corpus plans of the built-in hands
+  # stay at 3-17 mm (19 plans per hand, corpus seed 7); 20 mm is the ceiling for a
+  # released plan - beyond it the robot fingers are a finger width from the human ones.
+  fingertip_error_mean: 0.02
+  # m: mean distance of the robot base from the human wrist. The world fit moves the base
+  # back by the robot's extra palm and finger length (10-63 mm on the built-in hands); a
+  # base 10 cm or more off is somewhere the human hand never was.
+  wrist_offset_mean: 0.1
+  # m, contact frames only: for the fingertips the human has on the object, how much
+  # farther from its surface the robot fingertip is (mean); the built-in hands' passing
+  # plans stay under 20 mm, a grasp closing on air 5 cm off reads 50 mm.
+  contact_tip_distance_mean: 0.03
+
 # Measured and reported with their thresholds (marked "info"/"over"), never refusing a
 # plan: the free-replay tracking checks, unreliable on good plans (see above).
 report_only: [object_position_error_max, object_rotation_error_max, articulation_error_max,

@@ -52,3 +52,27 @@ def default_model_dir() -> str:
     """``$HOIGPT_MODEL_DIR``, else the embedded ``models/default`` (source tree or share)."""
     return os.environ.get(MODEL_DIR_ENV) or str(share_path("models", "default",
                                                            must_exist=False))
+
+
+CACHE_ENV = "HOIGPT_CACHE_DIR"
+
+
+def cache_dir(name: str) -> Path:
+    """Return the cache folder ``name`` (derived hand URDFs, convex parts ...), created.
+
+    The cache root is ``$HOIGPT_CACHE_DIR``, else ``$XDG_CACHE_HOME/hoigpt``
+    (``~/.cache/hoigpt``); where it cannot be created (a read-only home, e.g. a service
+    user) the system's temporary folder is used.
+    """
+    root = os.environ.get(CACHE_ENV) or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
+        "hoigpt")
+    folder = Path(root) / name
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        import tempfile
+
+        folder = Path(tempfile.gettempdir()) / "hoigpt_cache" / name
+        folder.mkdir(parents=True, exist_ok=True)
+    return folder

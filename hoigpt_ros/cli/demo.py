@@ -2,9 +2,10 @@
 
 With a language model in the model directory: text -> HOI (``--text``, two samples,
 rendered side by side) and each sample captioned back. Then a procedural corpus
-sequence (or ``--seq``) -> tokenizer round trip (when ``models/default/tokenizer``
-exists) -> retargeting to a robot hand -> the MuJoCo gate -> the report printed, the
-trajectory saved, GIFs of the sequence and the replay.
+sequence (or ``--seq``), with ``--object-mesh`` put on your object (its grasps
+re-fitted) -> tokenizer round trip (when ``models/default/tokenizer`` exists) ->
+retargeting to a robot hand -> the MuJoCo gate -> the report printed, the trajectory
+saved, GIFs of the sequence and the replay.
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from typing import Any, Optional
 
 from ..core.sequence import HOISequence
 from . import EXIT_FAIL, EXIT_OK
+from .verify import add_object_mesh_options, apply_object_mesh, object_mesh_spec
+
 DEFAULT_TEXT = "Pick the mug up with your right hand, then put it back down."
 
 
@@ -35,6 +38,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--object", default="mug", help="object of the text-to-HOI step")
     p.add_argument("--duration", type=float, default=6.0,
                    help="seconds of the text-to-HOI step (default 6)")
+    add_object_mesh_options(p)
     p.set_defaults(func=run_demo)
 
 
@@ -77,8 +81,9 @@ def _text_to_hoi(runtime: Any, args: Any) -> None:
     if not runtime.has_language_model:
         print(f"   no language model in {runtime.model_dir}: skipped")
         return
-    seqs = runtime.generate(args.text, object_id=args.object, duration=args.duration,
-                            num_samples=2, seed=0)
+    spec = object_mesh_spec(args)  # the user's mesh conditions the generation
+    seqs = runtime.generate(args.text, object_id=None if spec else args.object,
+                            object_spec=spec, duration=args.duration, num_samples=2, seed=0)
     for k, seq in enumerate(seqs):
         path = seq.save(os.path.join(args.out, f"generated_{k}.npz"))
         print(f"   sample {k}: {seq.num_frames} frames -> {path}; captioned back: "
@@ -93,15 +98,22 @@ def _text_to_hoi(runtime: Any, args: Any) -> None:
 
 def run_demo(args: Any) -> int:
     """Run the demo; exit 0 when the plan was released, 1 when the gate refused it."""
+    from ..robot.grasp_refit import ObjectMismatch
     from ..runtime.facade import Runtime
 
     os.makedirs(args.out, exist_ok=True)
     runtime = Runtime(args.model)
-    t = _step(f"text -> HOI: \"{args.text}\" ({args.object}, {args.duration:g} s)")
+    shown = args.object_mesh or args.object
+    t = _step(f"text -> HOI: \"{args.text}\" ({shown}, {args.duration:g} s)")
     _text_to_hoi(runtime, args)
     _done(t)
     t = _step("HOI sequence")
     seq = _sequence(args)
+    try:
+        seq, _ = apply_object_mesh(args, seq)
+    except ObjectMismatch as exc:
+        _done(t, f"plan REFUSED: {exc.message}")
+        return EXIT_FAIL
     path = seq.save(os.path.join(args.out, "sequence.npz"))
     _done(t, f"{seq.num_frames} frames, {seq.object_id}: \"{seq.captions[0]}\" -> {path}"
           if seq.captions else f"{seq.num_frames} frames -> {path}")

@@ -21,6 +21,7 @@ from typing import Any, List
 from ..core.errors import InvalidInput
 from ..core.sequence import HOISequence
 from .tokenizer import group
+from .verify import add_object_mesh_options, object_mesh_spec
 
 
 def _runtime(args: argparse.Namespace):
@@ -30,13 +31,10 @@ def _runtime(args: argparse.Namespace):
 
 def _object_spec(args: argparse.Namespace):
     """Return the object spec of ``--object-mesh`` (a user mesh), else None."""
-    mesh = getattr(args, "object_mesh", None)
-    if not mesh:
-        return None
-    if not os.path.isfile(mesh):
-        raise InvalidInput(f"no such file: {mesh}", "object_mesh")
-    return dict(kind="mesh", path=os.path.abspath(mesh), scale=float(args.object_scale),
-                object_id=os.path.splitext(os.path.basename(mesh))[0])
+    spec = object_mesh_spec(args)
+    if spec is not None and args.object:
+        raise InvalidInput("give --object or --object-mesh, not both", "--object-mesh")
+    return spec
 
 
 def _out_paths(out: str, count: int) -> List[str]:
@@ -115,9 +113,7 @@ def _register_use(subparsers: Any) -> None:
     p = subparsers.add_parser("generate", help="text -> HOI sequence(s) (.npz)")
     p.add_argument("text", help="what the hands should do, in words")
     p.add_argument("--object", default=None, help="library object id (hoigpt data objects)")
-    p.add_argument("--object-mesh", default=None, help="a mesh file of your own object "
-                   "(its point cloud conditions the tokenizer)")
-    p.add_argument("--object-scale", type=float, default=1.0, help="scale of --object-mesh")
+    add_object_mesh_options(p, refit=False)  # its point cloud conditions the tokenizer
     p.add_argument("--duration", type=float, default=None,
                    help="seconds (default: the model decides; up to 60 by sliding windows)")
     p.add_argument("--samples", type=int, default=1, help="samples to draw (1..16)")

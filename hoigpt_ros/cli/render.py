@@ -11,6 +11,8 @@ import time
 
 import numpy as np
 
+from .verify import add_object_mesh_options, apply_object_mesh
+
 EXIT_OK = 0
 
 
@@ -29,6 +31,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--strip", type=int, default=1,
                    help="PNG only: number of evenly spaced frames laid side by side")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_object_mesh_options(p)
     p.set_defaults(func=run_render)
 
 
@@ -37,7 +40,7 @@ def run_render(args: argparse.Namespace) -> int:
     from ..core.sequence import HOISequence
     from ..viz.render import output_format, render_to_file
     output_format(args.out)  # fail on a bad extension before loading anything
-    seq = HOISequence.load(args.sequence).validate()
+    seq = _with_object_mesh(args, HOISequence.load(args.sequence).validate())
     other = (HOISequence.load(args.side_by_side).validate()
              if args.side_by_side else None)
     result = render_to_file(seq, args.out, other=other, fps=args.fps, width=args.width,
@@ -46,6 +49,18 @@ def run_render(args: argparse.Namespace) -> int:
     print(f"wrote {result.path}: {result.frames} frame(s), {result.width}x{result.height}, "
           f"OpenGL backend {result.backend}")
     return EXIT_OK
+
+
+def _with_object_mesh(args: argparse.Namespace, seq):
+    """Put the sequence on ``--object-mesh`` (grasps re-fitted, else as recorded)."""
+    from ..robot.grasp_refit import ObjectMismatch
+
+    try:
+        return apply_object_mesh(args, seq)[0]
+    except ObjectMismatch as exc:
+        print(f"{exc.message}; drawn with the hands as recorded")
+        args.no_refit = True
+        return apply_object_mesh(args, seq)[0]
 
 
 def register_bench(bench_subparsers: argparse._SubParsersAction) -> None:

@@ -8,7 +8,7 @@ import os
 from ..core.errors import InvalidInput
 from ..core.sequence import HOISequence
 from . import EXIT_OK
-from .verify import SIDE_AUTO
+from .verify import SIDE_AUTO, add_object_mesh_options, apply_object_mesh
 
 
 def run_retarget(args: argparse.Namespace) -> int:
@@ -20,7 +20,7 @@ def run_retarget(args: argparse.Namespace) -> int:
         raise InvalidInput(f"no such file: {args.seq}", "seq")
     if os.path.splitext(args.out)[1].lower() != ".npz":
         raise InvalidInput(f"must end in .npz, got {args.out!r}", "out")
-    seq = HOISequence.load(args.seq)
+    seq, _ = apply_object_mesh(args, HOISequence.load(args.seq).validate())
     side = seq.active_side() if args.side == SIDE_AUTO else args.side
     results = retarget_sequence(seq, args.hand, side, args.method, args.rate)
     path = save_plan(args.out, results, seq)
@@ -78,6 +78,7 @@ def register(subparsers) -> None:
                    help="output rate in Hz, like retarget_sequence's rate_hz (default: fps)")
     p.add_argument("--out", required=True,
                    help="TRAJ.npz: the sequence and every side's plan, read by hoigpt verify")
+    add_object_mesh_options(p)
     p.set_defaults(func=run_retarget)
 
 

@@ -209,7 +209,7 @@ class CaptionerUnderTest(NodeUnderTest):
 
     @property
     def status(self) -> Dict[str, Any]:
-        """The captioner's latest status (each node's status carries its name)."""
+        """Return the captioner's latest state announcement, found by its node name."""
         for name, data in self.client.statuses.items():
             if name.rsplit("/", 1)[-1] == CAPTIONER_NODE:
                 return data

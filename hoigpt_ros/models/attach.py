@@ -295,7 +295,7 @@ def hold_unreachable(seq: HOISequence, obj: Any, reach: float, blend: int = 8,
 
 
 def _object_box(seq: HOISequence, obj: Any) -> Tuple[np.ndarray, np.ndarray]:
-    """The object's canonical bounding box over the sequence's articulation range."""
+    """Return the object's canonical bounding box over the sequence's articulation range."""
     art = np.asarray(seq.object, np.float64)[:, ARTICULATION]
     boxes = [obj.bounding_box(float(a)) for a in (art.min(), art.max())]
     return np.minimum(boxes[0][0], boxes[1][0]), np.maximum(boxes[0][1], boxes[1][1])

@@ -312,7 +312,8 @@ class TokenizerRuntime:
         tokens = self.encode(sequence)
         out = self.decode(tokens, sequence.object_points, sequence.object_normals,
                           sequence.num_frames, sequence.fps, sequence.object_id,
-                          placement_of(np.asarray(sequence.features(), np.float64)), sequence.hand_scale, refine)
+                          placement_of(np.asarray(sequence.features(), np.float64)),
+                          sequence.hand_scale, refine)
         out.hand_shape = sequence.hand_shape.copy()
         return out
 

@@ -45,6 +45,7 @@ from ..runtime import segmentation as sg
 from ..runtime.facade import Runtime
 from . import conversions as conv
 from . import limits as lim
+from .generator_limits import check_caption_options
 from .file_roots import FileRoots
 from .spin import StatusPublisher, declare_parameters, exit_process, latched_qos, run_node
 
@@ -279,11 +280,7 @@ class CaptionerNode(Node):
         return response
 
     def _request_sequence(self, request):
-        if request.num_captions > 1:
-            raise InvalidInput(f"captions are greedy: at most 1, got {request.num_captions}",
-                               "num_captions")
-        if request.sample:
-            raise InvalidInput("captions are greedy: sampling is not offered", "sample")
+        check_caption_options(request)
         msg = request.sequence
         if not msg.frames:
             with self._stream_lock:

@@ -10,11 +10,15 @@ client cannot probe the file system through the node.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import stat
+import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from typing import Iterable, List, Optional, Sequence, Tuple
+
+import numpy as np
 
 from ..core.errors import InvalidInput
 
@@ -113,6 +117,33 @@ class FileRoots:
             raise InvalidInput("is not UTF-8 text", field) from None
 
 
+def make_mesh_dir(name: str) -> Tuple[str, bool]:
+    """Return ``(real path, owned)`` of a node's ``mesh_dir`` ('' = a new temporary one).
+
+    ``owned`` is True for the temporary directory, which its node removes at exit.
+    """
+    if name:
+        os.makedirs(name, exist_ok=True)
+        return os.path.realpath(name), False
+    return os.path.realpath(tempfile.mkdtemp(prefix="hoigpt_meshes_")), True
+
+
+def write_mesh_file(vertices: np.ndarray, triangles: np.ndarray, mesh_dir: str) -> str:
+    """Write a checked inline mesh as PLY under ``mesh_dir``; return its path.
+
+    The file is named by the content's hash, so the same mesh again reuses its file (and
+    the convex decomposition cached for it).
+    """
+    import trimesh
+
+    data = np.ascontiguousarray(vertices, dtype=np.float64).tobytes() + \
+        np.ascontiguousarray(triangles, dtype=np.int64).tobytes()
+    path = os.path.join(mesh_dir, hashlib.sha256(data).hexdigest()[:24] + ".ply")
+    if not os.path.isfile(path):
+        trimesh.Trimesh(vertices, triangles, process=False).export(path)
+    return path
+
+
 def _urdf_names(urdf_entry: object) -> List[str]:
     if isinstance(urdf_entry, str):
         return [urdf_entry]
@@ -160,4 +191,5 @@ def check_urdf_file(roots: FileRoots, path: str, field: str) -> None:
             roots.resolve(filename, f"{field}.mesh", MESH_SUFFIXES, base)
 
 
-__all__ = ["FileRoots", "check_hand_file", "check_urdf_file", "looks_like_path", "refused"]
+__all__ = ["FileRoots", "check_hand_file", "check_urdf_file", "looks_like_path", "make_mesh_dir",
+           "refused", "write_mesh_file"]

@@ -22,7 +22,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, replace
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -258,8 +258,13 @@ def check_sequence_msg(msg: Any, limits: GeneratorLimits, catalogue: lim.Catalog
 
 
 def check_complete(goal: Any, limits: GeneratorLimits, catalogue: lim.Catalogue,
-                   roots: FileRoots) -> CompleteRequest:
-    """Check a ``CompleteHOI`` goal; the result keeps the partial sequence's length."""
+                   roots: FileRoots, known_frames: Optional[Callable[[int, str], Any]] = None
+                   ) -> CompleteRequest:
+    """Check a ``CompleteHOI`` goal; the result keeps the partial sequence's length.
+
+    ``known_frames(num_frames, mode)`` gives the frames the model keeps for a mode; a
+    ``frame_known`` that asks for others is refused (the model cannot honour it).
+    """
     if goal.mode >= len(COMPLETION_MODES):
         raise InvalidInput(f"must be 0 (predict), 1 (interpolate) or 2 (hands), got "
                            f"{goal.mode}", "mode")
@@ -268,6 +273,9 @@ def check_complete(goal: Any, limits: GeneratorLimits, catalogue: lim.Catalogue,
     if len(goal.frame_known) not in (0, seq.num_frames):
         raise InvalidInput(f"must be empty or hold one flag per frame ({seq.num_frames}), "
                            f"got {len(goal.frame_known)}", "frame_known")
+    mode = COMPLETION_MODES[goal.mode]
+    if len(goal.frame_known) and known_frames is not None:
+        _check_frame_known(list(goal.frame_known), known_frames(seq.num_frames, mode), mode)
     wanted = check_duration(goal.duration, limits)
     if wanted is not None and not math.isclose(wanted, seq.num_frames / seq.fps,
                                                abs_tol=1.0 / seq.fps):
@@ -277,21 +285,58 @@ def check_complete(goal: Any, limits: GeneratorLimits, catalogue: lim.Catalogue,
     if limits.max_complete_frames and seq.num_frames > limits.max_complete_frames:
         raise InvalidInput(f"has {seq.num_frames} frames; the language model completes at "
                            f"most {limits.max_complete_frames}", "partial.frames")
-    return CompleteRequest(seq, COMPLETION_MODES[goal.mode], text, int(goal.seed))
+    return CompleteRequest(seq, mode, text, int(goal.seed))
+
+
+def _check_frame_known(given: List[bool], kept: Any, mode: str) -> None:
+    """Refuse a ``frame_known`` other than the frames the model keeps for ``mode``."""
+    kept = [bool(k) for k in kept]
+    if given == kept:
+        return
+    if not any(kept):
+        raise InvalidInput(f"must be empty for {mode}: it keeps the object's motion and makes "
+                           "every frame's hands", "frame_known")
+    runs = _runs(kept)
+    raise InvalidInput(f"{mode} keeps frames {runs} of {len(kept)} and makes the others; "
+                       f"other known frames ({_runs(given) or 'none'}) are not supported: "
+                       "leave frame_known empty or give exactly these", "frame_known")
+
+
+def _runs(flags: List[bool]) -> str:
+    """``0-11, 36-47`` for the True runs of ``flags``."""
+    out, start = [], None
+    for k, flag in enumerate(flags + [False]):
+        if flag and start is None:
+            start = k
+        elif not flag and start is not None:
+            out.append(f"{start}-{k - 1}")
+            start = None
+    return ", ".join(out)
+
+
+def check_caption_options(request: Any) -> None:
+    """Refuse what captioning does not offer: more than one caption, or sampling.
+
+    Captions are greedy (one per sequence); the generator and the captioner both say so
+    rather than answer one caption to a request for several.
+    """
+    if request.num_captions > 1:
+        raise InvalidInput(f"captions are greedy: at most 1, got {request.num_captions}",
+                           "num_captions")
+    if request.sample:
+        raise InvalidInput("captions are greedy: sampling is not offered", "sample")
 
 
 def check_caption(request: Any, limits: GeneratorLimits, catalogue: lim.Catalogue,
                   roots: FileRoots) -> Tuple[Any, int]:
-    """Check a ``CaptionHOI`` request; return (core sequence, captions wanted)."""
-    wanted = int(request.num_captions) or 1
-    if wanted > max(limits.max_captions, 1):
-        raise InvalidInput(f"{wanted} captions, more than max_captions "
-                           f"({limits.max_captions})", "num_captions")
-    return check_sequence_msg(request.sequence, limits, catalogue, roots, "sequence"), wanted
+    """Check a ``CaptionHOI`` request; return (core sequence, captions wanted: 1)."""
+    check_caption_options(request)
+    return check_sequence_msg(request.sequence, limits, catalogue, roots, "sequence"), 1
 
 
 __all__ = ["PARAMETERS", "GeneratorLimits", "GenerateRequest", "CompleteRequest",
            "ObjectRequest", "check_generate", "check_complete", "check_caption",
+           "check_caption_options",
            "check_object", "check_sequence_msg", "mesh_arrays", "check_duration",
            "check_temperature", "check_num_samples", "check_text", "COMPLETION_MODES",
            "MIN_DURATION_S"]

@@ -338,7 +338,8 @@ class GeneratorNode(Node):
                                  self.get_parameter("default_temperature").value)
 
     def _check_complete(self, goal: Any) -> gl.CompleteRequest:
-        return gl.check_complete(goal, self.limits, self.catalogue, self.roots)
+        return gl.check_complete(goal, self.limits, self.catalogue, self.roots,
+                                 self.runtime.completion_known_frames)
 
     def _tokens_total(self, req: gl.GenerateRequest) -> int:
         """Estimate the tokens of all samples: a triplet per step, plus each window's markers."""

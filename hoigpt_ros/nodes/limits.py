@@ -3,8 +3,10 @@
 The plan node declares every limit as a read-only parameter (:data:`PARAMETERS` of
 :mod:`.plan_params`, with ranges and descriptions) and calls :func:`check_goal` from its
 goal callback: sizes, strings, frame counts, frame rate, duration, the simulation steps
-and the memory the goal would need, the hand and object it names, files only under the
-configured roots.
+and the memory the goal would need, the hand and object it names (a library id, or an
+inline mesh within the generator's ``max_mesh_vertices`` / ``max_mesh_triangles``
+defaults, checked by the generator's own :func:`.generator_limits.check_object`), files
+only under the configured roots.
 A goal over a limit is rejected as ``INVALID_INPUT`` naming the field and the limit;
 error texts quote at most :data:`MAX_QUOTE` characters of any input.
 :func:`check_sequence` bounds the numbers of a converted sequence (positions, hand
@@ -18,7 +20,7 @@ from __future__ import annotations
 import json
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any, Dict, Optional, Tuple
 
 import numpy as np
@@ -83,6 +85,7 @@ class GoalSummary:
     hand_path: Optional[str]
     side: str
     generate: bool
+    obj: Any = None  # the goal's object (generator_limits.ObjectRequest), None: the sequence's
 
 
 # ------------------------------------------------------------------- messages
@@ -261,21 +264,26 @@ def _check_strings(goal: Any, limits: Limits) -> None:
         _text(caption, f"sequence.captions[{i}]", limits.max_text_length, "max_text_length")
 
 
-def _check_object(goal: Any, catalogue: Catalogue) -> None:
+def _check_object(goal: Any, limits: Limits, catalogue: Catalogue) -> Optional[Any]:
+    """Check ``goal.object``: a library id or an inline mesh (bounded), or neither.
+
+    Returns the generator's ``ObjectRequest`` (the mesh as arrays), or None when the
+    goal keeps its sequence's object.
+    """
+    # The generator's checks import this module: take them at call time.
+    from .generator_limits import GeneratorLimits, check_object
+
     obj = goal.object
-    if len(obj.mesh.vertices) or len(obj.mesh.triangles):
-        raise InvalidInput("mesh objects are accepted by GenerateHOI only; ExecuteHOI "
-                           "replays library objects (give object.object_id)", "object.mesh")
+    if obj.object_id or len(obj.mesh.vertices) or len(obj.mesh.triangles):
+        # The plan node's limits, with the generator's mesh bounds (max_mesh_vertices
+        # 100000, max_mesh_triangles 200000) that it has no parameters of its own for.
+        shared = {f.name: getattr(limits, f.name) for f in fields(Limits)}
+        return check_object(obj, GeneratorLimits(**shared), catalogue)
     scale = _finite(obj.scale, "object.scale")
-    if scale not in (0.0, 1.0) and not OBJECT_SCALE_RANGE[0] <= scale <= OBJECT_SCALE_RANGE[1]:
-        raise InvalidInput(f"must be 0 or 1 (as given) or in [{OBJECT_SCALE_RANGE[0]}, "
-                           f"{OBJECT_SCALE_RANGE[1]}], got {scale:g}", "object.scale")
-    if scale not in (0.0, 1.0) and not obj.object_id:
-        raise InvalidInput("scales a library object: give object.object_id with it",
-                           "object.scale")
-    if obj.object_id and obj.object_id not in catalogue.objects:
-        raise HOIError(f"unknown object {shown(obj.object_id)}; known: "
-                       f"{', '.join(catalogue.objects)}", "object.object_id", UNKNOWN_OBJECT)
+    if scale not in (0.0, 1.0):
+        raise InvalidInput("scales a library object or a mesh: give object.object_id or "
+                           "object.mesh with it", "object.scale")
+    return None
 
 
 def _check_hand(goal: Any, catalogue: Catalogue, roots: FileRoots) -> Tuple[str, Optional[str]]:
@@ -334,14 +342,14 @@ def check_goal(goal: Any, limits: Limits, catalogue: Catalogue, roots: FileRoots
     side = goal.side or catalogue.default_side
     if side not in SIDES:
         raise InvalidInput(f"must be one of {', '.join(SIDES)}, got {shown(side)}", "side")
-    _check_object(goal, catalogue)
+    obj = _check_object(goal, limits, catalogue)
     seq = goal.sequence
     if not seq.frames:
         if not goal.text.strip():
             raise InvalidInput("give a sequence with frames or a text to generate one",
                                "sequence.frames")
         hand, path = _check_hand(goal, catalogue, roots)
-        return GoalSummary(0, 0.0, 0.0, 0, MB_FIXED, 0.0, hand, path, side, True)
+        return GoalSummary(0, 0.0, 0.0, 0, MB_FIXED, 0.0, hand, path, side, True, obj)
     n, fps, duration = _check_frames(seq, limits)
     message_mb = _message_mb(seq)
     _over(message_mb, limits.max_message_mb, "max_message_mb", "sequence",
@@ -361,7 +369,8 @@ def check_goal(goal: Any, limits: Limits, catalogue: Catalogue, roots: FileRoots
         raise HOIError(f"unknown object {shown(seq.object_id)} and no object_spec_json",
                        "sequence.object_id", UNKNOWN_OBJECT)
     hand, path = _check_hand(goal, catalogue, roots)
-    return GoalSummary(n, fps, duration, steps, memory, message_mb, hand, path, side, False)
+    return GoalSummary(n, fps, duration, steps, memory, message_mb, hand, path, side, False,
+                       obj)
 
 
 def check_sequence_message(seq: Any, limits: Limits, catalogue: Catalogue, roots: FileRoots,

@@ -31,6 +31,7 @@ Parameters: :data:`.limits.PARAMETERS` (descriptions, ranges, read-only flags) a
 from __future__ import annotations
 
 import json
+import shutil
 import sys
 import threading
 import time
@@ -52,16 +53,17 @@ from hoigpt_msgs.srv import ListObjects, ListRobotHands
 
 from ..core.errors import (CANCELED, ERROR_NAMES, INTERNAL_ERROR, SUCCESS,
                            VERIFICATION_FAILED, Canceled, HOIError, InvalidInput)
-from ..runtime.facade import Runtime
+from ..robot.grasp_refit import ObjectMismatch
+from ..runtime.facade import PlanOutcome, Runtime
 from . import conversions as conv
 from . import limits as lim
 from .action_server import (CANCEL_WAIT_S, RESULT_TIMEOUT_S, GoalIdActionServer, goal_id,
                             rss_mb, share_dirs, trim_memory)
-from .file_roots import FileRoots, check_hand_file
+from .file_roots import FileRoots, check_hand_file, make_mesh_dir, write_mesh_file
 from .generator_link import make_generator
 from .goal_queue import GoalQueue
 from .release import TrajectoryRelease
-from .spin import SERVICE_QOS, StatusPublisher, latched_qos, run_node
+from .spin import SERVICE_QOS, StatusPublisher, exit_process, latched_qos, run_node
 
 
 def _descriptor(name: str, spec: lim.ParamSpec) -> ParameterDescriptor:
@@ -90,7 +92,10 @@ class PlanNode(Node):
         self.status = StatusPublisher(self)
         self.status.publish("starting", node=self.get_fully_qualified_name())
         self.limits = lim.Limits.from_values(values)
-        self.roots = FileRoots.from_dirs(share_dirs() + lim.dirs_value(values["allowed_dirs"]),
+        # Goals' inline meshes are written here (one of the roots), removed at exit.
+        self.mesh_dir, self._own_mesh_dir = make_mesh_dir("")
+        self.roots = FileRoots.from_dirs(share_dirs() + [self.mesh_dir]
+                                         + lim.dirs_value(values["allowed_dirs"]),
                                          self.limits.max_file_bytes)
         self.runtime = Runtime(values["model_dir"] or None,
                                values["verification_config"] or None)
@@ -213,10 +218,21 @@ class PlanNode(Node):
         """Whether no goal runs or waits (every client has had its result sent)."""
         return self.queue.idle()
 
+    def destroy_node(self) -> None:
+        """Remove the temporary mesh directory, then destroy the node."""
+        if self._own_mesh_dir:
+            shutil.rmtree(self.mesh_dir, ignore_errors=True)
+        super().destroy_node()
+
     # ------------------------------------------------------------ the goals
     def _check_goal(self, goal):
         """Every check that needs no model: the limits, then the converted sequence's values."""
         summary = lim.check_goal(goal, self.limits, self.catalogue, self.roots, self.sim)
+        if summary.generate and summary.obj is not None and summary.obj.vertices is not None \
+                and self.get_parameter("generator").value == "in_process":
+            raise InvalidInput("a text goal on a mesh object needs the generator node "
+                               "(parameter generator: action); the in-process generator "
+                               "takes library objects", "object.mesh")
         seq = None
         if not summary.generate:
             seq = conv.msg_to_sequence(goal.sequence, "sequence")
@@ -343,12 +359,13 @@ class PlanNode(Node):
             seq, outcome = self._sample_until_released(handle, goal, summary, check, header,
                                                        result)
         else:
-            self._prepare(goal, seq, summary)
+            seq = self._prepare(goal, seq, summary)
             outcome = self._plan(seq, summary, check, stage)
         check()
-        result.report = conv.report_to_msg(outcome.report, header)
         result.plan = conv.sequence_to_msg(seq, header.stamp, header.frame_id)
-        self.report_pub.publish(result.report)
+        if outcome.report is not None:  # none when no sample's grasps fit the object
+            result.report = conv.report_to_msg(outcome.report, header)
+            self.report_pub.publish(result.report)
         self.plan_pub.publish(result.plan)
         if outcome.error_code != SUCCESS:
             result.error_code, result.error_message = outcome.error_code, lim.clip(
@@ -381,7 +398,13 @@ class PlanNode(Node):
             stage = self._feedback(handle, check, attempt)
             stage("generating", attempt / samples)
             seq = self.generator.generate(goal.text, goal.object, goal.seed + attempt, check)
-            self._prepare(goal, seq, summary)
+            try:
+                seq = self._prepare(goal, seq, summary)
+            except ObjectMismatch as exc:  # refused like a gate refusal: draw again
+                outcome = PlanOutcome(VERIFICATION_FAILED, exc.message)
+                self.get_logger().info(f"sample {attempt + 1} of {samples} refused: "
+                                       f"{lim.clip(exc.message, 300)}")
+                continue
             outcome = self._plan(seq, summary, check, stage)
             if outcome.report is not None:
                 result.attempts.append(conv.report_to_msg(outcome.report, header))
@@ -394,10 +417,13 @@ class PlanNode(Node):
                                      f"{outcome.error_message}")
         return seq, outcome
 
-    def _prepare(self, goal, seq, summary: lim.GoalSummary) -> None:
-        """Bound the sequence, apply the goal's object, build the object (input errors)."""
-        from ..core import objects
+    def _prepare(self, goal, seq, summary: lim.GoalSummary):
+        """Bound the sequence, put the goal's object in, build it; return the sequence.
 
+        A goal's object other than the sequence's (a library id or an inline mesh) gets
+        the sequence's grasps re-fitted (``Runtime.use_object``); one they cannot fit
+        raises ``ObjectMismatch`` (VERIFICATION_FAILED, "object mismatch: ...").
+        """
         if summary.generate:  # a generated sequence meets the same limits as a given one
             lim.check_sequence(seq)
             if seq.num_frames > self.limits.max_frames:
@@ -407,23 +433,42 @@ class PlanNode(Node):
         if spec is not None:
             seq.meta["object_spec"] = lim.check_object_spec(
                 spec, "sequence.object_spec_json", self.limits, self.catalogue, self.roots)
-        obj = goal.object
-        if obj.object_id and (obj.object_id != seq.object_id or obj.scale not in (0.0, 1.0)):
-            seq.object_id = obj.object_id
-            seq.meta.pop("object_spec", None)
-            if obj.scale not in (0.0, 1.0):
-                seq.meta["object_spec"] = objects.get_object(obj.object_id,
-                                                             scale=float(obj.scale)).spec()
+        wanted = self._goal_object_spec(seq, summary.obj)
+        if wanted is not None:
+            seq, report = self.runtime.use_object(seq, wanted)
+            if report is not None:
+                self.get_logger().info(lim.clip(report.summary(), 2000))
         spec = seq.meta.get("object_spec")
         if spec is not None:
-            try:
-                objects.object_from_spec(spec)
-            except HOIError as exc:
-                raise HOIError(lim.clip(exc.message), "sequence.object_spec_json",
-                               exc.code) from None
-            except (ValueError, TypeError, KeyError, OverflowError, ZeroDivisionError) as exc:
-                raise InvalidInput(f"cannot build the object: {lim.clip(exc, 200)}",
-                                   "sequence.object_spec_json") from None
+            self._build_object(spec)
+        return seq
+
+    def _goal_object_spec(self, seq, obj) -> Optional[dict]:
+        """Return the spec of the goal's object when it replaces the sequence's, else None."""
+        from ..core import objects
+
+        if obj is None:
+            return None
+        if obj.vertices is not None:
+            path = write_mesh_file(obj.vertices, obj.triangles, self.mesh_dir)
+            return {"kind": "mesh", "object_id": "mesh", "path": path, "scale": obj.scale}
+        if obj.object_id == seq.object_id and obj.scale == 1.0:
+            return None  # the sequence's own object (its variant's sizes kept)
+        return objects.get_object(obj.object_id, scale=obj.scale).spec()
+
+    @staticmethod
+    def _build_object(spec: dict) -> None:
+        """Build the object once, so a bad spec is an input error here, not in the gate."""
+        from ..core import objects
+
+        try:
+            objects.object_from_spec(spec)
+        except HOIError as exc:
+            raise HOIError(lim.clip(exc.message), "sequence.object_spec_json",
+                           exc.code) from None
+        except (ValueError, TypeError, KeyError, OverflowError, ZeroDivisionError) as exc:
+            raise InvalidInput(f"cannot build the object: {lim.clip(exc, 200)}",
+                               "sequence.object_spec_json") from None
 
 
 def _traceback() -> str:
@@ -434,7 +479,7 @@ def _traceback() -> str:
 
 def main(args=None) -> int:
     """Console script ``plan_node``."""
-    return run_node(PlanNode, "plan_node", args)
+    return exit_process(run_node(PlanNode, "plan_node", args))
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from .spin import StatusPublisher, run_node
+from .spin import StatusPublisher, exit_process, run_node
 from ..core.errors import HOIError
 from ..robot.sim_hand import SimulatedHand
 
@@ -126,7 +126,7 @@ class SimHandNode(Node):
 
 def main(argv: Optional[List[str]] = None) -> int:
     """Entry point of the ``sim_hand_node`` console script."""
-    return run_node(SimHandNode, "sim_hand_node", argv, threads=1)
+    return exit_process(run_node(SimHandNode, "sim_hand_node", argv, threads=1))
 
 
 if __name__ == "__main__":

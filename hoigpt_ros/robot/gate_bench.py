@@ -10,7 +10,9 @@ for its named reason (target 100 %):
   -> an ``object_penetration_*`` check;
 * ``released_mid_air``: once the object is up, the hand opens and backs away while the
   object stays where it is -> ``unsupported_object``;
-* ``joint_limits``: one joint is driven 0.3 rad past its upper limit -> ``joint_limit_violation``.
+* ``joint_limits``: one joint is driven 0.3 rad past its upper limit -> ``joint_limit_violation``;
+* ``beside_object``: the robot base is moved 24 cm sideways, away from the object (a world
+  fit gone wrong: the hand upright beside the object) -> a fidelity check.
 
     hoigpt bench gate-corpus [--num 40] [--seed 7] [--hand allegro] [--corpus DIR]
 """
@@ -41,7 +43,8 @@ Plan = Dict[str, RetargetResult]
 PENETRATION = ("object_penetration_max", "object_penetration_mean",
                "penetration_frame_fraction")
 EXPECTED = {"through_object": PENETRATION, "released_mid_air": ("unsupported_object",),
-            "joint_limits": ("joint_limit_violation",)}
+            "joint_limits": ("joint_limit_violation",),
+            "beside_object": tuple(ver.FIDELITY_CHECKS)}
 
 
 # --------------------------------------------------------------------------- corpus
@@ -185,9 +188,23 @@ def joint_limits(plan: Plan, seq: HOISequence) -> Optional[Tuple[Plan, HOISequen
     return dict(plan, **{side: _with(res, positions=q)}), seq
 
 
+def beside_object(plan: Plan, seq: HOISequence) -> Optional[Tuple[Plan, HOISequence]]:
+    """Move every base 24 cm sideways, away from the object (the issue's Inspire case)."""
+    out = {}
+    for side, res in plan.items():
+        away = res.wrist_poses[:, :3].mean(axis=0) - seq.object[:, :3].mean(axis=0)
+        away[2] = 0.0
+        norm = float(np.linalg.norm(away))
+        away = away / norm if norm > 1e-6 else np.array([1.0, 0.0, 0.0])
+        wrist = res.wrist_poses.copy()
+        wrist[:, :3] += 0.24 * away
+        out[side] = _with(res, wrist=wrist)
+    return out, seq
+
+
 PLANTERS: Dict[str, Callable[[Plan, HOISequence], Optional[Tuple[Plan, HOISequence]]]] = {
     "through_object": through_object, "released_mid_air": released_mid_air,
-    "joint_limits": joint_limits}
+    "joint_limits": joint_limits, "beside_object": beside_object}
 
 
 # --------------------------------------------------------------------------- report
@@ -197,7 +214,7 @@ def failure_table(reports: Sequence[ver.VerificationReport]) -> str:
     for rep in reports:
         failing.update({c.name for c in rep.failures})
         over.update({c.name for c in rep.checks if not c.gating and not c.passed})
-    names = [n for n in ver.CHECKS if failing[n] or over[n]]
+    names = [n for n in list(ver.CHECKS) + list(ver.FIDELITY_CHECKS) if failing[n] or over[n]]
     if not names:
         return "  (no check failed)"
     lines = [f"  {'check':28s} {'gating fails':>12s} {'report-only over':>17s}"]

@@ -1,20 +1,27 @@
 """Robot hand descriptions: a YAML config next to a URDF (one per side).
 
-YAML schema (``config/hands/<hand>.yaml``; a user's file in the same schema works as is)::
+YAML schema (``config/hands/<hand>.yaml``; a user's file in the same schema works as is;
+docs/bring_your_own_hand.md walks through writing one)::
 
     name: allegro                 # required, the hand's name
     urdf:                         # required: one URDF per side (paths relative to the YAML)
       right: ../../sim/hands/allegro_right.urdf
       left: ../../sim/hands/allegro_left.urdf
-    base_link: palm               # required: the link whose frame is the human wrist frame
-                                  # (x wrist->fingertips, y pinky->thumb on the right hand,
-                                  # palm facing -z; the left hand mirrored)
+    base_link: palm               # required: the URDF's root link
+    base_frame: {rpy: [0, -1.5708, 0], xyz: [0, 0, 0]}   # optional: the wrist frame's pose
+                                  # in base_link's frame (URDF origin convention), or
+                                  # {link: NAME}: a link fixed to the root whose frame is the
+                                  # wrist; per side as {right: {...}, left: {...}}. The wrist
+                                  # frame: x wrist->fingertips, y pinky->thumb on the right
+                                  # hand, palm facing -z; the left hand mirrored. A hand
+                                  # whose zero pose does not match is refused with the fix.
     fingertips: [link_3.0_tip, ...]   # required: fingertip links (error is measured here)
     keypoint_links:               # required: human keypoint (core.hand.KEYPOINT_NAMES) ->
       index_tip: link_3.0_tip     # robot link; the targets of retargeting
       index_pip: link_2.0
-    keypoint_weights: {}          # optional weight per keypoint (default: tips 1, others 0.1)
+    keypoint_weights: {}          # optional weight per keypoint (default: tips 1, others 0.02)
     scaling: 1.34                 # optional robot/human size ratio applied to the keypoints
+                                  # (default: derived from the URDF, hand_check.derived_scaling)
     low_pass_alpha: 0.5           # optional, 0 < alpha <= 1 (1 = no filtering)
     max_velocity: 4.0             # optional rad/s bound, min'd with each URDF velocity limit
     hold_joints: {WRJ1: 0.0}      # optional: joints kept at a value (not retargeted)
@@ -30,8 +37,12 @@ YAML schema (``config/hands/<hand>.yaml``; a user's file in the same schema work
                                   # position and vector on both speed and fingertip error,
                                   # else the dex method with the lowest error.
 
-Every link and joint the YAML names is checked against the URDF; a URDF that does not
-parse, a missing link or joint, or an unknown hand name raise InvalidInput naming it.
+Unknown keys are errors. Every link and joint the YAML names is checked against the URDF,
+and every mesh the URDF names against the file system; a URDF that does not parse, a
+missing link, joint or mesh file, a collision mesh MuJoCo cannot read, or an unknown hand
+name raise InvalidInput naming it. With a ``base_frame`` the hand is served from a copy of
+the URDF with the wrist frame as a new root link (``WRIST_LINK``), cached under
+``hand_check.hand_cache_dir()``, so FK, MuJoCo and dex-retargeting all see the convention.
 """
 
 from __future__ import annotations
@@ -108,6 +119,12 @@ class RobotHand:
     finger_bases: Dict[str, str] = field(default_factory=dict)
     default_method: str = FALLBACK_METHOD
     model: Optional[UrdfModel] = field(default=None, repr=False)
+    # The user's URDF; ``urdf_path`` is a cached copy with the wrist root when the YAML
+    # has a ``base_frame`` (else the same file).
+    source_urdf_path: str = ""
+    scaling_source: str = "yaml"  # or "derived" (hand_check.derived_scaling)
+    visual_problems: List[str] = field(default_factory=list)  # unreadable visual meshes
+    frame_check: Any = field(default=None, repr=False)  # hand_check.FrameCheck at load
 
     @cached_property
     def kinematics(self) -> Kinematics:
@@ -174,8 +191,18 @@ class RobotHand:
 
 
 # ---------------------------------------------------------------------------- loading
+KEYS = ("name", "urdf", "base_link", "base_frame", "fingertips", "keypoint_links",
+        "keypoint_weights", "scaling", "low_pass_alpha", "max_velocity", "hold_joints",
+        "finger_bases", "dex_retargeting", "default_method")
+REQUIRED_KEYS = ("name", "urdf", "base_link", "fingertips", "keypoint_links")
+XML_SUFFIXES = (".urdf", ".xml", ".xacro", ".sdf")
+BYO_DOC = "docs/bring_your_own_hand.md"
+
+
 def _resolve_yaml(name_or_path: str) -> str:
-    if name_or_path.endswith((".yaml", ".yml")) or os.sep in name_or_path:
+    looks_like_path = (name_or_path.endswith((".yaml", ".yml") + XML_SUFFIXES)
+                       or os.sep in name_or_path)
+    if looks_like_path:
         if not os.path.isfile(name_or_path):
             raise InvalidInput(f"no such hand config file: {name_or_path}", "hand")
         return os.path.abspath(name_or_path)
@@ -187,17 +214,42 @@ def _resolve_yaml(name_or_path: str) -> str:
                    "(or pass a path to a hand YAML)", "hand", UNKNOWN_HAND)
 
 
+def _not_a_urdf(path: str, text: str) -> None:
+    if path.lower().endswith(XML_SUFFIXES) or text.lstrip().startswith("<"):
+        kind = "a URDF" if "<robot" in text else "an XML file"
+        raise InvalidInput(f"{path} is {kind}, not a hand YAML; pass the hand YAML that "
+                           f"points at it (see {BYO_DOC})", "hand")
+
+
+def _check_keys(path: str, data: Dict[str, Any]) -> None:
+    import difflib
+
+    for key in data:
+        if key not in KEYS:
+            close = difflib.get_close_matches(str(key), KEYS, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise InvalidInput(f"{path}: unknown key {key!r}{hint}; valid keys: "
+                               f"{', '.join(KEYS)}", str(key))
+    for key in REQUIRED_KEYS:
+        if key not in data:
+            raise InvalidInput(f"{path}: missing required key {key!r}", key)
+
+
 def _read_yaml(path: str) -> Dict[str, Any]:
     try:
         with open(path, "r", encoding="utf-8") as fh:
-            data = yaml.safe_load(fh)
-    except (OSError, yaml.YAMLError) as exc:
+            text = fh.read()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InvalidInput(f"cannot read hand config {path}: {exc}", "hand") from None
+    _not_a_urdf(path, text)
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
         raise InvalidInput(f"cannot read hand config {path}: {exc}", "hand") from None
     if not isinstance(data, dict):
-        raise InvalidInput(f"{path}: expected a mapping at the top level", "hand")
-    for key in ("name", "urdf", "base_link", "fingertips", "keypoint_links"):
-        if key not in data:
-            raise InvalidInput(f"{path}: missing required key {key!r}", key)
+        raise InvalidInput(f"{path}: expected a mapping of hand keys at the top level "
+                           f"(see {BYO_DOC})", "hand")
+    _check_keys(path, data)
     return data
 
 
@@ -261,16 +313,8 @@ def _default_method(data: Dict[str, Any], yaml_path: str) -> str:
     return str(method)
 
 
-def load_hand(name_or_path: str, side: str = "right") -> RobotHand:
-    """Load a shipped hand by name (see :func:`list_hands`) or a hand YAML by path."""
-    if side not in SIDES:
-        raise InvalidInput(f"must be 'right' or 'left', got {side!r}", "side")
-    yaml_path = _resolve_yaml(str(name_or_path))
-    data = _read_yaml(yaml_path)
-    urdf_path = _urdf_for_side(data, yaml_path, side)
-    model = parse_urdf(urdf_path)
-    _check_names(yaml_path, model, data)
-    kin = Kinematics(model)
+def _limits(model: UrdfModel, kin: Kinematics, data: Dict[str, Any], urdf_path: str,
+            yaml_path: str) -> tuple:
     by_name = {j.name: j for j in model.moving_joints}
     lower = np.array([by_name[n].lower for n in kin.actuated_joint_names])
     upper = np.array([by_name[n].upper for n in kin.actuated_joint_names])
@@ -279,21 +323,53 @@ def load_hand(name_or_path: str, side: str = "right") -> RobotHand:
                            "lower <= upper", "urdf")
     max_velocity = _number(data, "max_velocity", 4.0, 0.0, 1e3, yaml_path)
     velocity = np.minimum([by_name[n].velocity for n in kin.actuated_joint_names], max_velocity)
+    return lower, upper, velocity
+
+
+def load_hand(name_or_path: str, side: str = "right", check_frame: bool = True) -> RobotHand:
+    """Load a shipped hand by name (see :func:`list_hands`) or a hand YAML by path.
+
+    ``check_frame`` refuses a hand whose zero pose does not match the wrist-frame
+    convention (InvalidInput naming the ``base_frame`` fix); ``hoigpt hand check`` loads
+    with it off to report the measurement. The measurement is ``hand.frame_check``.
+    """
+    from . import hand_check
+
+    if side not in SIDES:
+        raise InvalidInput(f"must be 'right' or 'left', got {side!r}", "side")
+    yaml_path = _resolve_yaml(str(name_or_path))
+    data = _read_yaml(yaml_path)
+    source_urdf = _urdf_for_side(data, yaml_path, side)
+    source = parse_urdf(source_urdf)
+    _check_names(yaml_path, source, data)
+    visual_problems = hand_check.check_meshes(source_urdf)
+    urdf_path, model, base_to_wrist = hand_check.apply_base_frame(data, yaml_path, source,
+                                                                  side)
+    kin = Kinematics(model)
+    lower, upper, velocity = _limits(model, kin, data, urdf_path, yaml_path)
     weights = {kp: float((data.get("keypoint_weights") or {}).get(
         kp, DEFAULT_TIP_WEIGHT if kp.endswith("_tip") else DEFAULT_OTHER_WEIGHT))
         for kp in data["keypoint_links"]}
     hand = RobotHand(
         name=str(data["name"]), side=side, urdf_path=urdf_path, yaml_path=yaml_path,
-        base_link=data["base_link"], joint_names=list(kin.actuated_joint_names),
+        base_link=model.root, joint_names=list(kin.actuated_joint_names),
         all_joint_names=list(kin.all_joint_names), lower=lower, upper=upper,
         velocity_limit=velocity, fingertip_links=list(data["fingertips"]),
         keypoint_links=dict(data["keypoint_links"]), keypoint_weights=weights,
-        scaling=_number(data, "scaling", 1.0, 0.0, 100.0, yaml_path),
         low_pass_alpha=_number(data, "low_pass_alpha", 1.0, 0.0, 1.0, yaml_path),
         hold_joints={k: float(v) for k, v in (data.get("hold_joints") or {}).items()},
         mimic={j.name: j.mimic for j in model.moving_joints if j.mimic is not None},
         dex_retargeting=dict(data.get("dex_retargeting") or {}),
         finger_bases=dict(data.get("finger_bases") or {}),
-        default_method=_default_method(data, yaml_path), model=model)
+        default_method=_default_method(data, yaml_path), model=model,
+        source_urdf_path=source_urdf, visual_problems=visual_problems)
     hand.__dict__["kinematics"] = kin  # reuse the one built for validation
+    hand.frame_check = hand_check.check_frame(hand, base_to_wrist, source.root)
+    if check_frame and not hand.frame_check.ok:
+        raise InvalidInput(f"{yaml_path} ({side} hand): {hand.frame_check.message()}",
+                           "base_frame")
+    if "scaling" in data:
+        hand.scaling = _number(data, "scaling", 1.0, 0.0, 100.0, yaml_path)
+    else:
+        hand.scaling, hand.scaling_source = hand_check.derived_scaling(hand), "derived"
     return hand

@@ -5,7 +5,8 @@ object-aware) or a smooth random finger motion of the human hand model (``core.h
 a drifting wrist. Each path (``keypoint``: the solver alone; ``world``: the full
 :func:`retarget_sequence` users run) x hand x method is timed on the same input in the same
 run; ratios are printed against dex-retargeting's ``position`` and ``vector`` optimisers,
-with joint-limit violations and the largest frame-to-frame step over the velocity bound.
+with joint-limit violations, the largest frame-to-frame step over the velocity bound and
+how much the plan was slowed down for the velocity limits (plan / sequence duration).
 :func:`pick_default` applies the default-method rule to choose each hand's ``default_method``.
 """
 
@@ -65,14 +66,18 @@ def synthetic_sequence(frames: int = 300, seed: int = 0, fps: float = 30.0) -> H
 
 
 def _measure(result: RetargetResult, hand: RobotHand, seconds: float, path: str,
-             method: str) -> Dict[str, object]:
-    """One table row: speed, fingertip error and the limit / velocity-bound checks."""
+             method: str, frames_in: int) -> Dict[str, object]:
+    """One table row: speed, fingertip error and the limit / velocity-bound checks.
+
+    Speed counts the input frames: a time-scaled plan has more output frames than that.
+    """
     q = result.positions
     outside = int(((q < hand.lower - 1e-9) | (q > hand.upper + 1e-9)).sum())
     steps = np.abs(np.diff(q, axis=0)) * result.meta.get("rate_hz", 30.0)
     ratio = float((steps / hand.velocity_limit).max()) if len(q) > 1 else 0.0
-    return {"path": path, "hand": hand.name, "method": method, "frames": result.num_frames,
-            "fps": result.num_frames / seconds, "error_mm": result.mean_fingertip_error_mm,
+    return {"path": path, "hand": hand.name, "method": method, "frames": frames_in,
+            "fps": frames_in / seconds, "error_mm": result.mean_fingertip_error_mm,
+            "time_scale": result.time_scale,
             "max_error_mm": float(result.fingertip_error_m.max() * 1e3),
             "outside_limits": outside, "step_velocity_ratio": ratio}
 
@@ -114,7 +119,7 @@ def run_bench(seq: HOISequence, hands: Sequence[str], methods: Sequence[str] = M
                     def run(method=method):
                         return retarget_sequence(seq, hand, side, method)[side]
                 result, seconds = _timed(run, repeats)
-                rows.append(_measure(result, hand, seconds, path, method))
+                rows.append(_measure(result, hand, seconds, path, method, seq.num_frames))
     return rows
 
 
@@ -182,7 +187,7 @@ def format_table(rows: List[Dict[str, object]]) -> str:
     by_key = {(r["path"], r["hand"], r["method"]): r for r in rows}
     lines = [f"{'path':8} {'hand':8} {'method':13} {'frames':>6} {'frames/s':>9} {'err mm':>7} "
              f"{'max mm':>7} {'speed/pos':>9} {'speed/vec':>9} {'err/pos':>7} {'err/vec':>7} "
-             f"{'out-lim':>7} {'v/vmax':>6}"]
+             f"{'out-lim':>7} {'v/vmax':>6} {'slowed':>6}"]
     for r in rows:
         ratios = []
         for kind in ("fps", "error_mm"):
@@ -192,5 +197,6 @@ def format_table(rows: List[Dict[str, object]]) -> str:
         lines.append(f"{r['path']:8} {r['hand']:8} {r['method']:13} {r['frames']:6d} "
                      f"{r['fps']:9.1f} {r['error_mm']:7.2f} {r['max_error_mm']:7.2f} "
                      f"{ratios[0]:>9} {ratios[1]:>9} {ratios[2]:>7} {ratios[3]:>7} "
-                     f"{r['outside_limits']:7d} {r['step_velocity_ratio']:6.2f}")
+                     f"{r['outside_limits']:7d} {r['step_velocity_ratio']:6.2f} "
+                     f"{r['time_scale']:6.2f}")
     return "\n".join(lines)

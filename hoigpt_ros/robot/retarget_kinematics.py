@@ -7,8 +7,12 @@ a whole trajectory at once: joint arrays are (B, n) and results carry the leadin
 
 from __future__ import annotations
 
+import functools
+import os
+import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -17,6 +21,8 @@ from scipy.spatial.transform import Rotation
 from ..core.errors import InvalidInput
 
 MOVING_TYPES = ("revolute", "continuous", "prismatic")
+# Mesh formats MuJoCo reads; anything else (COLLADA .dae, .glb, ...) must be converted.
+MUJOCO_MESH_FORMATS = (".stl", ".obj", ".msh")
 
 
 @dataclass
@@ -242,3 +248,116 @@ class Kinematics:
                 else:
                     jac_all[:, k, :, col] = np.cross(axis, pos[:, k] - frame[:, :3, 3])
         return pos, jac_all @ self.coupling
+
+
+# ------------------------------------------------------------------------- mesh files
+@dataclass
+class MeshRef:
+    """One ``<mesh filename=...>`` of a URDF and the file it resolves to."""
+
+    link: str
+    role: str  # "visual" or "collision"
+    filename: str  # as written in the URDF
+    path: str  # absolute path it resolves to (may not exist)
+
+
+def _package_candidates(urdf_dir: Path, package: str, rest: str) -> List[Path]:
+    """Where ``package://<package>/<rest>`` may live, most specific first."""
+    out = []
+    for folder in [urdf_dir] + list(urdf_dir.parents):
+        if folder.name == package:
+            out.append(folder / rest)
+        out.append(folder / package / rest)
+    try:  # an installed ROS package
+        from ament_index_python.packages import get_package_share_directory
+        out.append(Path(get_package_share_directory(package)) / rest)
+    except (ImportError, LookupError, ValueError):
+        pass
+    out.append(urdf_dir / rest)  # meshes shipped next to the URDF
+    return out
+
+
+def resolve_mesh_path(urdf_path: str, filename: str) -> str:
+    """Absolute path of a URDF mesh filename (``package://``, ``file://`` or relative).
+
+    ``package://PKG/REST`` is looked up in a folder called PKG at or above the URDF's
+    folder, then in PKG's ament share folder, then next to the URDF; the first existing
+    file wins (the first candidate is returned when none exists, for the error message).
+    """
+    urdf_dir = Path(os.path.dirname(os.path.abspath(urdf_path)))
+    if filename.startswith("file://"):
+        filename = filename[len("file://"):]
+    if filename.startswith("package://"):
+        package, _, rest = filename[len("package://"):].partition("/")
+        candidates = _package_candidates(urdf_dir, package, rest)
+        found = [c for c in candidates if c.is_file()]
+        return str((found or candidates)[0])
+    return os.path.normpath(os.path.join(urdf_dir, filename))  # an absolute name stays
+
+
+def _urdf_root(path: str) -> ET.Element:
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise InvalidInput(f"cannot parse URDF {path}: {exc}", "urdf") from None
+    return root
+
+
+def mesh_refs(urdf_path: str) -> List[MeshRef]:
+    """Every mesh a URDF's links name, visual and collision, resolved to files."""
+    path = os.path.abspath(urdf_path)
+    return list(_mesh_refs_cached(path, os.path.getmtime(path)))
+
+
+@functools.lru_cache(maxsize=64)
+def _mesh_refs_cached(urdf_path: str, mtime: float) -> Tuple[MeshRef, ...]:
+    out = []
+    for link in _urdf_root(urdf_path).findall("link"):
+        for role in ("visual", "collision"):
+            for element in link.findall(role):
+                for mesh in element.iter("mesh"):
+                    name = mesh.get("filename", "")
+                    out.append(MeshRef(link.get("name", ""), role, name,
+                                       resolve_mesh_path(urdf_path, name)))
+    return tuple(out)
+
+
+def matrix_to_rpy(rotation: np.ndarray) -> np.ndarray:
+    """URDF roll-pitch-yaw (3,) of a 3x3 rotation (the inverse of ``_origin``'s)."""
+    with warnings.catch_warnings():  # gimbal lock: any split of the two angles is right
+        warnings.simplefilter("ignore", UserWarning)
+        return Rotation.from_matrix(rotation).as_euler("xyz")
+
+
+def _origin_text(matrix: np.ndarray) -> Dict[str, str]:
+    rpy = matrix_to_rpy(matrix[:3, :3])
+    return {"xyz": " ".join(f"{v:.9g}" for v in matrix[:3, 3]),
+            "rpy": " ".join(f"{v:.9g}" for v in rpy)}
+
+
+def wrapped_urdf_text(urdf_path: str, base_to_wrist: Optional[np.ndarray] = None,
+                      wrist_link: str = "wrist") -> str:
+    """Rewrite a URDF with absolute mesh paths and, given ``base_to_wrist``, a new root.
+
+    ``base_to_wrist`` (4x4) is the wrist frame's pose in the URDF root link's frame; the
+    new root ``wrist_link`` is that frame and holds the old root on a fixed joint, so
+    every consumer of the file (FK, MuJoCo, dex-retargeting) sees the wrist convention.
+    """
+    root = _urdf_root(urdf_path)
+    resolved = {ref.filename: ref.path for ref in mesh_refs(urdf_path)}
+    for mesh in root.iter("mesh"):
+        name = mesh.get("filename", "")
+        mesh.set("filename", resolved.get(name) or resolve_mesh_path(urdf_path, name))
+    if base_to_wrist is not None:
+        old_root = _ordered_model(root.get("name", ""),
+                                  [n.get("name", "") for n in root.findall("link")],
+                                  [_parse_joint(n) for n in root.findall("joint")],
+                                  urdf_path).root
+        index = list(root).index(root.findall("link")[0])
+        root.insert(index, ET.Element("link", name=wrist_link))
+        joint = ET.Element("joint", name=f"{wrist_link}_to_{old_root}", type="fixed")
+        ET.SubElement(joint, "parent", link=wrist_link)
+        ET.SubElement(joint, "child", link=old_root)
+        ET.SubElement(joint, "origin", _origin_text(np.linalg.inv(base_to_wrist)))
+        root.insert(index + 1, joint)
+    return '<?xml version="1.0"?>\n' + ET.tostring(root, encoding="unicode") + "\n"

@@ -2,6 +2,7 @@
 
 ``Runtime`` loads a model directory once and exposes the capabilities that exist:
 ``plan`` (sequence -> retarget -> MuJoCo gate), ``retarget``, ``verify``,
+``use_object`` (a user's object in place of a sequence's, grasps re-fitted),
 ``list_objects`` and ``list_hands``; the tokenizer's ``tokenize`` / ``detokenize``
 when the model directory holds a tokenizer; and with a language model
 (``<model_dir>/language_model``) ``generate`` (text -> HOI), ``caption`` and
@@ -11,6 +12,8 @@ when the model directory holds a tokenizer; and with a language model
 from __future__ import annotations
 
 import os
+
+import numpy as np
 from dataclasses import dataclass, field
 from typing import Any, Callable, Dict, List, Optional
 
@@ -49,6 +52,17 @@ class PlanOutcome:
     def released(self) -> bool:
         """True when the gate released the trajectory."""
         return self.results is not None
+
+
+def _same_object(seq: HOISequence, spec: dict) -> bool:
+    """Whether ``seq`` was made for the object of ``spec`` (an unreadable old one: no)."""
+    from ..core.objects.catalog import object_key
+
+    try:
+        before = object_key(seq.meta.get("object_spec"), seq.object_id)
+    except (ValueError, OSError, KeyError, TypeError):  # HOIError is a ValueError
+        return False
+    return before == object_key(spec)
 
 
 class Runtime:
@@ -92,6 +106,24 @@ class Runtime:
             raise HOIError(f"unknown object {object_id!r}; known: "
                            f"{', '.join(objects.list_objects())}", "object_id", UNKNOWN_OBJECT)
         return objects.get_object(object_id)
+
+    @staticmethod
+    def use_object(seq: HOISequence, spec: dict, refit: bool = True):
+        """Return ``(seq', refit report or None)``: ``seq`` with the object of ``spec``.
+
+        A sequence made for another object (compared by shape: a mesh by its file's
+        content) has its grasps re-fitted to the new surface
+        (``robot.grasp_refit.refit_to_object``), which raises ``ObjectMismatch``
+        (VERIFICATION_FAILED, "object mismatch: ...") when a grasp cannot make contact;
+        ``refit=False`` swaps the object and leaves the hands as they are.
+        """
+        from ..core import objects
+        from ..robot import grasp_refit
+
+        obj = objects.object_from_spec(spec)
+        if not refit or _same_object(seq, spec):
+            return grasp_refit.with_object(seq, obj), None
+        return grasp_refit.refit_to_object(seq, obj)
 
     # --------------------------------------------------------------- robot path
     @staticmethod
@@ -187,6 +219,10 @@ class Runtime:
                                         Sampling(temperature, top_k, top_p, seed),
                                         callback, should_stop)
 
+    def completion_known_frames(self, num_frames: int, mode: str) -> np.ndarray:
+        """(T,) bool: the frames ``complete`` keeps for ``mode`` (the rest it makes)."""
+        return self.language().known_frames(num_frames, mode)
+
     def caption(self, seq: HOISequence) -> str:
         """Caption ``seq`` (greedy)."""
         seq.validate()
@@ -201,4 +237,17 @@ class Runtime:
         """
         from ..models.lm.runtime import Sampling
         seq.validate()
-        return self.language().complete(seq, mode, Sampling(temperature, 0, 1.0, seed), text)
+        return self.language().complete(seq, mode, Sampling(temperature, 0, 1.0, seed), text,
+                                        self._sequence_object(seq))
+
+    def _sequence_object(self, seq: HOISequence) -> Any:
+        """Return the sequence's own object model (its spec, else its id), None if neither.
+
+        Completion attaches the hands to it; a sequence whose object is not known is
+        completed without (it has no shape to attach to).
+        """
+        spec = seq.meta.get("object_spec")
+        try:
+            return self.object_for(seq.object_id, spec if isinstance(spec, dict) else None)
+        except HOIError:
+            return None

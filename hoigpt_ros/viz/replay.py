@@ -1,5 +1,8 @@
 """Render a verification replay offscreen to a GIF (imageio) or MP4 (needs imageio-ffmpeg).
 
+The hands are drawn with their URDFs' visual meshes where they have them (the collision
+geometry, which the replay measures, is then hidden); otherwise with collision geometry.
+
 Rendering is headless: ``MUJOCO_GL`` defaults to ``egl`` (set before mujoco is imported);
 where EGL is missing, run with ``MUJOCO_GL=osmesa``.
 """
@@ -12,10 +15,11 @@ from typing import Any, List, Mapping
 import numpy as np
 
 from ..core import headless  # noqa: F401  (MUJOCO_GL is set before mujoco loads)
-from ..core.errors import HOIError, InvalidInput
+from ..core.errors import InvalidInput
 from ..core.progress import progress_bar
 from ..robot import mujoco_scene as ms
 from ..robot import verification as ver
+from .hand_view import has_visual_geoms, offscreen_renderer, visible_options
 
 import mujoco  # noqa: E402  (after headless)
 
@@ -63,8 +67,9 @@ def render_replay(results: Mapping[str, Any], seq: Any, hand: Any, path: str,
     cfg = ver.load_config(config)
     descs = [ms.describe_hand(hand, side) for side in results]
     geometry = ms.object_geometry(obj) if obj is not None else ms.object_for_sequence(seq)
-    scene = ms.build_scene(descs, geometry, cfg.scene_options(descs[0].name,
-                                                              mode if geometry else "none"))
+    options = cfg.scene_options(descs[0].name, mode if geometry else "none")
+    options.visual = True  # draw the URDFs' visual meshes; they never collide
+    scene = ms.build_scene(descs, geometry, options)
     tl = ver.build_timeline(results, seq, scene, cfg.simulation.settle_time_s)
     frames = _render_frames(scene, tl, fps, width, height, progress)
     if ext == ".gif":
@@ -77,20 +82,15 @@ def render_replay(results: Mapping[str, Any], seq: Any, hand: Any, path: str,
 def _render_frames(scene: ms.HandScene, tl: ver.Timeline, fps: float, width: int,
                    height: int, progress: bool) -> List[np.ndarray]:
     every = max(1, int(round(1.0 / (fps * tl.timestep))))
-    try:
-        renderer = mujoco.Renderer(scene.model, height, width)
-    except Exception as exc:  # no GL platform: EGL / OSMesa missing on this machine
-        raise HOIError(f"offscreen rendering failed with MUJOCO_GL="
-                       f"{os.environ.get('MUJOCO_GL')}: {exc}; try MUJOCO_GL=osmesa",
-                       "render") from exc
-    camera = _camera(tl)
+    renderer = offscreen_renderer(scene.model, height, width)
+    camera, shown = _camera(tl), visible_options(has_visual_geoms(scene))
     frames: List[np.ndarray] = []
     n = len(tl.step_time)
     bar = progress_bar(total=len(range(0, n, every)) + (1 if (n - 1) % every else 0),
                        desc="rendering", unit="frame", enabled=progress)
 
     def grab(data: Any, step: int) -> None:
-        renderer.update_scene(data, camera)
+        renderer.update_scene(data, camera, scene_option=shown)
         frames.append(renderer.render().copy())
         bar.update(1)
 

@@ -167,3 +167,21 @@ def test_a_mesh_under_the_roots_is_made_real(tmp_path):
 def test_generate_goal_defaults():
     goal = GenerateHOI.Goal()
     assert goal.num_samples == 0 and goal.temperature == 0.0 and goal.duration == 0.0
+
+
+def test_frame_known_other_than_what_the_model_keeps_is_refused():
+    kept = [True] * 8 + [False] * 24 + [True] * 8
+    gl._check_frame_known(list(kept), kept, "interpolate")  # exactly the model's: fine
+    with pytest.raises(HOIError, match="keeps frames 0-7, 32-39 of 40") as err:
+        gl._check_frame_known([False] * 40, kept, "interpolate")
+    assert err.value.field == "frame_known"
+    with pytest.raises(HOIError, match="must be empty for hands"):
+        gl._check_frame_known([True] * 40, [False] * 40, "hands")
+
+
+def test_caption_requests_for_several_or_sampled_captions_are_refused():
+    for fields, name in (({"num_captions": 2}, "num_captions"), ({"sample": True}, "sample")):
+        with pytest.raises(HOIError, match="greedy") as err:
+            gl.check_caption_options(CaptionHOI.Request(**fields))
+        assert err.value.field == name
+    gl.check_caption_options(CaptionHOI.Request(num_captions=1))

@@ -12,7 +12,7 @@ import numpy as np
 from ..errors import UNKNOWN_OBJECT, HOIError, InvalidInput
 from .model import (Grasp, MAX_EXTENT_M, MIN_EXTENT_M, ObjectModel, Primitive, ProceduralObject,
                     _capsule_between, _grasp, _prim, _scale_vector)
-from .mesh import load_mesh_object
+from .mesh import cached_mesh_object, mesh_key
 
 
 # ============================================================ object builders
@@ -415,6 +415,25 @@ def object_from_spec(spec: Any) -> ObjectModel:
     if kind == "mesh":
         if "path" not in spec:
             raise InvalidInput("mesh spec needs a 'path'", "spec.path")
-        return load_mesh_object(spec["path"], spec.get("object_id"), spec.get("scale", 1.0),
-                                recenter=bool(spec.get("recenter", True)))
+        return cached_mesh_object(spec["path"], spec.get("object_id"), spec.get("scale", 1.0),
+                                  bool(spec.get("recenter", True)))
     raise InvalidInput(f"must be 'procedural' or 'mesh', got {kind!r}", "spec.kind")
+
+
+def object_key(spec: Any, object_id: str = "") -> str:
+    """Return a key that is equal for two specs (or a library id) of the same shape.
+
+    Mesh specs compare by file content (sha256), scale and recentring, so one mesh
+    copied to another path is the same object; procedural ones by id and parameters.
+    """
+    if not spec:
+        spec = get_object(object_id).spec() if object_id in _REGISTRY else {"id": object_id}
+    if isinstance(spec, str):
+        spec = json.loads(spec)
+    if spec.get("kind") == "mesh":
+        return mesh_key(spec)
+    if spec.get("kind", "procedural") == "procedural" and "object_id" in spec:
+        full = object_from_spec(spec).spec()
+        params = {k: round(float(v), 9) for k, v in sorted(full["params"].items())}
+        return json.dumps(["procedural", full["object_id"], params])
+    return json.dumps(spec, sort_keys=True, default=str)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import functools
+import hashlib
+import json
 import os
 from typing import Any, Dict, List, Optional, Tuple
 
@@ -11,6 +14,10 @@ from ..errors import InvalidInput
 from .sdf import _CHUNK
 from .model import (Grasp, MAX_EXTENT_M, MIN_EXTENT_M, ObjectModel, SPEC_VERSION, _grasp,
                     _scale_vector, _validate_points)
+
+# Most triangles of a user mesh: the exact signed distance and the convex decomposition
+# (robot/mujoco_scene/convex.py) take seconds per 10^4 triangles; decimate bigger scans.
+MAX_MESH_TRIANGLES = 200000
 
 
 # ============================================================ mesh-backed objects
@@ -206,6 +213,10 @@ def _checked_mesh(tm, path: str):
     f = np.asarray(tm.faces, dtype=np.int64)
     if len(v) == 0 or len(f) == 0:
         raise InvalidInput(f"{path} has no triangles", "mesh.faces")
+    if len(f) > MAX_MESH_TRIANGLES:
+        raise InvalidInput(f"{path} has {len(f)} triangles, more than {MAX_MESH_TRIANGLES}; "
+                           "decimate it first (e.g. a quadric decimation to 20000)",
+                           "mesh.faces")
     if not np.all(np.isfinite(v)):
         raise InvalidInput(f"{path} has non-finite vertex coordinates", "mesh.vertices")
     if f.min() < 0 or f.max() >= len(v):
@@ -217,6 +228,9 @@ def _checked_mesh(tm, path: str):
     good = area > 1e-12 * scale_len ** 2
     if not good.any():
         raise InvalidInput(f"{path}: every triangle is degenerate (zero area)", "mesh.faces")
+    if float(np.ptp(v, axis=0).min()) < 1e-6 * scale_len:
+        raise InvalidInput(f"{path} is flat (no thickness along one axis): an object the "
+                           "hands hold needs a volume", "mesh.vertices")
     return trimesh.Trimesh(vertices=v, faces=f[good], process=True)
 
 
@@ -244,3 +258,62 @@ def load_mesh_object(path: str, object_id: Optional[str] = None, scale: Any = 1.
     if object_id is None:
         object_id = os.path.splitext(os.path.basename(str(path)))[0] or "mesh"
     return MeshObject(str(object_id), tm, os.fspath(path), s, recenter)
+
+
+def _file_stamp(path: Any) -> Tuple[int, int]:
+    """(size, mtime in ns) of a file, (-1, -1) when it cannot be read (the load says why)."""
+    try:
+        st = os.stat(path)
+    except (OSError, TypeError, ValueError):
+        return -1, -1
+    return int(st.st_size), int(st.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=8)
+def _cached(path: str, stamp: Tuple[int, int], object_id: Optional[str],
+            scale: Tuple[float, ...], recenter: bool) -> ObjectModel:
+    return load_mesh_object(path, object_id, scale, recenter)
+
+
+def cached_mesh_object(path: Any, object_id: Optional[str] = None, scale: Any = 1.0,
+                       recenter: bool = True) -> ObjectModel:
+    """:func:`load_mesh_object`, loaded once per file version (size and mtime).
+
+    The retargeter, the gate and the renders each rebuild a sequence's object from its
+    spec; a mesh costs a KD-tree and face rings each time, so they share one.
+    """
+    s = tuple(_scale_vector(scale).tolist())
+    if not isinstance(path, (str, os.PathLike)):
+        raise InvalidInput(f"must be a file name, got {type(path).__name__}", "path")
+    return _cached(os.fspath(path), _file_stamp(path), object_id, s, bool(recenter))
+
+
+def mesh_spec(path: Any, scale: Any = 1.0, object_id: Optional[str] = None) -> Dict[str, Any]:
+    """Return the spec of a user mesh file, after loading it (so every error shows here).
+
+    Errors are :class:`InvalidInput` naming ``path`` (missing or unreadable),
+    ``mesh.faces`` (no triangles, more than :data:`MAX_MESH_TRIANGLES`),
+    ``mesh.vertices`` (not finite) or ``scale`` (not positive, or a size outside
+    [MIN_EXTENT_M, MAX_EXTENT_M] after scaling).
+    """
+    if not isinstance(path, (str, os.PathLike)):
+        raise InvalidInput(f"must be a file name, got {type(path).__name__}", "path")
+    s = _scale_vector(scale)
+    name = object_id or os.path.splitext(os.path.basename(os.fspath(path)))[0] or "mesh"
+    full = os.path.abspath(os.fspath(path))
+    cached_mesh_object(full, name, s)
+    return dict(format_version=SPEC_VERSION, kind="mesh", object_id=name, path=full,
+                scale=[float(v) for v in s], recenter=True)
+
+
+def mesh_key(spec: Dict[str, Any]) -> str:
+    """Identity of a mesh spec: the file's sha256, the scale and the recentring."""
+    digest = hashlib.sha256()
+    try:
+        with open(spec["path"], "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                digest.update(block)
+    except (OSError, KeyError, TypeError) as exc:
+        raise InvalidInput(f"cannot read mesh {spec.get('path')!r}: {exc}", "path") from exc
+    scale = _scale_vector(spec.get("scale", 1.0)).round(9).tolist()
+    return json.dumps(["mesh", digest.hexdigest(), scale, bool(spec.get("recenter", True))])

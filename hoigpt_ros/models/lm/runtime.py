@@ -175,6 +175,26 @@ class LanguageRuntime:
         text = self.vocab.decode_text(row)
         return text[:1].upper() + text[1:] if text else text
 
+    def known_frames(self, num_frames: int, mode: str) -> np.ndarray:
+        """(T,) bool: the frames :meth:`complete` keeps for ``mode`` (the rest it makes).
+
+        ``predict`` keeps the first 20% of the token steps, ``interpolate`` the first and
+        last 25%, ``hands`` keeps the object's motion in every frame and makes the hands
+        of all of them (no frame is kept whole).
+        """
+        if mode not in COMPLETION_MODES:
+            raise InvalidInput(f"must be one of {COMPLETION_MODES}, got {mode!r}", "mode")
+        step = self.frames_per_step
+        w = -(-int(num_frames) // step)
+        known = np.zeros(int(num_frames), dtype=bool)
+        if mode == "predict":
+            known[:max(1, int(round(PREDICT_GIVEN * w))) * step] = True
+        elif mode == "interpolate":
+            keep = max(1, int(round(INTERP_KEEP * w)))
+            known[:keep * step] = True
+            known[(w - keep) * step:] = True
+        return known
+
     def complete_codes(self, codes: np.ndarray, mode: str, sampling: Sampling,
                        text: str = "") -> np.ndarray:
         """Completed (W, 3) codes of the same length (see :meth:`complete`)."""

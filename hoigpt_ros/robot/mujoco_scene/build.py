@@ -12,28 +12,42 @@ import numpy as np
 import mujoco
 
 from ...core.errors import InvalidInput
+from .convex import convex_parts, mass_shares
 from .description import (ActuatorSettings, CAT_HAND, CAT_OBJECT, CAT_OTHER, CAT_TABLE,
                           HandBinding, HandDescription, HandScene, OBJECT_MODES, ObjectBinding,
                           ObjectGeometry, PRIMITIVE_TYPES, SCENE_TEMPLATE, SIDES, SceneOptions,
                           resource_dir)
+from .description import COLLISION_GROUP, REST_TOUCH_M
 
 
-def _prepared_urdf(urdf_path: str) -> str:
+def _prepared_urdf(urdf_path: str, visual: bool = False) -> str:
     path = os.path.abspath(urdf_path)
-    return _prepared_urdf_cached(path, os.path.getmtime(path))
+    return _prepared_urdf_cached(path, os.path.getmtime(path), visual)
 
 
 @functools.lru_cache(maxsize=32)
-def _prepared_urdf_cached(urdf_path: str, mtime: float) -> str:
+def _prepared_urdf_cached(urdf_path: str, mtime: float, visual: bool) -> str:
     """URDF text with the MuJoCo compiler settings the scene relies on.
 
     ``fusestatic`` off keeps the base and fingertip links as bodies; ``discardvisual``
-    drops visual-only geoms so every remaining geom is a collision geom.
+    drops visual-only geoms (unless ``visual``) so the gate's geoms are collision geoms.
+    Mesh file names become absolute (``package://`` resolved) and ``strippath`` is off, so
+    meshes in sub-folders load, and two files of one name in two folders stay apart.
     """
+    from ..retarget_kinematics import MUJOCO_MESH_FORMATS, resolve_mesh_path
+
     try:
         root = ET.parse(urdf_path).getroot()
     except (OSError, ET.ParseError) as exc:
         raise InvalidInput(f"cannot read URDF {urdf_path}: {exc}", "urdf") from exc
+    for mesh in root.iter("mesh"):
+        mesh.set("filename", resolve_mesh_path(urdf_path, mesh.get("filename", "")))
+    for link in root.iter("link"):  # a visual MuJoCo cannot load is left out, not fatal
+        for element in link.findall("visual"):
+            if any(not os.path.isfile(m.get("filename")) or os.path.splitext(
+                    m.get("filename"))[1].lower() not in MUJOCO_MESH_FORMATS
+                   for m in element.iter("mesh")):
+                link.remove(element)
     ext = root.find("mujoco")
     if ext is None:
         ext = ET.Element("mujoco")
@@ -42,8 +56,9 @@ def _prepared_urdf_cached(urdf_path: str, mtime: float) -> str:
     if compiler is None:
         compiler = ET.SubElement(ext, "compiler")
     compiler.set("fusestatic", "false")
-    compiler.set("discardvisual", "true")
+    compiler.set("discardvisual", "false" if visual else "true")
     compiler.set("balanceinertia", "true")
+    compiler.set("strippath", "false")
     return ET.tostring(root, encoding="unicode")
 
 
@@ -71,6 +86,11 @@ def _style_hand(body: Any, settings: ActuatorSettings, options: SceneOptions,
     for b in [body] + list(body.find_all(mujoco.mjtObj.mjOBJ_BODY)):
         b.gravcomp = 1.0
     for geom in body.find_all(mujoco.mjtObj.mjOBJ_GEOM):
+        if options.visual and geom.contype == 0 and geom.conaffinity == 0:
+            geom.material = hand_default.geom.material  # a URDF <visual>: drawn only
+            continue
+        if options.visual:
+            geom.group = COLLISION_GROUP
         geom.friction = [options.friction * 1.2, 0.005, 0.0001]
         geom.condim = 4
         geom.material = hand_default.geom.material
@@ -86,8 +106,7 @@ def _style_hand(body: Any, settings: ActuatorSettings, options: SceneOptions,
 
 def _add_hand(spec: Any, desc: HandDescription, options: SceneOptions) -> str:
     prefix = f"{desc.side}/"
-    hand_spec = mujoco.MjSpec.from_string(_prepared_urdf(desc.urdf_path))
-    hand_spec.meshdir = str(Path(desc.urdf_path).resolve().parent)
+    hand_spec = _hand_spec(desc.urdf_path, options.visual)
     spec.worldbody.add_body(name=f"{prefix}wrist_target", mocap=True)
     frame = spec.worldbody.add_frame()
     base = frame.attach_body(_root_link(hand_spec, desc.urdf_path), prefix, "")
@@ -99,6 +118,15 @@ def _add_hand(spec: Any, desc: HandDescription, options: SceneOptions) -> str:
     weld.data = _default_weld_data()
     weld.solref = [options.weld_timeconst, 1.0]
     return prefix
+
+
+def _hand_spec(urdf_path: str, visual: bool) -> Any:
+    try:
+        hand_spec = mujoco.MjSpec.from_string(_prepared_urdf(urdf_path, visual))
+    except ValueError as exc:  # MuJoCo's URDF importer
+        raise InvalidInput(f"MuJoCo cannot read {urdf_path}: {exc}", "urdf") from exc
+    hand_spec.meshdir = str(Path(urdf_path).resolve().parent)
+    return hand_spec
 
 
 def _mimic_followers(spec: Any, prefix: str) -> Dict[str, tuple]:
@@ -159,11 +187,17 @@ def _add_primitive(spec: Any, body: Any, prim: Dict[str, Any], index: int, mass:
                          quat=list(prim.get("quat", [1, 0, 0, 0])), mass=mass)
     if moving:
         geom.material = "object_moving_mat"
-    if kind == "mesh":
-        mesh = spec.add_mesh(name=f"object/mesh{index}")
-        mesh.uservert = np.asarray(prim["vertices"], dtype=np.float64).ravel().tolist()
-        mesh.userface = np.asarray(prim["faces"], dtype=np.int32).ravel().tolist()
-        geom.meshname = mesh.name
+    if kind == "mesh":  # one geom per convex part: MuJoCo collides each geom's hull
+        parts = convex_parts(prim["vertices"], prim["faces"])
+        for k, ((verts, faces), share) in enumerate(zip(parts, mass_shares(parts))):
+            part = geom if k == 0 else body.add_geom(
+                default=spec.find_default("object"), name=f"object/part{index}_{k}",
+                type=geom.type, pos=list(geom.pos), quat=list(geom.quat),
+                material=geom.material)
+            mesh = spec.add_mesh(name=f"object/mesh{index}_{k}")
+            mesh.uservert = verts.ravel().tolist()
+            mesh.userface = faces.ravel().tolist()
+            part.meshname, part.mass = mesh.name, mass * share
     else:
         size = list(np.asarray(prim["size"], dtype=np.float64).ravel()) + [0.0, 0.0]
         geom.size = size[:3]
@@ -213,34 +247,65 @@ def build_scene(hands: Sequence[HandDescription], obj: Optional[ObjectGeometry] 
     if obj is not None and options.object_mode != "none":
         _add_object(spec, obj, options.object_mode)
     model = _compile(spec)
-    _exclude_rest_self_contacts(spec, model, prefixes)
+    excluded = _exclude_rest_self_contacts(spec, model, prefixes)
     model = _compile(spec)
-    return _bind(model, hands, prefixes, obj, options)
+    scene = _bind(model, hands, prefixes, obj, options)
+    scene.excluded_pairs = excluded
+    return scene
 
 
 def _compile(spec: Any) -> Any:
     try:
         return spec.compile()
     except ValueError as exc:  # MuJoCo reports bad geometry/URDF content as ValueError
-        raise InvalidInput(f"MuJoCo cannot compile the scene: {exc}", "scene") from exc
+        raise InvalidInput(f"MuJoCo cannot compile the scene: {exc}{_mesh_file_hint(spec, exc)}",
+                           "scene") from exc
 
 
-def _exclude_rest_self_contacts(spec: Any, model: Any, prefixes: Dict[str, str]) -> None:
-    """Exclude hand body pairs that already touch in the neutral pose (structural overlap)."""
+def _mesh_file_hint(spec: Any, exc: Exception) -> str:
+    """Name the file behind a mesh that MuJoCo reports by its element name only."""
+    text = str(exc)
+    for mesh in spec.meshes:
+        if mesh.file and f"'{mesh.name}'" in text and mesh.file not in text:
+            return f" (mesh {mesh.name!r} is the file {mesh.file})"
+    return ""
+
+
+def _zero_pose(model: Any) -> Any:
+    """Pose the hands at zero (joints at 0 within their limits, mimics following)."""
     data = mujoco.MjData(model)
     data.qpos[:] = model.qpos0
     for j in range(model.njnt):
         if model.jnt_limited[j] and model.jnt_type[j] in (2, 3):  # slide / hinge
             lo, hi = model.jnt_range[j]
             data.qpos[model.jnt_qposadr[j]] = np.clip(0.0, lo, hi)
+    for e in range(model.neq):  # URDF <mimic>: follower = c0 + c1 * leader
+        if model.eq_type[e] == mujoco.mjtEq.mjEQ_JOINT and model.eq_obj2id[e] >= 0:
+            c0, c1 = model.eq_data[e][:2]
+            leader = data.qpos[model.jnt_qposadr[model.eq_obj2id[e]]]
+            data.qpos[model.jnt_qposadr[model.eq_obj1id[e]]] = c0 + c1 * leader
     mujoco.mj_fwdPosition(model, data)
-    seen = set()
+    return data
+
+
+def _exclude_rest_self_contacts(spec: Any, model: Any,
+                                prefixes: Dict[str, str]) -> Dict[str, List[tuple]]:
+    """Exclude hand body pairs closer than REST_TOUCH_M at zero pose; return them per side.
+
+    Real hands' collision meshes overlap or touch where neighbouring links meet (e.g. two
+    knuckle housings): such a pair is in contact by construction, never by the motion.
+    """
+    model.geom_margin[:] = np.maximum(model.geom_margin, REST_TOUCH_M)  # free mode has 0
+    data = _zero_pose(model)
+    out: Dict[str, List[tuple]] = {side: [] for side in prefixes}
     for c in data.contact[:data.ncon] if data.ncon else []:
-        b1, b2 = (model.body(model.geom_bodyid[g]).name for g in c.geom)
-        same_hand = any(b1.startswith(p) and b2.startswith(p) for p in prefixes.values())
-        if same_hand and c.dist < 0 and (b1, b2) not in seen:
-            seen.add((b1, b2))
-            spec.add_exclude(bodyname1=b1, bodyname2=b2)
+        b1, b2 = sorted(model.body(model.geom_bodyid[g]).name for g in c.geom)
+        for side, prefix in prefixes.items():
+            if (b1.startswith(prefix) and b2.startswith(prefix) and c.dist < REST_TOUCH_M
+                    and (b1, b2) not in out[side]):
+                out[side].append((b1, b2))
+                spec.add_exclude(bodyname1=b1, bodyname2=b2)
+    return out
 
 
 def _bind(model: Any, hands: Sequence[HandDescription], prefixes: Dict[str, str],

@@ -7,7 +7,7 @@ import os
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 import mujoco
@@ -30,6 +30,16 @@ CAT_OTHER, CAT_TABLE, CAT_OBJECT = -1, 0, 1
 
 
 CAT_HAND = {"left": 2, "right": 3}
+
+
+# Geom group of a hand's collision geoms in a scene built with ``SceneOptions.visual``
+# (the URDF importer puts visual geoms in group 1).
+COLLISION_GROUP = 3
+
+
+# Two links of one hand whose collision geometry is closer than this at zero pose are
+# structural neighbours (meshes that overlap or touch at a joint): the pair is excluded.
+REST_TOUCH_M = 0.001
 
 
 PRIMITIVE_TYPES = {
@@ -88,6 +98,9 @@ class SceneOptions:
     friction: float = 1.0
     weld_timeconst: float = 0.01  # s; stiffness of the wrist weld to its mocap target
     actuators: ActuatorSettings = field(default_factory=ActuatorSettings)
+    # Keep the URDFs' <visual> geometry (renders): visual geoms never collide, and the
+    # collision geoms move to COLLISION_GROUP so a renderer can hide them.
+    visual: bool = False
 
 
 @dataclass
@@ -130,6 +143,10 @@ class HandScene:
     table_geom: int
     geom_category: np.ndarray  # (ngeom,) CAT_* per geom
     options: SceneOptions
+    # side -> the hand's body pairs (prefixed names) that never collide: they touch at zero
+    # pose (excluded in the model). Parent/child pairs are filtered by MuJoCo itself (bodies
+    # on fixed joints count as their parent). Self-contacts are only reported for the rest.
+    excluded_pairs: Dict[str, List[Tuple[str, str]]] = field(default_factory=dict)
 
     def make_data(self) -> Any:
         """Return a fresh ``mujoco.MjData`` for this scene."""

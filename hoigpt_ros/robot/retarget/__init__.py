@@ -6,6 +6,10 @@ robot links named in its YAML (the robot base frame is the wrist frame); a solve
 them into actuated joint values; then a zero-phase low-pass (the one-pole filter with the
 hand's ``low_pass_alpha`` run forward and backward, so it adds no lag), a per-joint velocity
 bound (at :data:`VELOCITY_MARGIN` of the limit) and an optional resampling to ``rate_hz``.
+:func:`retarget_sequence` slows a motion the hand's velocity limits cannot follow down
+instead of letting the bound lag it (:class:`TimeScaling`: the timeline is stretched where
+needed; ``source_time`` maps each point back to the sequence, the gate replays the object
+on that map).
 
 :func:`retarget_sequence` then (``world_fit``, the default) makes the result object-aware in
 the world (:func:`fit_in_world`): the robot is larger than the human hand but the object is
@@ -31,14 +35,15 @@ world-fit paths), otherwise the dex-retargeting method with the lowest error.
 
 from __future__ import annotations
 
-from .options import DLSOptions, WorldFitOptions
+from .options import TIME_SCALING_MODES, DLSOptions, TimeScaling, WorldFitOptions
 from .result import (DEFAULT_METHOD, METHODS, RESULT_FORMAT, RetargetResult, SIDE_CHOICES,
                      VELOCITY_MARGIN)
 from .targets import (robot_targets, sequence_keypoints, wrist_frame_keypoints,
                       wrist_poses_from_transforms)
 from .targets import _sequence_fk  # noqa: F401
 from .dls import solve_dls
-from .filters import bound_velocity, fingertip_errors, resample, resample_poses, zero_phase_lowpass
+from .filters import (bound_velocity, fingertip_errors, resample, resample_poses,
+                      stretch_factors, zero_phase_lowpass)
 from .collisions import (CollisionProxy, ProxyLayout, collision_proxy, finger_radius,
                          point_jacobian, proxy_points, proxy_signed_distance, resolve_collisions)
 from .world_fit import (contact_aware_tips, finger_chains, fit_in_world, pad_contact_targets,
@@ -46,12 +51,14 @@ from .world_fit import (contact_aware_tips, finger_chains, fit_in_world, pad_con
 from .pipeline import resolve_method, retarget_keypoints, retarget_sequence, solve
 
 __all__ = [
-    "DLSOptions", "WorldFitOptions", "DEFAULT_METHOD", "METHODS", "RESULT_FORMAT",
-    "RetargetResult", "SIDE_CHOICES", "VELOCITY_MARGIN", "robot_targets", "sequence_keypoints",
-    "wrist_frame_keypoints", "wrist_poses_from_transforms", "solve_dls", "bound_velocity",
-    "fingertip_errors", "resample", "resample_poses", "zero_phase_lowpass", "CollisionProxy",
-    "ProxyLayout", "collision_proxy", "finger_radius", "point_jacobian", "proxy_points",
-    "proxy_signed_distance", "resolve_collisions", "contact_aware_tips", "finger_chains",
-    "fit_in_world", "pad_contact_targets", "separate_points", "sequence_object", "solve_world_fit",
-    "world_fingertip_errors", "resolve_method", "retarget_keypoints", "retarget_sequence", "solve",
+    "DLSOptions", "WorldFitOptions", "TimeScaling", "TIME_SCALING_MODES", "stretch_factors",
+    "DEFAULT_METHOD", "METHODS", "RESULT_FORMAT", "RetargetResult", "SIDE_CHOICES",
+    "VELOCITY_MARGIN", "robot_targets", "sequence_keypoints", "wrist_frame_keypoints",
+    "wrist_poses_from_transforms", "solve_dls", "bound_velocity", "fingertip_errors", "resample",
+    "resample_poses", "zero_phase_lowpass", "CollisionProxy", "ProxyLayout", "collision_proxy",
+    "finger_radius", "point_jacobian", "proxy_points", "proxy_signed_distance",
+    "resolve_collisions", "contact_aware_tips", "finger_chains", "fit_in_world",
+    "pad_contact_targets", "separate_points", "sequence_object", "solve_world_fit",
+    "world_fingertip_errors", "resolve_method", "retarget_keypoints", "retarget_sequence",
+    "solve",
 ]

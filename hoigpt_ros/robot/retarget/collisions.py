@@ -13,6 +13,8 @@ from ...core.errors import HOIError, InvalidInput
 from ...core.geometry import object_transform, signed_distance_world, to_object_frame
 from ..hands import RobotHand, load_hand
 from .options import WorldFitOptions
+from .mesh_proxy import box_surface_points, mesh_spheres
+from .jacobians import frame_normal_equations, jacobian_columns, joint_axes, link_ancestry
 
 
 @dataclass
@@ -24,11 +26,18 @@ class CollisionProxy:
     radii: np.ndarray  # (P,)
 
 
-def _collision_points(geom: ET.Element, origin: np.ndarray) -> List[Tuple[np.ndarray, float]]:
-    """Sphere centres/radii covering one URDF collision primitive (in the link frame)."""
+def _collision_points(geom: ET.Element, origin: np.ndarray, urdf_path: str,
+                      palm: bool) -> List[Tuple[np.ndarray, float]]:
+    """Sphere centres/radii covering one URDF collision geometry (in the link frame).
+
+    Meshes get spheres fitted once per file (:mod:`.mesh_proxy`); primitives are covered
+    exactly as before (boxes by a zero-radius grid on their faces).
+    """
     def place(local: np.ndarray) -> np.ndarray:
         return origin[:3, :3] @ local + origin[:3, 3]
 
+    if geom.find("mesh") is not None:
+        return mesh_spheres(urdf_path, geom.find("mesh"), origin, palm)
     sphere, cyl, box = geom.find("sphere"), geom.find("cylinder"), geom.find("box")
     if sphere is not None:
         return [(place(np.zeros(3)), float(sphere.get("radius", "0")))]
@@ -39,32 +48,47 @@ def _collision_points(geom: ET.Element, origin: np.ndarray) -> List[Tuple[np.nda
                 for z in np.linspace(-length / 2, length / 2, count)]
     if box is not None:  # a grid on each face, zero radius
         size = np.array([float(v) for v in box.get("size", "0 0 0").split()])
-        grid = np.stack(np.meshgrid(*[np.linspace(-0.5, 0.5, 5)] * 3, indexing="ij"),
-                        -1).reshape(-1, 3)
-        surface = grid[np.abs(grid).max(axis=1) >= 0.5 - 1e-9] * size
-        return [(place(p), 0.0) for p in surface]
+        return [(place(p), 0.0) for p in box_surface_points(size)]
     return []
 
 
 @functools.lru_cache(maxsize=16)
 def collision_proxy(urdf_path: str) -> CollisionProxy:
-    """Sphere proxy of every ``<collision>`` sphere/cylinder/box in the URDF."""
+    """Sphere proxy of every ``<collision>`` sphere/cylinder/box/mesh in the URDF."""
     from ..retarget_kinematics import _origin
     try:
         root = ET.parse(urdf_path).getroot()
     except (OSError, ET.ParseError) as exc:
         raise InvalidInput(f"cannot parse URDF {urdf_path}: {exc}", "urdf") from None
     links, centers, radii = [], [], []
+    moved = _moved_links(root)
     for link in root.findall("link"):
         for coll in link.findall("collision"):
             geom = coll.find("geometry")
             if geom is None:
                 continue
-            for center, radius in _collision_points(geom, _origin(coll, "collision")):
+            for center, radius in _collision_points(geom, _origin(coll, "collision"),
+                                                    urdf_path, link.get("name") not in moved):
                 links.append(link.get("name", ""))
                 centers.append(center)
                 radii.append(radius)
     return CollisionProxy(links, np.reshape(centers, (-1, 3)), np.asarray(radii))
+
+
+def _moved_links(root: ET.Element) -> set:
+    """Names of the links below some non-fixed joint of a parsed URDF."""
+    parent = {j.find("child").get("link"): (j.find("parent").get("link"), j.get("type"))
+              for j in root.findall("joint")
+              if j.find("child") is not None and j.find("parent") is not None}
+    moved = set()
+    for link in parent:
+        node = link
+        while node in parent:
+            node, kind = parent[node]
+            if kind != "fixed":
+                moved.add(link)
+                break
+    return moved
 
 
 def proxy_points(hand: RobotHand, q: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
@@ -196,27 +220,33 @@ class ProxyLayout:
 
 
 def _finger_of_links(hand: RobotHand) -> Dict[str, str]:
-    """Link -> the first link below the root on its branch (its finger; root -> '')."""
+    """Link -> its finger: the link below the palm on its branch ('' for the palm and above).
+
+    The palm is the first link from the root with more than one child, so a root that
+    holds the palm on a fixed joint (a wrist frame added for ``base_frame``, a mounting
+    flange) does not make the whole hand one finger.
+    """
     parent = {j.child: j.parent for j in hand.kinematics.model.joints}
-    root = hand.kinematics.model.root
-    out = {root: ""}
-    for link in parent:
-        top = link
-        while parent.get(top, root) != root:
-            top = parent[top]
-        out[link] = top
+    children: Dict[str, List[str]] = {}
+    for child, par in parent.items():
+        children.setdefault(par, []).append(child)
+    palm = hand.kinematics.model.root
+    while len(children.get(palm, [])) == 1:
+        palm = children[palm][0]
+    out = {}
+    for link in list(parent) + [hand.kinematics.model.root]:
+        chain = [link]
+        while chain[-1] in parent:
+            chain.append(parent[chain[-1]])
+        out[link] = chain[chain.index(palm) - 1] if palm in chain[1:] else ""
     return out
 
 
 @functools.lru_cache(maxsize=32)
 def _proxy_layout_cached(urdf_path: str, yaml_path: str, side: str) -> ProxyLayout:
     hand = load_hand(yaml_path, side)
-    kin = hand.kinematics
     proxy = collision_proxy(urdf_path)
-    moving = {n: i for i, n in enumerate(kin.all_joint_names)}
-    ancestry = np.zeros((len(proxy.links), len(moving)))
-    for p, link in enumerate(proxy.links):
-        ancestry[p, [moving[j] for j in kin.ancestors(link)]] = 1.0
+    ancestry = link_ancestry(hand, proxy.links)
     finger = _finger_of_links(hand)
     owner = np.array([finger.get(link, "") for link in proxy.links])
     ia, ib = np.triu_indices(len(owner), 1)
@@ -233,31 +263,15 @@ def _proxy_layout_cached(urdf_path: str, yaml_path: str, side: str) -> ProxyLayo
     return ProxyLayout(ancestry, ia[keep], ib[keep])
 
 
-def _joint_axes(hand: RobotHand, q: np.ndarray) -> Tuple[Dict[str, np.ndarray], ...]:
-    """FK frames, and every moving joint's world axis and origin (T, n_all, 3) at ``q``."""
-    kin = hand.kinematics
-    frames = kin.forward(q)
-    joints = [kin.model.joint(n) for n in kin.all_joint_names]
-    jframes = np.stack([frames["@" + j.name] for j in joints], axis=1)  # (T, n_all, 4, 4)
-    axes = np.einsum("tnij,nj->tni", jframes[..., :3, :3], np.stack([j.axis for j in joints]))
-    return frames, axes, jframes[..., :3, 3]
-
-
 def point_jacobian(hand: RobotHand, axes: np.ndarray, origins: np.ndarray,
                    centers: np.ndarray, spheres: np.ndarray) -> np.ndarray:
     """Jacobians (K, 3, J) of proxy sphere centres (K, 3) w.r.t. the actuated joints.
 
     ``axes``/``origins`` (K, n_all, 3) are the joint axes and origins of each row's frame
-    (:func:`_joint_axes`), ``spheres`` (K,) the proxy index of each centre.
+    (:func:`.jacobians.joint_axes`), ``spheres`` (K,) the proxy index of each centre.
     """
-    kin = hand.kinematics
     layout = _proxy_layout_cached(hand.urdf_path, hand.yaml_path, hand.side)
-    cols = np.cross(axes, centers[:, None] - origins)  # (K, n_all, 3)
-    prismatic = np.array([kin.model.joint(n).kind == "prismatic"
-                          for n in kin.all_joint_names])
-    cols[:, prismatic] = axes[:, prismatic]
-    cols = cols * layout.ancestry[spheres][..., None]
-    return np.einsum("kni,nj->kij", cols, kin.coupling)
+    return jacobian_columns(hand, axes, origins, centers, layout.ancestry[spheres])
 
 
 def _violations(hand: RobotHand, q: np.ndarray, world: np.ndarray, rot_w: np.ndarray,
@@ -299,7 +313,7 @@ def _resolution_step(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.nd
     proxy = collision_proxy(hand.urdf_path)
     count, joints = q.shape
     free = np.array([n not in hand.hold_joints for n in hand.joint_names], dtype=float)
-    frames, axes, origins = _joint_axes(hand, q)
+    frames, axes, origins = joint_axes(hand, q)
     rot = np.stack([frames[n][:, :3, :3] for n in proxy.links], axis=1)
     trans = np.stack([frames[n][:, :3, 3] for n in proxy.links], axis=1)
     centers = np.einsum("tpij,pj->tpi", rot, proxy.centers) + trans
@@ -328,13 +342,9 @@ def _resolution_step(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.nd
     rows = np.concatenate([x[1] for x in terms])[order]
     res = np.concatenate([x[2] for x in terms])[order]
     t = t[order]
-    hess = np.tile(np.diag(np.r_[np.full(joints, opts.resolve_damping),
-                                 np.full(3, opts.resolve_offset_damping)]), (count, 1, 1))
-    grad = np.zeros((count, joints + 3))
-    if t.size:  # rows sorted by frame: per-frame sums are contiguous segments
-        hit, starts = np.unique(t, return_index=True)
-        hess[hit] += np.add.reduceat(rows[:, :, None] * rows[:, None, :], starts, axis=0)
-        grad[hit] = np.add.reduceat(rows * res[:, None], starts, axis=0)
+    hess, grad = frame_normal_equations(t, rows.reshape(-1, joints + 3), res, count)
+    hess += np.diag(np.r_[np.full(joints, opts.resolve_damping),
+                          np.full(3, opts.resolve_offset_damping)])
     step = np.linalg.solve(hess, grad[..., None])[..., 0]
     q = hand.clip(q + np.clip(step[:, :joints] * free, -opts.max_step, opts.max_step))
     return q, d + np.clip(step[:, joints:], -opts.max_offset_step, opts.max_offset_step)

@@ -9,18 +9,19 @@ import numpy as np
 from ..hands import RobotHand
 from .options import DLSOptions
 from .targets import robot_targets
+from .jacobians import link_jacobians
 
 
 def _dls_iterations(hand: RobotHand, targets: np.ndarray, q: np.ndarray, iterations: int,
                     opts: DLSOptions, smooth: bool) -> np.ndarray:
-    kin, links = hand.kinematics, list(hand.keypoint_links.values())
+    links = list(hand.keypoint_links.values())
     weights = np.sqrt(np.array([hand.keypoint_weights[k] for k in hand.keypoint_links]))
     w = np.repeat(weights, 3)  # (3K,)
     free = np.array([n not in hand.hold_joints for n in hand.joint_names], dtype=float)
     eye = np.eye(hand.num_joints)
     last_cost = np.inf
     for _ in range(iterations):
-        pos, jac = kin.positions_and_jacobian(q, links)
+        pos, jac = link_jacobians(hand, q, links)
         res = (targets - pos).reshape(q.shape[0], -1) * w
         jw = jac.reshape(q.shape[0], -1, hand.num_joints) * w[None, :, None] * free
         jw_t = jw.transpose(0, 2, 1)

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from typing import Sequence, Tuple, Union
+
 import numpy as np
+from scipy.ndimage import maximum_filter1d, uniform_filter1d
 from scipy.signal import lfilter
 
 from ...core import rotations as rot
@@ -19,17 +22,46 @@ def zero_phase_lowpass(q: np.ndarray, alpha: float) -> np.ndarray:
     return lfilter(b, a, forward[::-1], axis=0, zi=(1 - alpha) * forward[-1:])[0][::-1]
 
 
-def bound_velocity(q: np.ndarray, max_velocity: np.ndarray, dt: float) -> np.ndarray:
+def bound_velocity(q: np.ndarray, max_velocity: np.ndarray,
+                   dt: Union[float, np.ndarray]) -> np.ndarray:
     """Limit each step to ``max_velocity * dt`` (forward pass; keeps values within limits).
 
+    ``dt`` is one interval for all steps or (T - 1,) intervals (a time-scaled timeline).
     Callers pass :data:`VELOCITY_MARGIN` times the limit: the gate's velocity check then has
     headroom for the later resampling and central-difference velocities.
     """
     out = q.copy()
-    bound = np.asarray(max_velocity) * dt
+    steps = np.broadcast_to(np.asarray(dt, dtype=np.float64), (max(out.shape[0] - 1, 0),))
+    limit = np.asarray(max_velocity)
     for t in range(1, out.shape[0]):
+        bound = limit * steps[t - 1]
         out[t] = out[t - 1] + np.clip(out[t] - out[t - 1], -bound, bound)
     return out
+
+
+def stretch_factors(motions: Sequence[Tuple[np.ndarray, np.ndarray]], dt: float, mode: str,
+                    window: int, max_factor: float) -> np.ndarray:
+    """Per-interval time stretch (T - 1,) >= 1 that lets every ``(q, max_velocity)`` follow.
+
+    ``q`` (T, J) are trajectories on one clock of interval ``dt``; an interval needs
+    ``max_j |dq_j| / (max_velocity_j dt)``. ``uniform``: the largest need everywhere;
+    ``segment``: a running maximum over ``window`` intervals, averaged over as many (never
+    below the need, smooth), clipped to ``max_factor``.
+    """
+    count = motions[0][0].shape[0]
+    if count < 2:
+        return np.ones(0)
+    need = np.ones(count - 1)
+    for q, limit in motions:
+        steps = np.abs(np.diff(q, axis=0)) / (np.asarray(limit)[None] * dt)
+        need = np.maximum(need, steps.max(axis=1, initial=0.0))
+    if mode == "uniform":
+        factors = np.full(count - 1, need.max())
+    else:
+        size = max(1, int(window) | 1)  # odd: centred windows, so the average covers the need
+        factors = uniform_filter1d(maximum_filter1d(need, size, mode="nearest"), size,
+                                   mode="nearest")
+    return np.clip(factors, 1.0, max_factor)
 
 
 def resample(times: np.ndarray, values: np.ndarray, new_times: np.ndarray) -> np.ndarray:

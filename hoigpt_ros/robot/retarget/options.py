@@ -52,3 +52,23 @@ class WorldFitOptions:
     self_gap_goal_m: float = 0.002  # clearance sought between spheres of two fingers (m)
     resolve_damping: float = 1e-4  # Levenberg term of the resolution steps
     resolve_offset_damping: float = 1e-3  # ... on the base offset (joints move first)
+
+
+TIME_SCALING_MODES = ("segment", "uniform", "off")
+
+
+# A hand whose joints are slower than the human motion (a real Inspire: 0.5 rad/s) would
+# lag the plan under the velocity bound, its fingers still closing when the object has
+# long moved on. Instead the plan is slowed down: each frame interval lasts as long as the
+# joint that needs the most time for it (at VELOCITY_MARGIN of its limit), so the motion
+# stays the human's, only slower. ``segment`` stretches only the stretches that need it
+# (the stretch factor is a running maximum over ``window_s``, averaged over the same
+# window, so it never undershoots and changes smoothly); ``uniform`` stretches the whole
+# timeline by the largest factor; ``off`` keeps the sequence's clock (the bound then lags).
+@dataclass
+class TimeScaling:
+    """How a plan too fast for the hand's velocity limits is slowed down."""
+
+    mode: str = "segment"
+    window_s: float = 0.5  # smoothing window of the per-interval stretch factor (s)
+    max_factor: float = 20.0  # at most this much slower; beyond it the bound lags

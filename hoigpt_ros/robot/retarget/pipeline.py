@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import functools
 import os
+from dataclasses import dataclass
 from typing import Any, Callable, Dict, Optional, Tuple, Union
 
 import numpy as np
@@ -11,12 +13,13 @@ from ...core.errors import InvalidInput
 from ...core.sequence import HOISequence
 from ..hands import RobotHand, load_hand
 from ..retarget_dex import DexRetargeter
-from .options import WorldFitOptions
+from .options import TIME_SCALING_MODES, TimeScaling, WorldFitOptions
 from .result import DEFAULT_METHOD, METHODS, RetargetResult, SIDE_CHOICES, VELOCITY_MARGIN
 from .targets import (wrist_frame_keypoints, wrist_poses_from_transforms, _check_keypoints,
                       _sequence_fk)
 from .dls import solve_dls
-from .filters import bound_velocity, fingertip_errors, resample, resample_poses, zero_phase_lowpass
+from .filters import (bound_velocity, fingertip_errors, resample, resample_poses,
+                      stretch_factors, zero_phase_lowpass)
 from .collisions import resolve_collisions
 from .world_fit import fit_in_world, sequence_object, world_fingertip_errors
 
@@ -44,21 +47,79 @@ def solve(hand: RobotHand, keypoints: np.ndarray, method: Optional[str] = None,
 def retarget_keypoints(keypoints: Any, hand: RobotHand, method: Optional[str] = None,
                        fps: float = 30.0, wrist_poses: Optional[np.ndarray] = None,
                        rate_hz: Optional[float] = None,
-                       init: Optional[np.ndarray] = None) -> RetargetResult:
+                       init: Optional[np.ndarray] = None,
+                       time_scaling: Union[str, TimeScaling, None] = "off") -> RetargetResult:
     """Retarget wrist-frame human keypoints (T, 21, 3, MANO order) onto ``hand``.
 
     Shape-preserving only (scaled keypoints, robot base at the human wrist): no object.
     ``wrist_poses`` (T, 7) world wrist poses (identity if omitted); ``rate_hz`` resamples the
     output (default: ``fps``); ``init`` (J,) seeds the solver (e.g. the last pose of the
-    previous chunk).
+    previous chunk). ``time_scaling`` (:class:`TimeScaling` or its mode) is off by default
+    here: chunks of a stream keep the stream's clock.
     """
     method = resolve_method(method, hand)
     kp = _check_keypoints(keypoints)
     fps = _check_rate(fps, "fps")
+    scaling = _time_scaling(time_scaling)
     poses = _wrist_poses(wrist_poses, kp.shape[0])
-    q = _filtered(hand, solve(hand, kp, method, init), fps)
-    return _finish(hand, method, q, fps, poses, fingertip_errors(hand, q, kp), rate_hz,
-                   {"frame": "wrist"})
+    q = _filtered(hand, solve(hand, kp, method, init), fps, scaling.mode == "off")
+    stage = _Stage(hand, method, q, q, poses,
+                   functools.partial(fingertip_errors, hand, keypoints=kp), {"frame": "wrist"})
+    return _finish_all({hand.side: stage}, fps, rate_hz, scaling)[hand.side]
+
+
+@dataclass
+class _Stage:
+    """One side, solved on the sequence's clock, before time scaling and the last bound."""
+
+    hand: RobotHand
+    method: str
+    motion: np.ndarray  # (T, J) the human-driven motion whose speed the timeline must allow
+    q: np.ndarray  # (T, J) the joints to release (motion + per-frame collision fixes)
+    poses: np.ndarray  # (T, 7) world base poses
+    errors: Callable[[np.ndarray], np.ndarray]  # joints -> (T,) fingertip errors
+    meta: Dict[str, Any]
+
+
+def _time_scaling(value: Union[str, TimeScaling, None]) -> TimeScaling:
+    scaling = TimeScaling() if value is None else (
+        value if isinstance(value, TimeScaling) else TimeScaling(mode=str(value)))
+    if scaling.mode not in TIME_SCALING_MODES:
+        raise InvalidInput(f"must be one of {', '.join(TIME_SCALING_MODES)}, got "
+                           f"{scaling.mode!r}", "time_scaling")
+    if not scaling.max_factor >= 1.0 or not scaling.window_s > 0:
+        raise InvalidInput("needs max_factor >= 1 and window_s > 0", "time_scaling")
+    return scaling
+
+
+def _finish_all(stages: Dict[str, _Stage], fps: float, rate_hz: Optional[float],
+                scaling: TimeScaling) -> Dict[str, RetargetResult]:
+    """Time-scale every side on one shared timeline, bound velocities, build the results.
+
+    The sides share the object, so they share the timeline: each interval is stretched by
+    the most any side needs (:func:`stretch_factors` on the human-driven motions).
+    """
+    dt = 1.0 / fps
+    factors = np.ones(max(next(iter(stages.values())).q.shape[0] - 1, 0))
+    if scaling.mode != "off":
+        factors = stretch_factors(
+            [(s.motion, VELOCITY_MARGIN * s.hand.velocity_limit) for s in stages.values()],
+            dt, scaling.mode, int(round(scaling.window_s * fps)), scaling.max_factor)
+    scaled = bool(np.any(factors > 1.0 + 1e-9))
+    times = np.r_[0.0, np.cumsum(factors * dt)]
+    source = np.arange(len(times)) * dt
+    info = {"mode": scaling.mode, "factor": float(times[-1] / source[-1]) if scaled else 1.0,
+            "max_factor": float(factors.max(initial=1.0)),
+            "capped": bool(np.any(factors >= scaling.max_factor)) and scaled,
+            "duration_s": float(times[-1]), "source_duration_s": float(source[-1])}
+    out = {}
+    for side, stage in stages.items():
+        q = bound_velocity(stage.q, VELOCITY_MARGIN * stage.hand.velocity_limit,
+                           factors * dt)
+        out[side] = _finish(stage.hand, stage.method, q, fps, stage.poses, stage.errors(q),
+                            rate_hz, dict(stage.meta, time_scaling=info),
+                            times if scaled else None)
+    return out
 
 
 def _check_rate(value: Any, name: str) -> float:
@@ -71,28 +132,42 @@ def _check_rate(value: Any, name: str) -> float:
     return rate
 
 
-def _filtered(hand: RobotHand, raw: np.ndarray, fps: float) -> np.ndarray:
-    """Zero-phase low-pass, limits, then the velocity bound (below the limit)."""
+def _filtered(hand: RobotHand, raw: np.ndarray, fps: float, bound: bool = True) -> np.ndarray:
+    """Zero-phase low-pass, limits, then (``bound``) the velocity bound (below the limit).
+
+    A plan that will be time-scaled skips the bound here: its timeline is stretched to the
+    speed the motion needs instead (:func:`_finish_all`), then bounded once.
+    """
     q = hand.clip(zero_phase_lowpass(raw, hand.low_pass_alpha))
-    return bound_velocity(q, VELOCITY_MARGIN * hand.velocity_limit, 1.0 / fps)
+    return bound_velocity(q, VELOCITY_MARGIN * hand.velocity_limit, 1.0 / fps) if bound \
+        else q
 
 
 def _finish(hand: RobotHand, method: str, q: np.ndarray, fps: float, poses: np.ndarray,
-            errors: np.ndarray, rate_hz: Optional[float],
-            meta: Dict[str, Any]) -> RetargetResult:
-    """Resample to ``rate_hz`` (default ``fps``), add velocities, build the result."""
+            errors: np.ndarray, rate_hz: Optional[float], meta: Dict[str, Any],
+            times: Optional[np.ndarray] = None) -> RetargetResult:
+    """Resample to ``rate_hz`` (default ``fps``), add velocities, build the result.
+
+    ``times`` (T,) is a time-scaled timeline of the frames (default: the sequence's clock);
+    the result is then resampled onto a uniform grid and carries each point's
+    ``source_time``.
+    """
     count = q.shape[0]
-    times = np.arange(count) / fps
+    source = np.arange(count) / fps
+    clock = source if times is None else times
     rate = _check_rate(rate_hz, "rate_hz") if rate_hz is not None else fps
-    if rate != fps and count > 1:
-        new_times = np.arange(0.0, times[-1] + 1e-9, 1.0 / rate)
-        q, errors = resample(times, q, new_times), np.interp(new_times, times, errors)
-        poses, times = resample_poses(times, poses, new_times), new_times
-    velocities = np.gradient(q, times, axis=0) if len(times) > 1 else np.zeros_like(q)
+    if (rate != fps or times is not None) and count > 1:
+        new_times = np.arange(0.0, clock[-1] + 1e-9, 1.0 / rate)
+        q, errors = resample(clock, q, new_times), np.interp(new_times, clock, errors)
+        poses, source = resample_poses(clock, poses, new_times), np.interp(new_times, clock,
+                                                                           source)
+        clock = new_times
+    velocities = np.gradient(q, clock, axis=0) if len(clock) > 1 else np.zeros_like(q)
     return RetargetResult(hand.name, hand.side, method, list(hand.joint_names), q, velocities,
-                          times, poses, errors,
+                          clock, poses, errors,
                           meta=dict(meta, fps_in=fps, rate_hz=rate, scaling=hand.scaling,
-                                    urdf=os.path.basename(hand.urdf_path)))
+                                    urdf=os.path.basename(hand.urdf_path)),
+                          source_time=None if times is None else source)
 
 
 def _wrist_poses(wrist_poses: Optional[np.ndarray], count: int) -> np.ndarray:
@@ -106,17 +181,16 @@ def _wrist_poses(wrist_poses: Optional[np.ndarray], count: int) -> np.ndarray:
 
 def _resolved(hand: RobotHand, q: np.ndarray, fit: Dict[str, np.ndarray],
               wrist_transforms: np.ndarray, obj: Any, obj_feats: np.ndarray,
-              options: Optional[WorldFitOptions], fps: float
-              ) -> Tuple[np.ndarray, np.ndarray]:
+              options: Optional[WorldFitOptions]) -> Tuple[np.ndarray, np.ndarray]:
     """Resolve the proxy's collisions of filtered joints; joints and base transforms.
 
     Runs after the filters (which would otherwise blur the per-frame corrections back into
-    the object); the velocity bound is applied again (it can undo part of a correction).
+    the object); the velocity bound is applied again afterwards, on the final timeline
+    (:func:`_finish_all`; it can undo part of a correction).
     """
     rot_w, pos_w = wrist_transforms[:, :3, :3], wrist_transforms[:, :3, 3]
     q, d = resolve_collisions(hand, q, fit["base_offset"], rot_w, pos_w, obj, obj_feats,
                               options)
-    q = bound_velocity(q, VELOCITY_MARGIN * hand.velocity_limit, 1.0 / fps)
     base = wrist_transforms.copy()
     base[:, :3, 3] = pos_w + np.einsum("tij,tj->ti", rot_w, d)
     return q, base
@@ -132,7 +206,8 @@ def retarget_sequence(seq: HOISequence, hand: Union[str, RobotHand], side: str =
                       method: Optional[str] = None, rate_hz: Optional[float] = None,
                       world_fit: bool = True,
                       options: Optional[WorldFitOptions] = None,
-                      cancel: Optional[Callable[[], None]] = None
+                      cancel: Optional[Callable[[], None]] = None,
+                      time_scaling: Union[str, TimeScaling, None] = None
                       ) -> Dict[str, RetargetResult]:
     """Retarget one or both hands of ``seq``; returns ``{side: RetargetResult}``.
 
@@ -143,9 +218,12 @@ def retarget_sequence(seq: HOISequence, hand: Union[str, RobotHand], side: str =
     robot fingertips meet the human fingertips in the world) and ``fingertip_error_m`` is
     measured in the world against those targets; ``meta['base_offset_mean_m']`` says how
     far the base moved. Without it, the base is the human wrist and the error is measured
-    against the scaled keypoints (:func:`retarget_keypoints`). ``cancel`` (if given) is
-    called before each hand and between the solve, world-fit and collision stages, and
-    stops the work by raising.
+    against the scaled keypoints (:func:`retarget_keypoints`). A motion faster than a
+    hand's velocity limits is slowed down (``time_scaling``, default
+    :class:`TimeScaling`: per segment; both sides share the timeline), and the results say
+    so (``source_time``, ``meta['time_scaling']``). ``cancel`` (if given) is called before
+    each hand and between the solve, world-fit and collision stages, and stops the work by
+    raising.
     """
     def check() -> None:
         if cancel is not None:
@@ -158,8 +236,10 @@ def retarget_sequence(seq: HOISequence, hand: Union[str, RobotHand], side: str =
     if method:
         resolve_method(method)  # a bad name fails before any hand is loaded
     fps = _check_rate(seq.fps, "seq.fps")
+    scaling = _time_scaling(time_scaling)
+    bound = scaling.mode == "off"
     obj = sequence_object(seq) if world_fit else None
-    out = {}
+    stages = {}
     for one in (("right", "left") if side == "both" else (side,)):
         check()
         robot = _hand_for_side(hand, one)
@@ -167,25 +247,34 @@ def retarget_sequence(seq: HOISequence, hand: Union[str, RobotHand], side: str =
         fk = _sequence_fk(seq, one)
         transforms = np.asarray(fk.transforms)[:, 0]
         keypoints = wrist_frame_keypoints(np.asarray(fk.keypoints), transforms)
+        q_shape = _filtered(robot, solve(robot, keypoints, used), fps, bound)
         if not world_fit:
-            out[one] = retarget_keypoints(keypoints, robot, used, fps,
-                                          wrist_poses_from_transforms(transforms), rate_hz)
+            stages[one] = _Stage(robot, used, q_shape, q_shape,
+                                 wrist_poses_from_transforms(transforms),
+                                 functools.partial(fingertip_errors, robot,
+                                                   keypoints=keypoints), {"frame": "wrist"})
             continue
-        q_shape = _filtered(robot, solve(robot, keypoints, used), fps)
         check()
-        fit = fit_in_world(robot, q_shape, np.asarray(fk.keypoints), transforms, obj,
-                           np.asarray(seq.object, dtype=np.float64), options,
-                           np.asarray(seq.contact, dtype=bool)[:, 0 if one == "left" else 1])
-        q = _filtered(robot, fit["q"], fps)
-        check()
-        q, fit["base_transforms"] = _resolved(robot, q, fit, transforms, obj,
-                                              np.asarray(seq.object, dtype=np.float64),
-                                              options, fps)
-        errors = world_fingertip_errors(robot, q, fit["base_transforms"], fit["tip_targets"])
-        meta = {"frame": "world_fit", "object_aware": obj is not None,
-                "base_offset_mean_m": float(np.linalg.norm(fit["base_offset"], axis=1).mean()),
-                "penetration_push_max_m": float(np.linalg.norm(fit["push"], axis=1).max())}
-        out[one] = _finish(robot, used, q, fps,
-                           wrist_poses_from_transforms(fit["base_transforms"]), errors,
-                           rate_hz, meta)
-    return out
+        stages[one] = _world_stage(robot, used, q_shape, seq, one, fk, obj, options, fps,
+                                   bound, check)
+    return _finish_all(stages, fps, rate_hz, scaling)
+
+
+def _world_stage(robot: RobotHand, method: str, q_shape: np.ndarray, seq: HOISequence,
+                 side: str, fk: Any, obj: Any, options: Optional[WorldFitOptions],
+                 fps: float, bound: bool, check: Callable[[], None]) -> _Stage:
+    """Run the object-aware world fit and collision resolution of one side."""
+    transforms = np.asarray(fk.transforms)[:, 0]
+    feats = np.asarray(seq.object, dtype=np.float64)
+    fit = fit_in_world(robot, q_shape, np.asarray(fk.keypoints), transforms, obj, feats,
+                       options, np.asarray(seq.contact, dtype=bool)[:, 0 if side == "left"
+                                                                    else 1])
+    motion = _filtered(robot, fit["q"], fps, bound)
+    check()
+    q, base = _resolved(robot, motion, fit, transforms, obj, feats, options)
+    meta = {"frame": "world_fit", "object_aware": obj is not None,
+            "base_offset_mean_m": float(np.linalg.norm(fit["base_offset"], axis=1).mean()),
+            "penetration_push_max_m": float(np.linalg.norm(fit["push"], axis=1).max())}
+    return _Stage(robot, method, motion, q, wrist_poses_from_transforms(base),
+                  functools.partial(world_fingertip_errors, robot, base_transforms=base,
+                                    tip_targets=fit["tip_targets"]), meta)

@@ -15,6 +15,7 @@ from ..hands import RobotHand
 from .options import WorldFitOptions
 from .filters import zero_phase_lowpass
 from .collisions import finger_radius, _contact_pull, _penetration_push
+from .jacobians import frame_normal_equations, link_jacobians
 
 
 def sequence_object(seq: HOISequence) -> Optional[Any]:
@@ -129,6 +130,18 @@ def _finger_pair_matrix(chain_lengths: Tuple[int, ...]) -> np.ndarray:
     return samples[ia[keep]] - samples[ib[keep]]
 
 
+@functools.lru_cache(maxsize=32)
+def _sparse_pairs(chain_lengths: Tuple[int, ...]) -> Tuple[np.ndarray, np.ndarray]:
+    """Return the nonzero entries of :func:`_finger_pair_matrix`: links, weights (P, 4)."""
+    pairs = _finger_pair_matrix(chain_lengths)
+    links = np.zeros((len(pairs), 4), dtype=int)
+    weights = np.zeros((len(pairs), 4))
+    for k, row in enumerate(pairs):
+        nonzero = np.flatnonzero(row)
+        links[k, :len(nonzero)], weights[k, :len(nonzero)] = nonzero, row[nonzero]
+    return links, weights
+
+
 def _finger_clearance_terms(pos: np.ndarray, jac: np.ndarray, chains: List[List[str]],
                             min_distance: float, weight: float
                             ) -> Tuple[np.ndarray, np.ndarray]:
@@ -142,20 +155,18 @@ def _finger_clearance_terms(pos: np.ndarray, jac: np.ndarray, chains: List[List[
     diff = pairs @ pos  # (T, P, 3)
     dist = np.linalg.norm(diff, axis=-1)
     count, joints = pos.shape[0], jac.shape[-1]
-    hess, grad = np.zeros((count, joints, joints)), np.zeros((count, joints))
     t, p = np.nonzero(dist < min_distance)  # only the violated pairs cost anything
     if t.size == 0:
-        return hess, grad
+        return np.zeros((count, joints, joints)), np.zeros((count, joints))
     res = (min_distance - dist[t, p]) * weight
     unit = diff[t, p] / np.maximum(dist[t, p], 1e-9)[:, None]
-    # d(pa - pb)/dq of each violated pair: its pair row applied to that frame's Jacobians.
-    pair_jac = (pairs[p][:, None, :] @ jac[t].reshape(t.size, pairs.shape[1], -1))
-    row = (unit[:, None, :] @ pair_jac.reshape(t.size, 3, joints))[:, 0] * weight
-    # np.nonzero returns t sorted, so per-frame sums are contiguous segments.
-    frames, starts = np.unique(t, return_index=True)
-    hess[frames] = np.add.reduceat(row[:, :, None] * row[:, None, :], starts, axis=0)
-    grad[frames] = np.add.reduceat(row * res[:, None], starts, axis=0)
-    return hess, grad
+    # d(pa - pb)/dq of each violated pair: its pair row applied to that frame's Jacobians;
+    # a row touches at most four links, so only those are gathered (thick fingers violate
+    # thousands of pairs per sequence).
+    links, weights = _sparse_pairs(tuple(len(c) for c in chains))
+    along = np.einsum("ki,kcij->kcj", unit, jac[t[:, None], links[p]])  # (K, 4, J)
+    row = np.einsum("kc,kcj->kj", weights[p], along) * weight
+    return frame_normal_equations(t, row, res, count)  # np.nonzero returns t sorted
 
 
 def solve_world_fit(hand: RobotHand, q_shape: np.ndarray, tip_targets: np.ndarray,
@@ -192,7 +203,7 @@ def solve_world_fit(hand: RobotHand, q_shape: np.ndarray, tip_targets: np.ndarra
     reg = np.diag(np.r_[np.full(joints, 1e-6 + opts.posture_weight),
                         np.full(3, opts.offset_damping + opts.offset_smoothness)])
     for _ in range(opts.iterations):
-        pos_all, jac_all = hand.kinematics.positions_and_jacobian(q, links)
+        pos_all, jac_all = link_jacobians(hand, q, links)
         frac = pad_frac[None, :, None]
         pos = np.concatenate([pos_all[:, tip_rows], pos_all[:, tip_rows] + frac * (
             pos_all[:, tip_rows + 1] - pos_all[:, tip_rows])], axis=1)

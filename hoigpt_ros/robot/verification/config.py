@@ -32,6 +32,22 @@ CHECKS: Dict[str, Tuple[str, str, str]] = {
 }
 
 
+# Fidelity to the human plan (``fidelity.py``), thresholds in the config's ``fidelity``
+# section. Kept apart from the physical checks: they need the hand YAML's fingertip map, so
+# a hand given as a bare URDF or scene description is replayed without them (the report's
+# ``metrics["skipped"]`` says so).
+FIDELITY_CHECKS: Dict[str, Tuple[str, str, str]] = {
+    "fingertip_error_mean": ("m", "max", "fidelity"),
+    "wrist_offset_mean": ("m", "max", "fidelity"),
+    "contact_tip_distance_mean": ("m", "max", "fidelity"),
+}
+
+
+def check_spec(name: str) -> Tuple[str, str, str]:
+    """Return ``(unit, direction, mode)`` of a physical or fidelity check (KeyError if neither)."""
+    return CHECKS[name] if name in CHECKS else FIDELITY_CHECKS[name]
+
+
 SIDE_INDEX = {"left": 0, "right": 1}
 
 
@@ -65,6 +81,11 @@ class VerificationConfig:
     hands: Dict[str, ms.ActuatorSettings] = field(default_factory=dict)
     checks: Dict[str, Optional[float]] = field(default_factory=dict)
     report_only: Tuple[str, ...] = ()
+    fidelity: Dict[str, Optional[float]] = field(default_factory=dict)
+
+    def threshold(self, name: str) -> Optional[float]:
+        """Threshold of a physical or fidelity check (None: disabled)."""
+        return self.checks.get(name, self.fidelity.get(name))
 
     def actuators_for(self, hand_name: str) -> ms.ActuatorSettings:
         """Servo settings of ``hand_name`` (per-hand override or the common ones)."""
@@ -95,7 +116,7 @@ def config_from_dict(raw: Mapping[str, Any]) -> VerificationConfig:
     """Validate a parsed config mapping; unknown keys or wrong types raise InvalidInput."""
     if not isinstance(raw, Mapping):
         raise InvalidInput(f"must be a mapping, got {type(raw).__name__}", "config")
-    known = ("simulation", "actuators", "hands", "checks", "report_only")
+    known = ("simulation", "actuators", "hands", "checks", "report_only", "fidelity")
     for key in raw:
         if key not in known:
             raise InvalidInput(f"unknown key (known: {list(known)})", str(key))
@@ -107,7 +128,8 @@ def config_from_dict(raw: Mapping[str, Any]) -> VerificationConfig:
     hands = {str(n): _section(ms.ActuatorSettings, v or {}, f"hands.{n}", act)
              for n, v in hands_raw.items()}
     return VerificationConfig(sim, act, hands, _checks(raw.get("checks") or {}),
-                              _report_only(raw.get("report_only") or []))
+                              _report_only(raw.get("report_only") or []),
+                              _checks(raw.get("fidelity") or {}, FIDELITY_CHECKS, "fidelity"))
 
 
 def _report_only(raw: Any) -> Tuple[str, ...]:
@@ -115,20 +137,21 @@ def _report_only(raw: Any) -> Tuple[str, ...]:
         raise InvalidInput(f"must be a list of check names, got {type(raw).__name__}",
                            "report_only")
     for name in raw:
-        if name not in CHECKS:
-            raise InvalidInput(f"unknown check {name!r} (known: {sorted(CHECKS)})",
-                               "report_only")
+        if name not in CHECKS and name not in FIDELITY_CHECKS:
+            raise InvalidInput(f"unknown check {name!r} (known: "
+                               f"{sorted(CHECKS) + sorted(FIDELITY_CHECKS)})", "report_only")
     return tuple(str(n) for n in raw)
 
 
-def _checks(raw: Any) -> Dict[str, Optional[float]]:
+def _checks(raw: Any, known: Mapping[str, Any] = CHECKS,
+            key: str = "checks") -> Dict[str, Optional[float]]:
     if not isinstance(raw, Mapping):
-        raise InvalidInput(f"must be a mapping, got {type(raw).__name__}", "checks")
-    out: Dict[str, Optional[float]] = {name: None for name in CHECKS}
+        raise InvalidInput(f"must be a mapping, got {type(raw).__name__}", key)
+    out: Dict[str, Optional[float]] = {name: None for name in known}
     for name, value in raw.items():
-        if name not in CHECKS:
-            raise InvalidInput(f"unknown check (known: {sorted(CHECKS)})", f"checks.{name}")
-        out[name] = None if value is None else require_number(value, f"checks.{name}")
+        if name not in known:
+            raise InvalidInput(f"unknown check (known: {sorted(known)})", f"{key}.{name}")
+        out[name] = None if value is None else require_number(value, f"{key}.{name}")
     return out
 
 

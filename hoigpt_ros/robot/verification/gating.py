@@ -10,9 +10,10 @@ import numpy as np
 
 from ...core.errors import InvalidInput
 from .. import mujoco_scene as ms
-from .config import CHECKS, VerificationConfig, load_config
+from .config import CHECKS, FIDELITY_CHECKS, VerificationConfig, load_config
 from .report import Check, VerificationReport
-from .timeline import build_timeline
+from .timeline import build_timeline, plan_source_time
+from .fidelity import fidelity_hand, fidelity_metrics
 from .simulation import replay
 from .metrics import (free_metrics, plan_metrics, probe_depths, scripted_metrics, support_metrics,
                       _make_check)
@@ -92,10 +93,50 @@ def verify_plan(results: Mapping[str, Any], seq: Any, hand_name: Any,
             metrics["object"] = values
             checks += [c for c in (_make_check(n, values[n], cfg)
                                    for n, (_, _, m) in CHECKS.items() if m == "free") if c]
+    checks += _fidelity_checks(results, seq, hand_name, geometry, cfg, metrics)
+    metrics["time_scaling"] = _time_scaling(results)
     return VerificationReport(passed=all(c.passed for c in checks if c.gating), checks=checks,
                               metrics=metrics, timestep=cfg.simulation.timestep_s,
                               sim_time_s=sim_time, wall_time_s=time.perf_counter() - wall,
                               hand=name)
+
+
+def _fidelity_checks(results: Mapping[str, Any], seq: Any, hand_name: Any,
+                     geometry: Optional[ms.ObjectGeometry], cfg: VerificationConfig,
+                     metrics: Dict[str, Any]) -> List[Check]:
+    """Return the fidelity checks of every side (``fidelity.py``); note skipped ones."""
+    if all(cfg.fidelity.get(n) is None for n in FIDELITY_CHECKS):
+        return []
+    sdf = geometry.sdf_model if geometry is not None else None
+    if sdf is None:
+        metrics["skipped"].append("contact_tip_distance_mean: the object has no exact shape")
+    out: List[Check] = []
+    for side, result in results.items():
+        hand = fidelity_hand(hand_name, side)
+        if hand is None:
+            metrics["skipped"].append("fidelity checks: the hand was given without a hand "
+                                      "YAML (no fingertip map)")
+            return []
+        values = fidelity_metrics(result, seq, hand, sdf)
+        metrics["sides"].setdefault(side, {}).update(values)
+        out += [c for c in (_make_check(n, values[n], cfg, side) for n in FIDELITY_CHECKS
+                            if n in values) if c]
+    return out
+
+
+def _time_scaling(results: Mapping[str, Any]) -> Dict[str, Any]:
+    """Per side: plan duration against the sequence time it shows (factor > 1: slowed)."""
+    out = {}
+    for side, result in results.items():
+        t = np.asarray(result.time_from_start, dtype=np.float64)
+        source = plan_source_time(result)
+        span = float(source[-1] - source[0])
+        duration = float(t[-1] - t[0])
+        out[side] = dict(duration_s=duration, source_duration_s=span,
+                         factor=duration / span if span > 0 else 1.0,
+                         max_factor=float((getattr(result, "meta", None) or {})
+                                          .get("time_scaling", {}).get("max_factor", 1.0)))
+    return out
 
 
 def _side_checks(values: Dict[str, float], cfg: VerificationConfig, side: str) -> List[Check]:

@@ -8,7 +8,7 @@ import numpy as np
 
 from ...core import rotations as rot
 from .. import mujoco_scene as ms
-from .config import CHECKS, SimulationConfig, VerificationConfig
+from .config import SimulationConfig, VerificationConfig, check_spec
 from .report import Check
 from .timeline import HandTrack, Timeline
 from .simulation import ReplayRecord
@@ -141,10 +141,10 @@ def free_metrics(rec: ReplayRecord, tl: Timeline) -> Dict[str, float]:
 
 def _make_check(name: str, value: float, cfg: VerificationConfig, side: str = "") -> \
         Optional[Check]:
-    threshold = cfg.checks.get(name)
+    threshold = cfg.threshold(name)
     if threshold is None:
         return None
-    unit, direction, mode = CHECKS[name]
+    unit, direction, mode = check_spec(name)
     ok = value >= threshold if direction == "min" else value <= threshold
     return Check(name, float(value), float(threshold), unit, bool(ok), side, mode,
                  gating=name not in cfg.report_only)

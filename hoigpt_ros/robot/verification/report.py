@@ -7,7 +7,7 @@ from typing import Any, Dict, List
 
 import numpy as np
 
-from .config import CHECKS
+from .config import CHECKS, FIDELITY_CHECKS
 
 
 @dataclass
@@ -25,7 +25,8 @@ class Check:
 
     def describe(self) -> str:
         """Return a one-line human-readable summary."""
-        op = ">=" if CHECKS.get(self.name, ("", "max"))[1] == "min" else "<="
+        spec = CHECKS.get(self.name) or FIDELITY_CHECKS.get(self.name, ("", "max", ""))
+        op = ">=" if spec[1] == "min" else "<="
         where = f"[{self.side}] " if self.side else ""
         verdict = ("ok  " if self.passed else "FAIL") if self.gating else \
             ("info" if self.passed else "over")
@@ -59,7 +60,12 @@ class VerificationReport:
         head = (f"verification {'PASSED' if self.passed else 'FAILED'} ({self.hand}, "
                 f"dt {self.timestep * 1e3:.2f} ms, {self.sim_time_s:.2f} s simulated in "
                 f"{self.wall_time_s:.2f} s wall)")
-        return "\n".join([head] + ["  " + c.describe() for c in self.checks])
+        notes = [f"  time-scaled [{side}]: {v['duration_s']:.2f} s of plan for "
+                 f"{v['source_duration_s']:.2f} s of sequence (x{v['factor']:.2f}, slowed "
+                 f"for the hand's velocity limits)"
+                 for side, v in (self.metrics.get("time_scaling") or {}).items()
+                 if v.get("factor", 1.0) > 1.0 + 1e-6]
+        return "\n".join([head] + notes + ["  " + c.describe() for c in self.checks])
 
     def to_dict(self) -> Dict[str, Any]:
         """Return a JSON-serialisable dictionary."""

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Dict, List, Mapping, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -45,6 +45,9 @@ class Timeline:
     obj_quat: np.ndarray  # (N, 4) w, x, y, z
     obj_art: np.ndarray  # (N,)
     held: np.ndarray  # (N,) bool: any hand's label says contact
+    # (N,) sequence time shown at each step: the plan clock, unless the plan was
+    # time-scaled (slowed down for the hand's velocity limits; ``source_time``)
+    seq_time: Optional[np.ndarray] = None
 
 
 def _plan_arrays(side: str, result: Any) -> Tuple[List[str], np.ndarray, np.ndarray,
@@ -74,6 +77,51 @@ def _plan_arrays(side: str, result: Any) -> Tuple[List[str], np.ndarray, np.ndar
     return names, q, vel, t, wrist
 
 
+def plan_source_time(result: Any) -> np.ndarray:
+    """Return the sequence time (T,) of each plan sample.
+
+    That is ``source_time`` for a time-scaled plan, else ``time_from_start`` (a plan on the
+    sequence's own clock).
+    """
+    t = np.asarray(getattr(result, "time_from_start", None), dtype=np.float64).reshape(-1)
+    source = getattr(result, "source_time", None)
+    if source is None:
+        return t
+    source = np.asarray(source, dtype=np.float64).reshape(-1)
+    if source.shape != t.shape or not np.all(np.isfinite(source)) \
+            or np.any(np.diff(source) < -1e-9):
+        raise InvalidInput(f"must be finite, non-decreasing and ({len(t)},) like "
+                           f"time_from_start, got {source.shape}", "source_time")
+    return source
+
+
+# Two sides of one plan share the object track, so they must show the sequence at the
+# same time; one sample's worth of difference absorbs resampling.
+SOURCE_TIME_TOLERANCE_S = 0.04
+
+
+def _sequence_clock(results: Mapping[str, Any], plan_time: np.ndarray,
+                    seq: Any) -> np.ndarray:
+    """(N,) sequence time at each step, from the sides' ``source_time`` (they must agree).
+
+    A plan that runs past the end of its sequence is on another clock (a time-scaled plan
+    that lost its ``source_time``): the object track cannot be replayed against it.
+    """
+    clocks = {side: np.interp(plan_time, np.asarray(r.time_from_start, dtype=np.float64),
+                              plan_source_time(r)) for side, r in results.items()}
+    first = next(iter(clocks.values()))
+    span = float(_seq_time(seq)[-1])
+    for side, clock in clocks.items():
+        if np.max(np.abs(clock - first), initial=0.0) > SOURCE_TIME_TOLERANCE_S:
+            raise InvalidInput("the sides of a plan show the sequence at different times "
+                               "(time-scaled differently)", f"results[{side!r}].source_time")
+        if clock[-1] > span + SOURCE_TIME_TOLERANCE_S:
+            raise InvalidInput(f"the plan shows {clock[-1]:.2f} s of a {span:.2f} s sequence; "
+                               "a time-scaled plan needs its source_time",
+                               f"results[{side!r}].time_from_start")
+    return first
+
+
 def interp_columns(t_new: np.ndarray, t: np.ndarray, values: np.ndarray) -> np.ndarray:
     """Linear interpolation of every column of (T, K) ``values`` at ``t_new`` (held at ends)."""
     values = np.asarray(values, dtype=np.float64).reshape(len(t), -1)
@@ -87,7 +135,7 @@ def slerp_xyzw(t_new: np.ndarray, t: np.ndarray, quat_xyzw: np.ndarray) -> np.nd
 
 
 def _hand_track(side: str, result: Any, hb: ms.HandBinding, plan_time: np.ndarray,
-                seq: Any) -> HandTrack:
+                seq: Any, seq_clock: np.ndarray) -> HandTrack:
     names, q, vel, t, wrist = _plan_arrays(side, result)
     desc = hb.description
     unknown = [n for n in names if n not in desc.joint_names]
@@ -101,7 +149,7 @@ def _hand_track(side: str, result: Any, hb: ms.HandBinding, plan_time: np.ndarra
                      ctrl=full[:, hb.actuated], joints=full,
                      wrist_pos=interp_columns(plan_time, t, wrist[:, :3]),
                      wrist_quat=slerp_xyzw(plan_time, t, wrist[:, 3:]),
-                     labels=_labels(seq, side, plan_time))
+                     labels=_labels(seq, side, seq_clock))
 
 
 def _seq_time(seq: Any) -> np.ndarray:
@@ -131,11 +179,12 @@ def build_timeline(results: Mapping[str, Any], seq: Any, scene: ms.HandScene,
     n = int(math.ceil((settle_time + duration) / dt)) + 1
     step_time = np.arange(n) * dt
     plan_time = np.clip(step_time - settle_time, 0.0, duration)
-    hands = {side: _hand_track(side, results[side], scene.hands[side], plan_time, seq)
-             for side in results}
-    pos, quat, art = _object_track(seq, plan_time)
+    seq_clock = _sequence_clock(results, plan_time, seq)
+    hands = {side: _hand_track(side, results[side], scene.hands[side], plan_time, seq,
+                               seq_clock) for side in results}
+    pos, quat, art = _object_track(seq, seq_clock)
     held = np.zeros(n, dtype=bool)
     for track in hands.values():
         held |= track.labels
     return Timeline(dt, step_time, plan_time, step_time >= settle_time - 1e-12, hands,
-                    pos, quat, art, held)
+                    pos, quat, art, held, seq_clock)
