@@ -3,8 +3,10 @@
 A TRAJ.npz holds the sequence's own arrays, so ``HOISequence.load`` reads it as the
 sequence the plan was made from (the gate needs its object track and contact labels),
 plus, for each planned side, ``plan_<side>_<key>`` arrays: ``joint_names``, ``hand``,
-``positions``, ``velocities``, ``time_from_start`` and ``wrist_poses``. Both hands of a
-``--side both`` plan live in the same file.
+``positions``, ``velocities``, ``time_from_start``, ``wrist_poses`` and, for a plan
+time-scaled to the hand's velocity limits, ``source_time`` (the sequence time of each
+sample, so the gate compares the robot with the human at the right moments). Both hands
+of a ``--side both`` plan live in the same file.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import numpy as np
 from ..core.errors import InvalidInput
 
 SIDES = ("left", "right")
-PLAN_KEYS = ("positions", "velocities", "time_from_start", "wrist_poses")
+PLAN_KEYS = ("positions", "velocities", "time_from_start", "wrist_poses", "source_time")
 REQUIRED_KEYS = ("positions", "time_from_start", "wrist_poses")
 
 
@@ -26,7 +28,8 @@ class JointPlan:
     """The fields of a ``retarget.RetargetResult`` that verification reads.
 
     ``positions``/``velocities`` are (T, J) rad and rad/s, ``time_from_start`` (T,) s,
-    ``wrist_poses`` (T, 7) ``[x, y, z, qx, qy, qz, qw]`` in the world frame.
+    ``wrist_poses`` (T, 7) ``[x, y, z, qx, qy, qz, qw]`` in the world frame,
+    ``source_time`` (T,) s the sequence time of each sample (None: ``time_from_start``).
     TRAJ.npz files load into this type; a RetargetResult can be passed anywhere it is.
     """
 
@@ -37,6 +40,7 @@ class JointPlan:
     velocities: Optional[np.ndarray] = None
     side: str = "right"
     hand: str = ""
+    source_time: Optional[np.ndarray] = None
 
 
 def save_plan(path: str, results: Mapping[str, Any], seq: Any) -> str:
@@ -66,7 +70,7 @@ def _side_plan(arrays: Mapping[str, np.ndarray], side: str, path: str) -> JointP
         time_from_start=arrays[f"plan_{side}_time_from_start"],
         wrist_poses=arrays[f"plan_{side}_wrist_poses"],
         velocities=get(f"plan_{side}_velocities"), side=side,
-        hand=str(get(f"plan_{side}_hand", "")))
+        hand=str(get(f"plan_{side}_hand", "")), source_time=get(f"plan_{side}_source_time"))
 
 
 def load_plan(path: str) -> Dict[str, JointPlan]:
