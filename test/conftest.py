@@ -49,3 +49,18 @@ def random_sequence(rng, num_frames=12, fps=30.0):
     return sq.HOISequence(left=left, right=right, object=obj, fps=fps, object_id="box",
                           captions=["Lift the box with both hands."], contact=contact,
                           meta={"object_spec": {"id": "box", "size": [0.1, 0.1, 0.1]}})
+
+
+@pytest.fixture
+def private_cache(tmp_path_factory, monkeypatch):
+    """Point the project's cache folder (derived hand URDFs, convex parts) into pytest's tmp."""
+    monkeypatch.setenv("HOIGPT_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "cache"))
+
+
+@pytest.fixture(scope="module")
+def third_party_hands(tmp_path_factory):
+    """The fixture hands (``robot.hand_fixtures``) as written, without base_frame: kind -> YAML."""
+    from hoigpt_ros.robot.hand_fixtures import KINDS, write_third_party_hand
+
+    out = tmp_path_factory.mktemp("third_party_hands")
+    return {kind: write_third_party_hand(kind, out) for kind in KINDS}

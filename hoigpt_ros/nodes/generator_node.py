@@ -33,12 +33,9 @@ open again. Parameters: :data:`.generator_limits.PARAMETERS` and
 
 from __future__ import annotations
 
-import hashlib
 import json
-import os
 import shutil
 import sys
-import tempfile
 import threading
 import time
 import traceback
@@ -66,7 +63,7 @@ from . import limits as lim
 from . import markers
 from .action_server import (CANCEL_WAIT_S, RESULT_TIMEOUT_S, GoalIdActionServer, goal_id,
                             rss_mb, share_dirs, trim_memory)
-from .file_roots import FileRoots
+from .file_roots import FileRoots, make_mesh_dir, write_mesh_file
 from .goal_queue import GoalQueue
 from .spin import (SERVICE_QOS, StatusPublisher, declare_parameters, exit_process, latched_qos,
                    run_node)
@@ -232,7 +229,7 @@ class GeneratorNode(Node):
         self.status = StatusPublisher(self)
         self.status.publish("starting", node=self.get_fully_qualified_name())
         self.limits = gl.GeneratorLimits.from_values(values)
-        self.mesh_dir, self._own_mesh_dir = self._make_mesh_dir(values["mesh_dir"])
+        self.mesh_dir, self._own_mesh_dir = make_mesh_dir(values["mesh_dir"])
         self.roots = FileRoots.from_dirs(share_dirs() + [self.mesh_dir]
                                          + lim.dirs_value(values["allowed_dirs"]),
                                          self.limits.max_file_bytes)
@@ -264,13 +261,6 @@ class GeneratorNode(Node):
                                f"{self.queue.capacity})")
 
     # ------------------------------------------------------------- start-up
-    @staticmethod
-    def _make_mesh_dir(name: str) -> tuple:
-        if name:
-            os.makedirs(name, exist_ok=True)
-            return os.path.realpath(name), False
-        return os.path.realpath(tempfile.mkdtemp(prefix="hoigpt_meshes_")), True
-
     def _load_model(self, warmup: bool) -> None:
         """Load the language model (and with ``warmup`` its text encoder) before ``ready``."""
         language = self.runtime.language()  # MODEL_ERROR without one: exits with status 2
@@ -357,12 +347,7 @@ class GeneratorNode(Node):
             from ..core import objects
 
             return objects.get_object(obj.object_id, scale=obj.scale).spec()
-        import trimesh
-
-        data = obj.vertices.tobytes() + obj.triangles.tobytes()
-        path = os.path.join(self.mesh_dir, hashlib.sha256(data).hexdigest()[:24] + ".ply")
-        if not os.path.isfile(path):  # the same mesh again reuses its file
-            trimesh.Trimesh(obj.vertices, obj.triangles, process=False).export(path)
+        path = write_mesh_file(obj.vertices, obj.triangles, self.mesh_dir)
         return {"kind": "mesh", "object_id": "mesh", "path": path, "scale": obj.scale}
 
     def _run_generate(self, handle: Any, result: Any, stop: "StopCheck") -> None:

@@ -17,19 +17,8 @@ from hoigpt_ros.robot.hand_fixtures import KINDS, write_third_party_hand
 from hoigpt_ros.robot.hands import load_hand
 from hoigpt_ros.robot.retarget_kinematics import resolve_mesh_path
 
-pytestmark = pytest.mark.unit
+pytestmark = [pytest.mark.unit, pytest.mark.usefixtures("private_cache")]
 SHIPPED = ("allegro", "inspire", "leap", "shadow")
-
-
-@pytest.fixture(autouse=True)
-def _cache(tmp_path_factory, monkeypatch):
-    monkeypatch.setenv("HOIGPT_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "cache"))
-
-
-@pytest.fixture(scope="module")
-def raw(tmp_path_factory):
-    out = tmp_path_factory.mktemp("raw")
-    return {kind: write_third_party_hand(kind, out) for kind in KINDS}
 
 
 def _with(yaml_path, out_path, **keys):
@@ -55,14 +44,14 @@ def test_shipped_hands_match_the_convention(name, side):
 
 
 @pytest.mark.parametrize("kind", sorted(KINDS))
-def test_refusal_names_a_fix_that_works(raw, tmp_path, kind):
+def test_refusal_names_a_fix_that_works(third_party_hands, tmp_path, kind):
     with pytest.raises(InvalidInput) as err:
-        load_hand(str(raw[kind]), "right")
+        load_hand(str(third_party_hands[kind]), "right")
     assert err.value.field == "base_frame"
     assert "fingers point along +z" in str(err.value) and "add `base_frame: {rpy: [" in str(
         err.value)
-    fix = load_hand(str(raw[kind]), "right", check_frame=False).frame_check.fix
-    fixed = _with(raw[kind], tmp_path / "fixed.yaml", base_frame=fix)
+    fix = load_hand(str(third_party_hands[kind]), "right", check_frame=False).frame_check.fix
+    fixed = _with(third_party_hands[kind], tmp_path / "fixed.yaml", base_frame=fix)
     for side in ("right", "left"):
         hand = load_hand(fixed, side)
         shipped = load_hand(KINDS[kind].source, side)
@@ -71,14 +60,15 @@ def test_refusal_names_a_fix_that_works(raw, tmp_path, kind):
         assert hand.base_link == WRIST_LINK and hand.urdf_path != hand.source_urdf_path
 
 
-def test_allegro_like_fix_is_the_quarter_turn(raw):
-    check = load_hand(str(raw["allegro_like"]), "right", check_frame=False).frame_check
+def test_allegro_like_fix_is_the_quarter_turn(third_party_hands):
+    check = load_hand(str(third_party_hands["allegro_like"]), "right",
+                      check_frame=False).frame_check
     assert check.fix == {"rpy": [0.0, -1.5708, 0.0]}
     assert "fix: base_frame: {rpy: [0, -1.5708, 0]}" in check.lines()
 
 
-def test_base_frame_as_a_link_and_per_side(raw, tmp_path):
-    src = raw["allegro_like"]
+def test_base_frame_as_a_link_and_per_side(third_party_hands, tmp_path):
+    src = third_party_hands["allegro_like"]
     urdf = ET.parse(src.parent / "allegro_like_right.urdf").getroot()
     ET.SubElement(urdf, "link", name="wrist_mount")
     joint = ET.SubElement(urdf, "joint", name="mount", type="fixed")
@@ -108,8 +98,8 @@ def test_base_frame_as_a_link_and_per_side(raw, tmp_path):
     ({"link": "no_such_link"}, "'no_such_link' not in"),
     ([0, 0, 0], "base_frame must be a mapping"),
 ])
-def test_bad_base_frames_are_named(raw, tmp_path, frame, match):
-    path = _with(raw["leap_like"], tmp_path / "bad.yaml", base_frame=frame)
+def test_bad_base_frames_are_named(third_party_hands, tmp_path, frame, match):
+    path = _with(third_party_hands["leap_like"], tmp_path / "bad.yaml", base_frame=frame)
     with pytest.raises(InvalidInput, match=match):
         load_hand(path, "right")
 
@@ -126,18 +116,19 @@ def test_other_sides_urdf_is_refused_without_a_rotation(tmp_path):
     assert load_hand(str(path), "left").frame_check.ok
 
 
-def test_palm_facing_the_wrong_way_gets_a_half_turn(raw, tmp_path):
-    hand = load_hand(str(_with(raw["allegro_like"], tmp_path / "h.yaml",
+def test_palm_facing_the_wrong_way_gets_a_half_turn(third_party_hands, tmp_path):
+    hand = load_hand(str(_with(third_party_hands["allegro_like"], tmp_path / "h.yaml",
                                base_frame={"rpy": [np.pi, -np.pi / 2, 0]})), "right",
                      check_frame=False)
     assert not hand.frame_check.ok
-    fixed = _with(raw["allegro_like"], tmp_path / "fixed.yaml", base_frame=hand.frame_check.fix)
+    fixed = _with(third_party_hands["allegro_like"], tmp_path / "fixed.yaml",
+                  base_frame=hand.frame_check.fix)
     assert load_hand(fixed, "right").frame_check.ok
 
 
 # ----------------------------------------------------------------- strict YAML, meshes
-def test_misspelt_key_is_an_error_naming_the_valid_ones(raw, tmp_path):
-    path = _with(raw["leap_like"], tmp_path / "typo.yaml", scalling=1.2)
+def test_misspelt_key_is_an_error_naming_the_valid_ones(third_party_hands, tmp_path):
+    path = _with(third_party_hands["leap_like"], tmp_path / "typo.yaml", scalling=1.2)
     with pytest.raises(InvalidInput) as err:
         load_hand(path, "right", check_frame=False)
     text = str(err.value)
@@ -216,8 +207,8 @@ def test_mesh_paths_resolve_package_and_relative(tmp_path):
 
 
 # --------------------------------------------------------------------------- scaling
-def test_scaling_is_derived_when_the_yaml_gives_none(raw, tmp_path):
-    fixed = _with(raw["allegro_like"], tmp_path / "f.yaml",
+def test_scaling_is_derived_when_the_yaml_gives_none(third_party_hands, tmp_path):
+    fixed = _with(third_party_hands["allegro_like"], tmp_path / "f.yaml",
                   base_frame={"rpy": [0, -np.pi / 2, 0]})
     hand = load_hand(fixed, "right")
     assert hand.scaling_source == "derived"
@@ -226,7 +217,7 @@ def test_scaling_is_derived_when_the_yaml_gives_none(raw, tmp_path):
     expected = np.linalg.norm(tips, axis=1).mean() / np.linalg.norm(human, axis=1).mean()
     assert hand.scaling == pytest.approx(expected, abs=1e-3)
     assert 1.3 < hand.scaling < 1.5  # the shipped Allegro's hand-tuned 1.4
-    given = load_hand(_with(raw["allegro_like"], tmp_path / "g.yaml", scaling=1.25,
+    given = load_hand(_with(third_party_hands["allegro_like"], tmp_path / "g.yaml", scaling=1.25,
                             base_frame={"rpy": [0, -np.pi / 2, 0]}), "right")
     assert given.scaling == 1.25 and given.scaling_source == "yaml"
     assert derived_scaling(given) == hand.scaling
@@ -314,23 +305,24 @@ def test_visual_scene_keeps_meshes_that_never_collide(fixed_hands):
 
 
 # --------------------------------------------------------------------------- hand check
-def test_hand_check_cli_reports_and_draws(raw, tmp_path, capsys):
+def test_hand_check_cli_reports_and_draws(third_party_hands, tmp_path, capsys):
     import imageio.v2 as imageio
 
-    assert main(["hand", "check", str(raw["inspire_like"]), "--side", "right",
+    assert main(["hand", "check", str(third_party_hands["inspire_like"]), "--side", "right",
                  "--out", str(tmp_path)]) == 1
     out = capsys.readouterr().out
     assert "frame check: FAILED" in out and "fix: base_frame: {rpy: [" in out
     assert "mimic joints" in out and "0.5" in out and "scaling: 1.026 (derived" in out
-    fix = load_hand(str(raw["inspire_like"]), "right", check_frame=False).frame_check.fix
-    fixed = _with(raw["inspire_like"], tmp_path / "fixed.yaml", base_frame=fix)
+    fix = load_hand(str(third_party_hands["inspire_like"]), "right",
+                    check_frame=False).frame_check.fix
+    fixed = _with(third_party_hands["inspire_like"], tmp_path / "fixed.yaml", base_frame=fix)
     assert main(["hand", "check", fixed, "--side", "right", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "frame check: ok" in out and "index_proximal-middle_proximal" in out
     picture = imageio.imread(tmp_path / "inspire_like_right_hand_check.png")
     assert picture.shape[:2] == (400, 960) and np.ptp(picture[:, 480:]) > 50
-    assert main(["hand", "check", str(raw["inspire_like"].parent / "inspire_like_right.urdf")
-                 ]) == 2
+    urdf = third_party_hands["inspire_like"].parent / "inspire_like_right.urdf"
+    assert main(["hand", "check", str(urdf)]) == 2
     assert "is a URDF" in capsys.readouterr().err
 
 

@@ -10,18 +10,7 @@ from hoigpt_ros.core.errors import InvalidInput
 from hoigpt_ros.robot.hand_fixtures import KINDS, main, write_third_party_hand
 from hoigpt_ros.robot.hands import load_hand
 
-pytestmark = pytest.mark.unit
-
-
-@pytest.fixture(autouse=True)
-def _cache(tmp_path_factory, monkeypatch):
-    monkeypatch.setenv("HOIGPT_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "cache"))
-
-
-@pytest.fixture(scope="module")
-def fixture_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("hands")
-    return {kind: write_third_party_hand(kind, out) for kind in KINDS}
+pytestmark = [pytest.mark.unit, pytest.mark.usefixtures("private_cache")]
 
 
 def _meshes(urdf_path, tag):
@@ -30,8 +19,8 @@ def _meshes(urdf_path, tag):
 
 
 @pytest.mark.parametrize("kind", sorted(KINDS))
-def test_fixture_files_have_third_party_traits(fixture_dir, kind):
-    yaml_path = fixture_dir[kind]
+def test_fixture_files_have_third_party_traits(third_party_hands, kind):
+    yaml_path = third_party_hands[kind]
     hand_dir = yaml_path.parent
     size = sum(p.stat().st_size for p in hand_dir.rglob("*") if p.is_file())
     assert size < 1_000_000
@@ -52,16 +41,16 @@ def test_fixture_files_have_third_party_traits(fixture_dir, kind):
         "package://")
 
 
-def test_inspire_like_keeps_mimics_and_gets_tight_velocity(fixture_dir):
-    root = ET.parse(fixture_dir["inspire_like"].parent / "inspire_like_right.urdf").getroot()
+def test_inspire_like_keeps_mimics_and_gets_tight_velocity(third_party_hands):
+    root = ET.parse(third_party_hands["inspire_like"].parent / "inspire_like_right.urdf").getroot()
     assert len(root.findall("joint/mimic")) >= 5
     velocities = {float(limit.get("velocity")) for limit in root.iter("limit")}
     assert velocities == {0.5}
 
 
 @pytest.mark.parametrize("kind", sorted(KINDS))
-def test_fixture_fingers_point_along_z_at_zero_pose(fixture_dir, kind):
-    hand = load_hand(str(fixture_dir[kind]), "right", check_frame=False)
+def test_fixture_fingers_point_along_z_at_zero_pose(third_party_hands, kind):
+    hand = load_hand(str(third_party_hands[kind]), "right", check_frame=False)
     tips = hand.fingertip_positions(hand.clip(np.zeros(hand.num_joints))[None])[0]
     non_thumb = [i for i, kp in enumerate(hand.fingertip_keypoints) if kp != "thumb_tip"]
     direction = tips[non_thumb].mean(axis=0)
