@@ -141,7 +141,8 @@ class Runtime:
         if not os.path.isfile(hand) and hand not in hands.list_hands():
             raise HOIError(f"unknown robot hand {hand!r}; known: {', '.join(hands.list_hands())}"
                            " or a path to a hand YAML", "robot_hand", UNKNOWN_HAND)
-        return retarget.retarget_sequence(seq, hand, side, method, rate_hz, cancel=cancel)
+        config = retarget.RetargetConfig(method=method, rate_hz=rate_hz)
+        return retarget.retarget_sequence(seq, hand, side, cancel=cancel, config=config)
 
     def verify(self, results: Dict[str, Any], seq: HOISequence, hand: str,
                cancel: Optional[Callable[[], None]] = None):

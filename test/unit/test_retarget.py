@@ -160,6 +160,40 @@ def test_method_none_uses_the_hands_default():
         retarget_sequence(seq, "shadow", method="magic")
 
 
+def test_one_config_builds_the_solver_and_sets_every_stage():
+    from hoigpt_ros.robot.retarget import (DexSolver, DLSOptions, DLSSolver, RetargetConfig,
+                                           TimeScaling)
+    shadow, leap = load_hand("shadow"), load_hand("leap")
+    assert isinstance(RetargetConfig().build_solver(leap), DLSSolver)
+    dex = RetargetConfig().build_solver(shadow)  # shadow's YAML default_method
+    assert isinstance(dex, DexSolver) and dex.method == "dex_vector"
+    coarse = RetargetConfig(method="dls", dls=DLSOptions(iterations=1, coarse_iterations=1))
+    assert coarse.build_solver(shadow).options.iterations == 1
+    cfg = RetargetConfig.from_dict({"method": "dls", "world_fit": False, "rate_hz": 20.0,
+                                    "dls": {"iterations": 3},
+                                    "time_scaling": {"mode": "uniform"}})
+    assert cfg.dls.iterations == 3 and cfg.time_scaling == TimeScaling(mode="uniform")
+    seq = synthetic_sequence(12)
+    by_config = retarget_sequence(seq, "shadow",
+                                  config=cfg.with_changes(dls=DLSOptions()))["right"]
+    by_keywords = retarget_sequence(seq, "shadow", method="dls", world_fit=False,
+                                    rate_hz=20.0, time_scaling="uniform")["right"]
+    assert by_config.method == "dls" and by_config.meta["frame"] == "wrist"
+    assert np.array_equal(by_config.positions, by_keywords.positions)
+    for bad, field in (({"methd": "dls"}, "retarget.methd"),
+                       ({"dls": {"iterations": 3, "damp": 1}}, "retarget.dls.damp"),
+                       ({"method": "magic"}, "method"), ({"world_fit": "yes"},
+                                                         "retarget.world_fit"),
+                       ({"time_scaling": {"mode": "sometimes"}}, "time_scaling"),
+                       ({"rate_hz": -1}, "rate_hz")):
+        with pytest.raises(InvalidInput) as err:
+            RetargetConfig.from_dict(bad)
+        assert err.value.field == field
+    with pytest.raises(InvalidInput, match="either config") as err:
+        retarget_sequence(seq, "shadow", method="dls", config=cfg)
+    assert err.value.field == "config"
+
+
 def _bench_rows(dls_fps, dls_err):
     rows = [{"path": "keypoint", "hand": "h", "method": m, "fps": f, "error_mm": e}
             for m, f, e in (("dls", dls_fps, dls_err), ("dex_position", 500.0, 4.0),

@@ -31,13 +31,22 @@ the default-method rule on the same-run ``hoigpt bench retarget``: ``dls`` where
 ``dex_position`` and ``dex_vector`` on both speed and fingertip error (keypoint and
 world-fit paths), otherwise the dex-retargeting method with the lowest error.
 ``DEFAULT_METHOD`` (``dls``) is only the fallback of a YAML without the key.
+
+Configuration
+    :class:`RetargetConfig` holds the method and its options, the world fit and its
+    options, the time scaling and the output rate; ``config.build_solver(hand)`` makes the
+    hand's :class:`KeypointSolver` (:class:`DLSSolver` or :class:`DexSolver`), and
+    :func:`retarget_sequence` / :func:`retarget_keypoints` take the config (or the keyword
+    options it is built from). :meth:`RetargetConfig.from_dict` reads it from a YAML
+    section, unknown keys refused.
 """
 
 from __future__ import annotations
 
 from .options import TIME_SCALING_MODES, DLSOptions, TimeScaling, WorldFitOptions
 from .result import (DEFAULT_METHOD, METHODS, RESULT_FORMAT, RetargetResult, SIDE_CHOICES,
-                     VELOCITY_MARGIN)
+                     VELOCITY_MARGIN, WorldFit)
+from .solvers import DexSolver, DLSSolver, KeypointSolver, RetargetConfig
 from .targets import (robot_targets, sequence_keypoints, wrist_frame_keypoints,
                       wrist_poses_from_transforms)
 from .targets import _sequence_fk  # noqa: F401
@@ -51,6 +60,7 @@ from .world_fit import (contact_aware_tips, finger_chains, fit_in_world, pad_con
 from .pipeline import resolve_method, retarget_keypoints, retarget_sequence, solve
 
 __all__ = [
+    "RetargetConfig", "KeypointSolver", "DLSSolver", "DexSolver", "WorldFit",
     "DLSOptions", "WorldFitOptions", "TimeScaling", "TIME_SCALING_MODES", "stretch_factors",
     "DEFAULT_METHOD", "METHODS", "RESULT_FORMAT", "RetargetResult", "SIDE_CHOICES",
     "VELOCITY_MARGIN", "robot_targets", "sequence_keypoints", "wrist_frame_keypoints",

@@ -1,4 +1,9 @@
-"""Retargeting entry points: method choice, keypoints -> result, sequence -> results per side."""
+"""Retargeting entry points: keypoints -> result, sequence -> results per side.
+
+Both take a :class:`~.solvers.RetargetConfig` (or the keyword options it is built from):
+it builds the hand's :class:`~.solvers.KeypointSolver`; the stages then pass the solver,
+the :class:`~.result.WorldFit` and a :class:`_Stage` per side.
+"""
 
 from __future__ import annotations
 
@@ -12,12 +17,12 @@ import numpy as np
 from ...core.errors import InvalidInput
 from ...core.sequence import HOISequence
 from ..hands import RobotHand, load_hand
-from ..retarget_dex import DexRetargeter
-from .options import TIME_SCALING_MODES, TimeScaling, WorldFitOptions
-from .result import DEFAULT_METHOD, METHODS, RetargetResult, SIDE_CHOICES, VELOCITY_MARGIN
+from .options import TimeScaling, WorldFitOptions
+from .result import RetargetResult, SIDE_CHOICES, VELOCITY_MARGIN, WorldFit
+from .solvers import (KeypointSolver, RetargetConfig, check_method, check_rate,
+                      check_time_scaling)
 from .targets import (wrist_frame_keypoints, wrist_poses_from_transforms, _check_keypoints,
                       _sequence_fk)
-from .dls import solve_dls
 from .filters import (bound_velocity, fingertip_errors, resample, resample_poses,
                       stretch_factors, zero_phase_lowpass)
 from .collisions import resolve_collisions
@@ -25,47 +30,52 @@ from .world_fit import fit_in_world, sequence_object, world_fingertip_errors
 
 
 def resolve_method(method: Optional[str], hand: Optional[RobotHand] = None) -> str:
-    """Return ``method``, else ``hand.default_method``, else :data:`DEFAULT_METHOD`; checked."""
-    if not method:
-        method = hand.default_method if hand is not None else DEFAULT_METHOD
-    if method not in METHODS:
-        raise InvalidInput(f"unknown method {method!r}; one of {', '.join(METHODS)}", "method")
-    return method
+    """Return ``method``, else ``hand.default_method``, else ``dls``; checked."""
+    return RetargetConfig(method=method).method_for(hand)
 
 
 def solve(hand: RobotHand, keypoints: np.ndarray, method: Optional[str] = None,
           init: Optional[np.ndarray] = None) -> np.ndarray:
-    """Raw joint values (T, J) from a solver, before filtering (see :data:`METHODS`)."""
-    method = resolve_method(method, hand)
-    kp = _check_keypoints(keypoints)
-    if method == "dls":
-        return solve_dls(hand, kp, init)
-    start = hand.clip(init if init is not None else hand.neutral())
-    return hand.clip(DexRetargeter(hand, method).solve(hand.targets(kp), start))
+    """Raw joint values (T, J) from ``method``'s solver, before filtering (see ``METHODS``)."""
+    return RetargetConfig(method=method).build_solver(hand).solve(keypoints, init)
 
 
 def retarget_keypoints(keypoints: Any, hand: RobotHand, method: Optional[str] = None,
                        fps: float = 30.0, wrist_poses: Optional[np.ndarray] = None,
                        rate_hz: Optional[float] = None,
                        init: Optional[np.ndarray] = None,
-                       time_scaling: Union[str, TimeScaling, None] = "off") -> RetargetResult:
+                       time_scaling: Union[str, TimeScaling, None] = "off",
+                       config: Optional[RetargetConfig] = None) -> RetargetResult:
     """Retarget wrist-frame human keypoints (T, 21, 3, MANO order) onto ``hand``.
 
     Shape-preserving only (scaled keypoints, robot base at the human wrist): no object.
     ``wrist_poses`` (T, 7) world wrist poses (identity if omitted); ``rate_hz`` resamples the
     output (default: ``fps``); ``init`` (J,) seeds the solver (e.g. the last pose of the
     previous chunk). ``time_scaling`` (:class:`TimeScaling` or its mode) is off by default
-    here: chunks of a stream keep the stream's clock.
+    here: chunks of a stream keep the stream's clock. ``config`` replaces ``method``,
+    ``rate_hz`` and ``time_scaling`` (its world-fit settings do not apply here).
     """
-    method = resolve_method(method, hand)
+    if config is None:
+        config = RetargetConfig(method=method, rate_hz=rate_hz,
+                                time_scaling=check_time_scaling(time_scaling))
+    else:
+        _only_config(method, rate_hz, time_scaling != "off")
     kp = _check_keypoints(keypoints)
-    fps = _check_rate(fps, "fps")
-    scaling = _time_scaling(time_scaling)
+    fps = check_rate(fps, "fps")
+    solver = config.build_solver(hand)
     poses = _wrist_poses(wrist_poses, kp.shape[0])
-    q = _filtered(hand, solve(hand, kp, method, init), fps, scaling.mode == "off")
-    stage = _Stage(hand, method, q, q, poses,
+    q = _filtered(hand, solver.solve(kp, init), fps, config.time_scaling.mode == "off")
+    stage = _Stage(hand, solver, q, q, poses,
                    functools.partial(fingertip_errors, hand, keypoints=kp), {"frame": "wrist"})
-    return _finish_all({hand.side: stage}, fps, rate_hz, scaling)[hand.side]
+    return _finish_all({hand.side: stage}, fps, config.rate_hz,
+                       config.time_scaling)[hand.side]
+
+
+def _only_config(method: Optional[str], rate_hz: Optional[float], *others: bool) -> None:
+    """Refuse keyword options beside a ``config`` (it would silently win over them)."""
+    if method or rate_hz is not None or any(others):
+        raise InvalidInput("pass either config or the keyword options (method, rate_hz, "
+                           "world_fit, options, time_scaling), not both", "config")
 
 
 @dataclass
@@ -73,23 +83,12 @@ class _Stage:
     """One side, solved on the sequence's clock, before time scaling and the last bound."""
 
     hand: RobotHand
-    method: str
+    solver: KeypointSolver
     motion: np.ndarray  # (T, J) the human-driven motion whose speed the timeline must allow
     q: np.ndarray  # (T, J) the joints to release (motion + per-frame collision fixes)
     poses: np.ndarray  # (T, 7) world base poses
     errors: Callable[[np.ndarray], np.ndarray]  # joints -> (T,) fingertip errors
     meta: Dict[str, Any]
-
-
-def _time_scaling(value: Union[str, TimeScaling, None]) -> TimeScaling:
-    scaling = TimeScaling() if value is None else (
-        value if isinstance(value, TimeScaling) else TimeScaling(mode=str(value)))
-    if scaling.mode not in TIME_SCALING_MODES:
-        raise InvalidInput(f"must be one of {', '.join(TIME_SCALING_MODES)}, got "
-                           f"{scaling.mode!r}", "time_scaling")
-    if not scaling.max_factor >= 1.0 or not scaling.window_s > 0:
-        raise InvalidInput("needs max_factor >= 1 and window_s > 0", "time_scaling")
-    return scaling
 
 
 def _finish_all(stages: Dict[str, _Stage], fps: float, rate_hz: Optional[float],
@@ -116,20 +115,10 @@ def _finish_all(stages: Dict[str, _Stage], fps: float, rate_hz: Optional[float],
     for side, stage in stages.items():
         q = bound_velocity(stage.q, VELOCITY_MARGIN * stage.hand.velocity_limit,
                            factors * dt)
-        out[side] = _finish(stage.hand, stage.method, q, fps, stage.poses, stage.errors(q),
+        out[side] = _finish(stage.hand, stage.solver.method, q, fps, stage.poses, stage.errors(q),
                             rate_hz, dict(stage.meta, time_scaling=info),
                             times if scaled else None)
     return out
-
-
-def _check_rate(value: Any, name: str) -> float:
-    try:
-        rate = float(value)
-    except (TypeError, ValueError):
-        raise InvalidInput(f"must be a number > 0, got {value!r}", name) from None
-    if not np.isfinite(rate) or rate <= 0:
-        raise InvalidInput(f"must be > 0, got {value}", name)
-    return rate
 
 
 def _filtered(hand: RobotHand, raw: np.ndarray, fps: float, bound: bool = True) -> np.ndarray:
@@ -155,7 +144,7 @@ def _finish(hand: RobotHand, method: str, q: np.ndarray, fps: float, poses: np.n
     count = q.shape[0]
     source = np.arange(count) / fps
     clock = source if times is None else times
-    rate = _check_rate(rate_hz, "rate_hz") if rate_hz is not None else fps
+    rate = check_rate(rate_hz, "rate_hz") if rate_hz is not None else fps
     if (rate != fps or times is not None) and count > 1:
         new_times = np.arange(0.0, clock[-1] + 1e-9, 1.0 / rate)
         q, errors = resample(clock, q, new_times), np.interp(new_times, clock, errors)
@@ -179,7 +168,7 @@ def _wrist_poses(wrist_poses: Optional[np.ndarray], count: int) -> np.ndarray:
     return poses
 
 
-def _resolved(hand: RobotHand, q: np.ndarray, fit: Dict[str, np.ndarray],
+def _resolved(hand: RobotHand, q: np.ndarray, fit: WorldFit,
               wrist_transforms: np.ndarray, obj: Any, obj_feats: np.ndarray,
               options: Optional[WorldFitOptions]) -> Tuple[np.ndarray, np.ndarray]:
     """Resolve the proxy's collisions of filtered joints; joints and base transforms.
@@ -189,7 +178,7 @@ def _resolved(hand: RobotHand, q: np.ndarray, fit: Dict[str, np.ndarray],
     (:func:`_finish_all`; it can undo part of a correction).
     """
     rot_w, pos_w = wrist_transforms[:, :3, :3], wrist_transforms[:, :3, 3]
-    q, d = resolve_collisions(hand, q, fit["base_offset"], rot_w, pos_w, obj, obj_feats,
+    q, d = resolve_collisions(hand, q, fit.base_offset, rot_w, pos_w, obj, obj_feats,
                               options)
     base = wrist_transforms.copy()
     base[:, :3, 3] = pos_w + np.einsum("tij,tj->ti", rot_w, d)
@@ -207,7 +196,8 @@ def retarget_sequence(seq: HOISequence, hand: Union[str, RobotHand], side: str =
                       world_fit: bool = True,
                       options: Optional[WorldFitOptions] = None,
                       cancel: Optional[Callable[[], None]] = None,
-                      time_scaling: Union[str, TimeScaling, None] = None
+                      time_scaling: Union[str, TimeScaling, None] = None,
+                      config: Optional[RetargetConfig] = None
                       ) -> Dict[str, RetargetResult]:
     """Retarget one or both hands of ``seq``; returns ``{side: RetargetResult}``.
 
@@ -223,7 +213,9 @@ def retarget_sequence(seq: HOISequence, hand: Union[str, RobotHand], side: str =
     :class:`TimeScaling`: per segment; both sides share the timeline), and the results say
     so (``source_time``, ``meta['time_scaling']``). ``cancel`` (if given) is called before
     each hand and between the solve, world-fit and collision stages, and stops the work by
-    raising.
+    raising. ``config`` (a :class:`RetargetConfig`) replaces ``method``, ``rate_hz``,
+    ``world_fit``, ``options`` and ``time_scaling``: one config builds the solver and sets
+    every stage.
     """
     def check() -> None:
         if cancel is not None:
@@ -233,34 +225,38 @@ def retarget_sequence(seq: HOISequence, hand: Union[str, RobotHand], side: str =
         raise InvalidInput(f"must be one of {', '.join(SIDE_CHOICES)}, got {side!r}", "side")
     if not isinstance(seq, HOISequence) or seq.num_frames < 1:
         raise InvalidInput("expected an HOISequence with at least one frame", "seq")
-    if method:
-        resolve_method(method)  # a bad name fails before any hand is loaded
-    fps = _check_rate(seq.fps, "seq.fps")
-    scaling = _time_scaling(time_scaling)
-    bound = scaling.mode == "off"
-    obj = sequence_object(seq) if world_fit else None
+    if config is None:  # a bad method name fails here, before any hand is loaded
+        config = RetargetConfig(method=check_method(method), world_fit=world_fit,
+                                world=options or WorldFitOptions(),
+                                time_scaling=check_time_scaling(time_scaling), rate_hz=rate_hz)
+    else:
+        _only_config(method, rate_hz, not world_fit, options is not None,
+                     time_scaling is not None)
+    fps = check_rate(seq.fps, "seq.fps")
+    bound = config.time_scaling.mode == "off"
+    obj = sequence_object(seq) if config.world_fit else None
     stages = {}
     for one in (("right", "left") if side == "both" else (side,)):
         check()
         robot = _hand_for_side(hand, one)
-        used = resolve_method(method, robot)
+        solver = config.build_solver(robot)
         fk = _sequence_fk(seq, one)
         transforms = np.asarray(fk.transforms)[:, 0]
         keypoints = wrist_frame_keypoints(np.asarray(fk.keypoints), transforms)
-        q_shape = _filtered(robot, solve(robot, keypoints, used), fps, bound)
-        if not world_fit:
-            stages[one] = _Stage(robot, used, q_shape, q_shape,
+        q_shape = _filtered(robot, solver.solve(keypoints), fps, bound)
+        if not config.world_fit:
+            stages[one] = _Stage(robot, solver, q_shape, q_shape,
                                  wrist_poses_from_transforms(transforms),
                                  functools.partial(fingertip_errors, robot,
                                                    keypoints=keypoints), {"frame": "wrist"})
             continue
         check()
-        stages[one] = _world_stage(robot, used, q_shape, seq, one, fk, obj, options, fps,
-                                   bound, check)
-    return _finish_all(stages, fps, rate_hz, scaling)
+        stages[one] = _world_stage(robot, solver, q_shape, seq, one, fk, obj, config.world,
+                                   fps, bound, check)
+    return _finish_all(stages, fps, config.rate_hz, config.time_scaling)
 
 
-def _world_stage(robot: RobotHand, method: str, q_shape: np.ndarray, seq: HOISequence,
+def _world_stage(robot: RobotHand, solver: KeypointSolver, q_shape: np.ndarray, seq: HOISequence,
                  side: str, fk: Any, obj: Any, options: Optional[WorldFitOptions],
                  fps: float, bound: bool, check: Callable[[], None]) -> _Stage:
     """Run the object-aware world fit and collision resolution of one side."""
@@ -269,12 +265,12 @@ def _world_stage(robot: RobotHand, method: str, q_shape: np.ndarray, seq: HOISeq
     fit = fit_in_world(robot, q_shape, np.asarray(fk.keypoints), transforms, obj, feats,
                        options, np.asarray(seq.contact, dtype=bool)[:, 0 if side == "left"
                                                                     else 1])
-    motion = _filtered(robot, fit["q"], fps, bound)
+    motion = _filtered(robot, fit.q, fps, bound)
     check()
     q, base = _resolved(robot, motion, fit, transforms, obj, feats, options)
     meta = {"frame": "world_fit", "object_aware": obj is not None,
-            "base_offset_mean_m": float(np.linalg.norm(fit["base_offset"], axis=1).mean()),
-            "penetration_push_max_m": float(np.linalg.norm(fit["push"], axis=1).max())}
-    return _Stage(robot, method, motion, q, wrist_poses_from_transforms(base),
+            "base_offset_mean_m": float(np.linalg.norm(fit.base_offset, axis=1).mean()),
+            "penetration_push_max_m": float(np.linalg.norm(fit.push, axis=1).max())}
+    return _Stage(robot, solver, motion, q, wrist_poses_from_transforms(base),
                   functools.partial(world_fingertip_errors, robot, base_transforms=base,
-                                    tip_targets=fit["tip_targets"]), meta)
+                                    tip_targets=fit.tip_targets), meta)

@@ -29,6 +29,23 @@ VELOCITY_MARGIN = 0.9
 
 
 @dataclass
+class WorldFit:
+    """The object-aware fit of one hand (``world_fit.fit_in_world``); lengths in m.
+
+    ``q`` (T, J) joints, ``base_offset`` (T, 3) of the base from the human wrist (wrist
+    frame), ``tip_targets`` (T, F, 3) the fingertip targets in the world,
+    ``base_transforms`` (T, 4, 4) the world base poses, ``push`` (T, 3, world) the part of
+    the offset that removed proxy penetration.
+    """
+
+    q: np.ndarray
+    base_offset: np.ndarray
+    tip_targets: np.ndarray
+    base_transforms: np.ndarray
+    push: np.ndarray
+
+
+@dataclass
 class RetargetResult:
     """A robot hand joint trajectory for one side.
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import functools
-from typing import Any, Dict, List, Optional, Tuple
+from typing import Any, List, Optional, Tuple
 
 import numpy as np
 
@@ -13,6 +13,7 @@ from ...core.hand import KEYPOINT_NAMES
 from ...core.sequence import HOISequence
 from ..hands import RobotHand
 from .options import WorldFitOptions
+from .result import WorldFit
 from .filters import zero_phase_lowpass
 from .collisions import finger_radius, _contact_pull, _penetration_push
 from .jacobians import frame_normal_equations, link_jacobians
@@ -233,13 +234,8 @@ def fit_in_world(hand: RobotHand, q_shape: np.ndarray, keypoints_world: np.ndarr
                  wrist_transforms: np.ndarray, obj: Any = None,
                  obj_feats: Optional[np.ndarray] = None,
                  options: Optional[WorldFitOptions] = None,
-                 contact: Optional[np.ndarray] = None) -> Dict[str, np.ndarray]:
-    """Object-aware joints and robot base poses for one hand (see the section comment).
-
-    Returns ``q`` (T, J), ``base_offset`` (T, 3, wrist frame), ``tip_targets`` (T, F, 3,
-    world), ``base_transforms`` (T, 4, 4, world) and ``push`` (T, 3, world; the part of the
-    offset that removed proxy penetration).
-    """
+                 contact: Optional[np.ndarray] = None) -> WorldFit:
+    """Object-aware joints and robot base poses for one hand (see the section comment)."""
     opts = options or WorldFitOptions()
     rot_w, pos_w = wrist_transforms[:, :3, :3], wrist_transforms[:, :3, 3]
     tip_idx = [KEYPOINT_NAMES.index(k) for k in hand.fingertip_keypoints]
@@ -265,8 +261,8 @@ def fit_in_world(hand: RobotHand, q_shape: np.ndarray, keypoints_world: np.ndarr
         d = d + np.einsum("tji,tj->ti", rot_w, push)
     base = wrist_transforms.copy()
     base[:, :3, 3] = pos_w + np.einsum("tij,tj->ti", rot_w, d)
-    return {"q": q, "base_offset": d, "tip_targets": targets, "base_transforms": base,
-            "push": push_total}
+    return WorldFit(q=q, base_offset=d, tip_targets=targets, base_transforms=base,
+                    push=push_total)
 
 
 def world_fingertip_errors(hand: RobotHand, q: np.ndarray, base_transforms: np.ndarray,
