@@ -6,7 +6,8 @@
 * ``hoigpt complete SEQ.npz --mode predict|interpolate|hands --out done.npz``
 * ``hoigpt train lm --config config/lm/default.yaml --data CORPUS --out RUN`` — the
   stages of the config in one command (a corpus directory is tokenized first, into
-  ``RUN/tokens``); ``--resume`` continues, also under ``torchrun``
+  ``RUN/tokens``); ``--resume`` continues, also under ``torchrun``; ``--init-from MODEL``
+  fine-tunes MODEL on the config's schedule
 * ``hoigpt export lm --model DIR`` — the ONNX graphs (encoder + decoder with KV cache)
 * ``hoigpt bench lm`` — text-to-HOI time (onnxruntime beside torch ``generate``)
 """
@@ -157,8 +158,13 @@ def _train(args: argparse.Namespace) -> int:
             print(f"tokenizing {tokens} with {tokenizer} -> {token_dir}")
             build_token_corpus(tokens, tokenizer, token_dir, progress=not args.no_progress)
         tokens = token_dir
+    if args.init_from and args.resume:
+        raise InvalidInput("--init-from starts a new run; it cannot be combined with "
+                           "--resume", "init_from")
+    if args.init_from and not os.path.isdir(args.init_from):
+        raise InvalidInput(f"no such language-model directory: {args.init_from}", "init_from")
     summary = train_lm(doc, out, tokens, args.resume, args.max_minutes, not args.no_progress,
-                       args.stop_at)
+                       args.stop_at, args.init_from)
     print(f"{summary['status']} at step {summary['step']} after {summary['seconds']:.0f} s "
           f"-> {out}")
     if summary["status"] == "complete" and not args.no_export:
@@ -265,6 +271,9 @@ def _register_train(subparsers: Any) -> None:
                    "(default models/default/tokenizer)")
     p.add_argument("--out", help="run directory (default runs/lm/<config name>)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
+    p.add_argument("--init-from", metavar="MODEL",
+                   help="start a new run (step 0, this config's schedule) from MODEL's "
+                   "weights and vocabulary: fine-tuning; MODEL's model section is used")
     p.add_argument("--max-minutes", type=float, help="stop (resumably) after this long")
     p.add_argument("--stop-at", type=int, help="stop (resumably) at this global step")
     p.add_argument("--no-export", action="store_true", help="skip the ONNX export at the end")

@@ -1,5 +1,6 @@
 """The language model: vocabulary, prompts, grammar, training, ONNX vs torch, runtime."""
 
+import json
 import os
 import re
 
@@ -177,6 +178,54 @@ def test_training_resumes_exactly(token_corpus, tmp_path):
     train_lm(doc, str(tmp_path / "b"), token_corpus, resume=True, progress=False)
     a, b = (load_file(str(tmp_path / r / "model.safetensors")) for r in ("a", "b"))
     assert all(torch.allclose(a[k], b[k], atol=1e-6) for k in a)
+
+
+def test_caption_aids_train_resume_and_fine_tune(token_corpus, tmp_path):
+    """Word dropout + the content head: resumable, and --init-from starts from weights."""
+    import torch
+    from safetensors.torch import load_file
+    doc = load_lm_config(TINY)
+    doc["model"]["dropout"] = 0.0
+    doc["train"].update(decoder_word_dropout=0.3, content_loss_weight=1.0)
+    doc["stages"] = [dict(s, tasks={"hoi2t": 1.0, "t2hoi": 1.0}) for s in doc["stages"]]
+    train_lm(doc, str(tmp_path / "a"), token_corpus, progress=False)
+    short = dict(doc, stages=[dict(doc["stages"][0])])
+    train_lm(short, str(tmp_path / "b"), token_corpus, progress=False)
+    assert "content" in torch.load(str(tmp_path / "b" / "train_state.pt"), weights_only=True)
+    train_lm(doc, str(tmp_path / "b"), token_corpus, resume=True, progress=False)
+    a, b = (load_file(str(tmp_path / r / "model.safetensors")) for r in ("a", "b"))
+    assert all(torch.allclose(a[k], b[k], atol=1e-6) for k in a)
+    logged = [json.loads(line) for line in open(tmp_path / "a" / "metrics.jsonl")]
+    assert any("content_loss" in r for r in logged)
+    # fine-tuning: a new schedule from a's weights (another model section is ignored)
+    tuned = dict(short, model=dict(doc["model"], d_model=64))
+    train_lm(tuned, str(tmp_path / "c"), token_corpus, progress=False,
+             init_from=str(tmp_path / "a"))
+    c = load_file(str(tmp_path / "c" / "model.safetensors"))
+    assert c.keys() == a.keys() and any(not torch.equal(a[k], c[k]) for k in a)
+    meta = yaml.safe_load(open(tmp_path / "c" / "config.yaml"))
+    assert meta["model"]["d_model"] == 32 and meta["meta"]["init_from"] == str(tmp_path / "a")
+
+
+def test_word_dropout_drops_only_text_ids(rng):
+    import torch
+    from hoigpt_ros.models.lm.content import content_targets, word_dropout
+    from hoigpt_ros.models.lm.data import Example
+    vocab = _vocab()
+    text = vocab.encode_text("the person lifts the mug")
+    hoi = [vocab.layout.hoi_start, vocab.text_size + 5, vocab.layout.hoi_end]
+    labels = torch.tensor([text + [vocab.eos], hoi + [vocab.eos] + [-100] * (len(text) - 3)])
+    inputs = word_dropout(labels, vocab, 0.999, rng)
+    assert inputs[0, 0] == vocab.pad and inputs[1, 0] == vocab.pad  # decoder start
+    assert (inputs[0, 1:] == 2).all()  # every text id of row 0 became <unk>
+    assert inputs[1, 1:4].tolist() == hoi  # HOI ids are kept
+    assert torch.equal(word_dropout(labels, vocab, 0.0, rng)[:, 1:],
+                       torch.where(labels < 0, vocab.pad, labels)[:, :-1])
+    ex = [Example("hoi2t", (), [], [], (("lift", "left"), ("pour", "both")), "mug_02"),
+          Example("t2hoi", (), [], [])]
+    rows, verbs, obj, hands = content_targets(ex, ["cup", "mug"])
+    assert rows.tolist() == [0] and obj.tolist() == [1] and hands.tolist() == [[1.0, 1.0]]
+    assert verbs.sum() == 2
 
 
 def test_onnx_greedy_output_is_identical_to_torch_generate(tiny_lm):

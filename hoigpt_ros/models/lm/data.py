@@ -124,6 +124,8 @@ class Example:
     text: Tuple[str, ...]  # prompt parts (see prompts.instruction)
     hoi: List[int]
     target: List[int]
+    clauses: Tuple[Tuple[str, str], ...] = ()  # (verb, hands) of a hoi2t span's caption
+    object_id: str = ""
 
 
 class ExampleMaker:
@@ -139,15 +141,19 @@ class ExampleMaker:
         return self.vocab.layout.flatten({k: codes[:, i] for i, k in enumerate(keys)}, wrap)
 
     def crop(self, seq: TokenizedSequence, max_steps: int, rng: np.random.Generator
-             ) -> Tuple[np.ndarray, str]:
-        """Pick a span of at most ``max_steps`` steps and its caption (training templates)."""
+             ) -> Tuple[np.ndarray, str, Tuple[Tuple[str, str], ...]]:
+        """Pick a span of at most ``max_steps`` steps, its caption and the caption's clauses.
+
+        The caption uses the training templates; the clauses are its (verb, hands) pairs.
+        """
         w = len(seq.codes)
+        whole = tuple((str(s["verb"]), str(s["hands"])) for s in seq.segments)
         if w <= max_steps and (rng.random() < 0.5 or not seq.segments):
-            return seq.codes, str(rng.choice(seq.captions))
+            return seq.codes, str(rng.choice(seq.captions)), whole
         segs = seq.segments
         if not segs:
             start = int(rng.integers(0, w - max_steps + 1))
-            return seq.codes[start:start + max_steps], str(rng.choice(seq.captions))
+            return seq.codes[start:start + max_steps], str(rng.choice(seq.captions)), ()
         spans = {(i, j): self._bounds(segs, i, j, w) for i in range(len(segs))
                  for j in range(i, len(segs))}
         runs = [ij for ij, (lo, hi) in spans.items() if hi - lo <= max_steps]
@@ -161,7 +167,7 @@ class ExampleMaker:
         clauses = [(s["verb"], s["hands"]) for s in segs[i:j + 1]]
         template = TRAIN_TEMPLATES[int(rng.integers(len(TRAIN_TEMPLATES)))]
         caption = describe(clauses, seq.object_name, (template,))[0]
-        return seq.codes[bounds[0]:bounds[1]], caption
+        return seq.codes[bounds[0]:bounds[1]], caption, tuple(clauses)
 
     @staticmethod
     def _bounds(segs: Sequence[Dict[str, Any]], i: int, j: int, w: int) -> Tuple[int, int]:
@@ -181,7 +187,7 @@ class ExampleMaker:
     def make(self, task: str, seq: TokenizedSequence, max_steps: int,
              rng: np.random.Generator) -> Example:
         """One example of ``task`` from ``seq``."""
-        codes, caption = self.crop(seq, max_steps, rng)
+        codes, caption, clauses = self.crop(seq, max_steps, rng)
         eos = self.vocab.eos
         if task == "t2hoi":
             secs = self.seconds(len(codes)) if rng.random() < 0.5 else None
@@ -189,7 +195,7 @@ class ExampleMaker:
                            self.hoi_ids(codes) + [eos])
         if task == "hoi2t":
             return Example(task, instruction("hoi2t", rng=rng), self.hoi_ids(codes),
-                           self.target_text(caption))
+                           self.target_text(caption), clauses, seq.object_id)
         described = caption if rng.random() < 0.5 else ""
         if task == "predict":
             if len(codes) < 2:

@@ -102,9 +102,10 @@ def _module():
             embeds = torch.gather(parts, 1, order[..., None].expand(-1, -1, parts.shape[-1]))
             return embeds, torch.gather(valid, 1, order)
 
-        def forward(self, text, text_mask, hoi, hoi_mask, labels):
+        def forward(self, text, text_mask, hoi, hoi_mask, labels, decoder_input_ids=None):
             embeds, mask = self.encoder_inputs(text, text_mask, hoi, hoi_mask)
-            return self.t5(inputs_embeds=embeds, attention_mask=mask.long(), labels=labels)
+            return self.t5(inputs_embeds=embeds, attention_mask=mask.long(), labels=labels,
+                           decoder_input_ids=decoder_input_ids)
 
     return HOILanguageModel
 

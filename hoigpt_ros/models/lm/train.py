@@ -54,6 +54,11 @@ class LMTrainConfig:
     val_examples: int = 64
     seed: int = 0
     threads: int = 0
+    # captioning aids (models/lm/content.py): text ids of the decoder input dropped to
+    # <unk> at this rate, and the weight of the verbs / object / hands classification
+    # from the encoder's states of hoi2t examples (0: off)
+    decoder_word_dropout: float = 0.0
+    content_loss_weight: float = 0.0
 
     @classmethod
     def from_dict(cls, data: Optional[Mapping[str, Any]]) -> "LMTrainConfig":
@@ -63,6 +68,12 @@ class LMTrainConfig:
                               "train")
         if not cfg.lr > 0:
             raise InvalidInput(f"must be > 0, got {cfg.lr}", "train.lr")
+        if not 0.0 <= float(cfg.decoder_word_dropout) < 1.0:
+            raise InvalidInput(f"must be in [0, 1), got {cfg.decoder_word_dropout}",
+                               "train.decoder_word_dropout")
+        if not float(cfg.content_loss_weight) >= 0.0:
+            raise InvalidInput(f"must be >= 0, got {cfg.content_loss_weight}",
+                               "train.content_loss_weight")
         return cfg
 
 
@@ -146,21 +157,31 @@ class Batcher:
         ids, mask = pad_rows(rows, self.vocab.pad)
         return torch.from_numpy(ids), torch.from_numpy(mask)
 
-    def batch(self, examples: Sequence[Example]) -> Dict[str, Any]:
-        """Model inputs and labels (-100 on padding)."""
+    def batch(self, examples: Sequence[Example], word_dropout: float = 0.0,
+              rng: Optional[np.random.Generator] = None) -> Dict[str, Any]:
+        """Return model inputs and labels (-100 on padding).
+
+        ``word_dropout`` > 0 adds decoder input ids with text ids dropped
+        (:func:`.content.word_dropout`).
+        """
         import torch
         text, text_mask = self.text_inputs([e.text for e in examples])
         hoi, hoi_mask = pad_rows([e.hoi for e in examples], self.vocab.pad)
         labels, label_mask = pad_rows([e.target for e in examples], -100)
-        return dict(text=text, text_mask=text_mask, hoi=torch.from_numpy(hoi),
-                    hoi_mask=torch.from_numpy(hoi_mask), labels=torch.from_numpy(labels))
+        out = dict(text=text, text_mask=text_mask, hoi=torch.from_numpy(hoi),
+                   hoi_mask=torch.from_numpy(hoi_mask), labels=torch.from_numpy(labels))
+        if word_dropout > 0:
+            from .content import word_dropout as drop_words
+            out["decoder_input_ids"] = drop_words(out["labels"], self.vocab, word_dropout,
+                                                  rng or np.random.default_rng())
+        return out
 
 
 class LMTrainer:
     """One training run (see the module docstring)."""
 
     def __init__(self, doc: Mapping[str, Any], out_dir: str, tokens_dir: str,
-                 resume: bool = False) -> None:
+                 resume: bool = False, init_from: Optional[str] = None) -> None:
         import torch
         from ..trainer import setup_distributed
         from .checkpoint import load_lm_dir, read_lm_config
@@ -168,9 +189,13 @@ class LMTrainer:
         self.rank, self.world = setup_distributed()
         state = os.path.join(out_dir, STATE_FILE)
         self.resuming = resume and os.path.isfile(state)
+        self.init_from = None if self.resuming else init_from
         if self.resuming:  # the run's model and vocabulary; the schedule may be changed
             saved = read_lm_config(out_dir)
             doc = dict(doc, model=saved["model"])
+            self.init_from = (saved.get("meta") or {}).get("init_from")
+        elif self.init_from:  # fine-tuning: the source's model and vocabulary
+            doc = dict(doc, model=read_lm_config(self.init_from)["model"])
         self.doc = {k: v for k, v in dict(doc).items() if k not in ("format", "version")}
         self.cfg, self.tcfg, self.stages = parse_config(self.doc)
         if self.tcfg.threads:
@@ -181,8 +206,10 @@ class LMTrainer:
         if not self.train:
             raise InvalidInput(f"no training sequences in {tokens_dir}", "tokens")
         torch.manual_seed(self.tcfg.seed)
-        if self.resuming:
-            self.model, self.vocab, _ = load_lm_dir(out_dir, train=True)
+        if self.resuming or self.init_from:
+            self.model, self.vocab, _ = load_lm_dir(out_dir if self.resuming
+                                                    else self.init_from, train=True)
+            self._check_layout(header)
         else:
             self.vocab, self.model = self._new_model(header)
         self.maker = ExampleMaker(self.vocab, int(header.get("downsample", 4)))
@@ -196,13 +223,30 @@ class LMTrainer:
             self.net = torch.nn.parallel.DistributedDataParallel(self.model)
         self.opt = torch.optim.AdamW(self.model.parameters(), lr=self.tcfg.lr,
                                      weight_decay=self.tcfg.weight_decay)
+        self.content, self.content_opt = None, None
+        if self.tcfg.content_loss_weight > 0:
+            from .content import build_content_head
+            self.content = build_content_head(self.model.t5.config.d_model)
+            self.content_opt = torch.optim.AdamW(self.content.parameters(), lr=self.tcfg.lr,
+                                                 weight_decay=self.tcfg.weight_decay)
         self.step = 0
         if self.resuming:
             saved = torch.load(state, weights_only=True)
             self.opt.load_state_dict(saved["opt"])
             self.step = int(saved["step"])
+            if self.content is not None and "content" in saved:
+                self.content.load_state_dict(saved["content"])
+                self.content_opt.load_state_dict(saved["content_opt"])
         os.makedirs(out_dir, exist_ok=True)
         self._setup_logging()
+
+    def _check_layout(self, header: Mapping[str, Any]) -> None:
+        """Refuse a token corpus made with other codebook sizes than the model's."""
+        lay = self.vocab.layout
+        got = (int(header["hand_codes"]), int(header["object_codes"]))
+        if got != (lay.hand_codes, lay.object_codes):
+            raise InvalidInput(f"the token corpus has {got[0]} hand / {got[1]} object codes, "
+                               f"the model {lay.hand_codes} / {lay.object_codes}", "tokens")
 
     def _new_model(self, header: Mapping[str, Any]):
         from ..tokens import TokenLayout
@@ -239,19 +283,31 @@ class LMTrainer:
         batch_size = stage.batch_size or self.tcfg.batch_size
         rng = np.random.default_rng([self.tcfg.seed, self.step, self.rank])
         per_rank = max(1, batch_size // self.world)
-        batch = self.batcher.batch(self.examples(stage, per_rank, rng, self.train))
+        examples = self.examples(stage, per_rank, rng, self.train)
+        batch = self.batcher.batch(examples, self.tcfg.decoder_word_dropout, rng)
         lr = stage_lr(stage.lr or self.tcfg.lr, self.tcfg.warmup_steps, local, stage.steps)
-        for group in self.opt.param_groups:
+        opts = [o for o in (self.opt, self.content_opt) if o is not None]
+        for group in (g for o in opts for g in o.param_groups):
             group["lr"] = lr
         self.net.train()
-        loss = self.net(**batch).loss
-        self.opt.zero_grad()
+        res = self.net(**batch)
+        loss, extra = res.loss, {}
+        if self.content is not None:
+            aux, extra = self.content.loss(res.encoder_last_hidden_state,
+                                           encoder_mask(batch), examples)
+            if aux is not None:
+                extra["content_loss"] = float(aux.item())
+                loss = loss + self.tcfg.content_loss_weight * aux
+        for o in opts:
+            o.zero_grad()
         loss.backward()
         self.torch.nn.utils.clip_grad_norm_(self.model.parameters(), self.tcfg.grad_clip)
-        self.opt.step()
+        for o in opts:
+            o.step()
         self.step += 1
         tokens = int((batch["labels"] >= 0).sum())
-        return dict(loss=float(loss.item()), lr=lr, stage=index, target_tokens=tokens)
+        return dict(loss=float(loss.item()), lr=lr, stage=index, target_tokens=tokens,
+                    **extra)
 
     def validate(self) -> Dict[str, float]:
         """Loss and next-token accuracy per task on fixed val examples (teacher forcing)."""
@@ -280,6 +336,7 @@ class LMTrainer:
         from .checkpoint import save_lm_dir
         index, local = stage_at(self.stages, self.step)
         meta = dict(step=self.step, total_steps=self.total_steps, status=status,
+                    init_from=self.init_from,
                     stage=self.stages[index].name, stage_step=local,
                     token_corpus=dict(corpus=self.tokens_header.get("corpus"),
                                       seed=self.tokens_header.get("seed"),
@@ -287,7 +344,11 @@ class LMTrainer:
                                       train_sequences=len(self.train)), **(metrics or {}))
         save_lm_dir(self.out_dir, self.model, self.vocab, self.cfg, dict(self.doc), meta)
         tmp = os.path.join(self.out_dir, STATE_FILE + ".tmp")
-        self.torch.save(dict(opt=self.opt.state_dict(), step=self.step), tmp)
+        state = dict(opt=self.opt.state_dict(), step=self.step)
+        if self.content is not None:
+            state.update(content=self.content.state_dict(),
+                         content_opt=self.content_opt.state_dict())
+        self.torch.save(state, tmp)
         os.replace(tmp, os.path.join(self.out_dir, STATE_FILE))
 
     def _log(self, record: Dict[str, Any]) -> None:
@@ -337,8 +398,25 @@ def load_lm_config(path: str) -> Dict[str, Any]:
     return copy.deepcopy(load_config(path))
 
 
+def encoder_mask(batch: Mapping[str, Any]) -> Any:
+    """(B, L) validity of the encoder's packed input (each row's text then HOI, left-packed).
+
+    L is the widest row, as in ``HOILanguageModel.encoder_inputs``.
+    """
+    torch = __import__("torch")
+    lengths = batch["text_mask"].sum(1) + batch["hoi_mask"].sum(1)
+    width = max(int(lengths.max().item()), 1)
+    return torch.arange(width)[None, :] < lengths[:, None]
+
+
 def train_lm(doc: Mapping[str, Any], out_dir: str, tokens_dir: str, resume: bool = False,
              max_minutes: Optional[float] = None, progress: bool = True,
-             stop_at: Optional[int] = None) -> Dict[str, Any]:
-    """Train (or resume) a language-model run on a token corpus."""
-    return LMTrainer(doc, out_dir, tokens_dir, resume).run(max_minutes, progress, stop_at)
+             stop_at: Optional[int] = None, init_from: Optional[str] = None
+             ) -> Dict[str, Any]:
+    """Train (or resume) a language-model run on a token corpus.
+
+    ``init_from``: a language-model directory whose weights and vocabulary start a new
+    run (step 0, this config's schedule; its ``model`` section replaces the config's).
+    """
+    return LMTrainer(doc, out_dir, tokens_dir, resume, init_from).run(max_minutes, progress,
+                                                                      stop_at)
