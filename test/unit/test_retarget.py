@@ -1,5 +1,7 @@
 """Retargeting: known robot poses round-trip, limits, velocity bound, I/O, CLI."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -175,7 +177,7 @@ def test_one_config_builds_the_solver_and_sets_every_stage():
     assert cfg.dls.iterations == 3 and cfg.time_scaling == TimeScaling(mode="uniform")
     seq = synthetic_sequence(12)
     by_config = retarget_sequence(seq, "shadow",
-                                  config=cfg.with_changes(dls=DLSOptions()))["right"]
+                                  config=dataclasses.replace(cfg, dls=DLSOptions()))["right"]
     by_keywords = retarget_sequence(seq, "shadow", method="dls", world_fit=False,
                                     rate_hz=20.0, time_scaling="uniform")["right"]
     assert by_config.method == "dls" and by_config.meta["frame"] == "wrist"

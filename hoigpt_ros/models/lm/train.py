@@ -403,7 +403,7 @@ def encoder_mask(batch: Mapping[str, Any]) -> Any:
 
     L is the widest row, as in ``HOILanguageModel.encoder_inputs``.
     """
-    torch = __import__("torch")
+    import torch
     lengths = batch["text_mask"].sum(1) + batch["hoi_mask"].sum(1)
     width = max(int(lengths.max().item()), 1)
     return torch.arange(width)[None, :] < lengths[:, None]

@@ -11,7 +11,7 @@ the solver and typed results, not method strings and dicts.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any, Mapping, Optional, Union
 
 import numpy as np
@@ -127,10 +127,6 @@ class RetargetConfig:
             return DLSSolver(hand, self.dls)
         return DexSolver(hand, method)
 
-    def with_changes(self, **changes: Any) -> "RetargetConfig":
-        """Return a copy with ``changes`` applied (and checked)."""
-        return replace(self, **changes)
-
     @classmethod
     def from_dict(cls, data: Optional[Mapping[str, Any]], section: str = "retarget"
                   ) -> "RetargetConfig":
@@ -140,25 +136,16 @@ class RetargetConfig:
         ``time_scaling`` option mappings. Unknown keys and bad values raise InvalidInput
         naming ``section.key``.
         """
-        raw = dict(section_from_mapping(_Keys, data, section).__dict__)
+        if data is not None and not isinstance(data, Mapping):
+            raise InvalidInput(f"must be a mapping, got {type(data).__name__}", section)
+        raw = dict(data or {})
         nested = {"dls": DLSOptions, "world": WorldFitOptions, "time_scaling": TimeScaling}
         for key, kind in nested.items():
-            raw[key] = section_from_mapping(kind, raw[key], f"{section}.{key}")
-        if not isinstance(raw["world_fit"], bool):
+            if key in raw:
+                raw[key] = section_from_mapping(kind, raw[key], f"{section}.{key}")
+        if not isinstance(raw.get("world_fit", True), bool):
             raise InvalidInput(f"must be true or false, got {raw['world_fit']!r}",
                                f"{section}.world_fit")
-        if raw["rate_hz"] in (0, 0.0):  # the node YAMLs' "same as the sequence"
+        if raw.get("rate_hz") in (0, 0.0):  # the node YAMLs' "same as the sequence"
             raw["rate_hz"] = None
-        return cls(**raw)
-
-
-@dataclass
-class _Keys:
-    """The keys :meth:`RetargetConfig.from_dict` accepts (nested sections as mappings)."""
-
-    method: Optional[str] = None
-    dls: Optional[Mapping[str, Any]] = None
-    world_fit: bool = True
-    world: Optional[Mapping[str, Any]] = None
-    time_scaling: Optional[Mapping[str, Any]] = None
-    rate_hz: Optional[float] = None
+        return section_from_mapping(cls, raw, section)
