@@ -31,6 +31,7 @@
   <exec_depend>python3-imageio</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-trimesh</exec_depend>
+  <exec_depend>python3-threadpoolctl</exec_depend>
   <!-- Python, pip only (scripts/setup.sh installs them from requirements.txt with the
        versions of constraints.txt) -->
   <exec_depend>python3-torch-pip</exec_depend>

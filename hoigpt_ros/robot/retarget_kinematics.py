@@ -156,11 +156,31 @@ def _ordered_model(name: str, links: List[str], joints: List[UrdfJoint],
     return UrdfModel(name, roots[0], links, ordered, path)
 
 
-def _axis_rotations(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """(B, 3, 3) rotations by ``angles`` (B,) about the fixed unit ``axis``."""
-    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    s, c = np.sin(angles)[:, None, None], np.cos(angles)[:, None, None]
-    return np.eye(3) + s * k + (1.0 - c) * (k @ k)
+def _cross_matrix(axis: np.ndarray) -> np.ndarray:
+    """4x4 with the cross-product matrix of ``axis`` in its rotation block, zeros elsewhere."""
+    k = np.zeros((4, 4))
+    k[:3, :3] = [[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]]
+    return k
+
+
+def _joint_products(joint: UrdfJoint) -> np.ndarray:
+    """(m, 4, 4) constants whose products with a parent frame make the joint's child frame.
+
+    A revolute child frame is ``parent @ origin @ (I + sin q K + (1 - cos q) K^2)``
+    (Rodrigues, ``K`` the axis' cross-product matrix), so ``parent @ O``, ``parent @ O K``
+    and ``parent @ O K^2`` are each one matrix product for every frame of a batch and the
+    angle enters elementwise; a prismatic one adds ``q`` times ``parent @ origin @ S``
+    (``S`` the axis in the translation column); a fixed one is ``parent @ origin``.
+    """
+    origin = joint.origin
+    if joint.kind in ("revolute", "continuous"):
+        k = _cross_matrix(joint.axis)
+        return np.stack([origin, origin @ k, origin @ k @ k])
+    if joint.kind == "prismatic":
+        slide = np.zeros((4, 4))
+        slide[:3, 3] = joint.axis
+        return np.stack([origin, origin @ slide])
+    return origin[None]
 
 
 class Kinematics:
@@ -191,6 +211,7 @@ class Kinematics:
             self.offset[i] = off
         self._moving_index = {j.name: i for i, j in enumerate(moving)}
         self.link_names = [model.root] + [j.child for j in model.joints]
+        self._products = [_joint_products(j) for j in model.joints]
 
     def all_positions(self, q: np.ndarray) -> np.ndarray:
         """Every moving joint's value (B, n_all) for actuated values ``q`` (B, n)."""
@@ -202,16 +223,21 @@ class Kinematics:
         q_all = self.all_positions(q)
         batch = q.shape[0]
         frames = {self.model.root: np.broadcast_to(np.eye(4), (batch, 4, 4))}
-        for j in self.model.joints:
-            joint_frame = frames[j.parent] @ j.origin
-            motion = np.broadcast_to(np.eye(4), (batch, 4, 4)).copy()
+        for j, products in zip(self.model.joints, self._products):
+            # (B, 4, 4) @ (4, 4) as one (4 B, 4) matrix product per constant
+            flat = np.ascontiguousarray(frames[j.parent]).reshape(-1, 4)
+            joint_frame = (flat @ products[0]).reshape(batch, 4, 4)
+            child = joint_frame
             if j.kind in ("revolute", "continuous"):
-                motion[:, :3, :3] = _axis_rotations(j.axis, q_all[:, self._moving_index[j.name]])
+                angle = q_all[:, self._moving_index[j.name], None, None]
+                child = joint_frame + np.sin(angle) * (flat @ products[1]).reshape(batch, 4, 4) \
+                    + (1.0 - np.cos(angle)) * (flat @ products[2]).reshape(batch, 4, 4)
             elif j.kind == "prismatic":
-                motion[:, :3, 3] = q_all[:, self._moving_index[j.name], None] * j.axis
+                child = joint_frame + q_all[:, self._moving_index[j.name], None, None] \
+                    * (flat @ products[1]).reshape(batch, 4, 4)
             if j.kind in MOVING_TYPES:
                 frames["@" + j.name] = joint_frame
-            frames[j.child] = joint_frame @ motion
+            frames[j.child] = child
         return frames
 
     def link_positions(self, q: np.ndarray, links: Sequence[str]) -> np.ndarray:
@@ -229,25 +255,6 @@ class Kinematics:
                 out.append(j.name)
             link = j.parent
         return out
-
-    def positions_and_jacobian(self, q: np.ndarray, links: Sequence[str]
-                               ) -> Tuple[np.ndarray, np.ndarray]:
-        """Positions (B, K, 3) of ``links`` and their Jacobian (B, K, 3, n) w.r.t. ``q``."""
-        frames = self.forward(q)
-        batch = frames[self.model.root].shape[0]
-        pos = np.stack([frames[name][:, :3, 3] for name in links], axis=1)
-        jac_all = np.zeros((batch, len(links), 3, len(self.all_joint_names)))
-        for k, name in enumerate(links):
-            for joint_name in self.ancestors(name):
-                j = self.model.joint(joint_name)
-                frame = frames["@" + joint_name]
-                axis = frame[:, :3, :3] @ j.axis
-                col = self._moving_index[joint_name]
-                if j.kind == "prismatic":
-                    jac_all[:, k, :, col] = axis
-                else:
-                    jac_all[:, k, :, col] = np.cross(axis, pos[:, k] - frame[:, :3, 3])
-        return pos, jac_all @ self.coupling
 
 
 # ------------------------------------------------------------------------- mesh files

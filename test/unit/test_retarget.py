@@ -304,3 +304,21 @@ def test_resolve_collisions_clears_object_overlap(grasp_sequence):
     q_out, d_out = resolve_collisions(hand, q, d, rot, pos, obj, feats)
     assert 0.02 < before < 0.03 and deepest(q_out, d_out) < 0.005
     assert (q_out >= hand.lower - 1e-9).all() and (q_out <= hand.upper + 1e-9).all()
+
+
+@pytest.mark.parametrize("name", ["allegro", "inspire"])
+def test_self_excess_broad_phase_is_exact_where_pairs_can_touch(name):
+    """The link-bound broad phase leaves out only pairs that cannot violate the gap."""
+    from hoigpt_ros.robot.retarget.collisions import _proxy_layout_cached, _self_excess
+    hand = load_hand(name, "right")
+    layout = _proxy_layout_cached(hand.urdf_path, hand.yaml_path, hand.side)
+    q = hand.clip(np.random.default_rng(3).uniform(hand.lower, hand.upper,
+                                                   (40, hand.num_joints)))
+    world, radii = proxy_points(hand, q)
+    a, b = layout.pair_a, layout.pair_b
+    brute = radii[a] + radii[b] + 0.004 - np.linalg.norm(world[:, a] - world[:, b], axis=-1)
+    fast = _self_excess(layout, world, radii, 0.004)
+    computed = np.isfinite(fast)
+    assert (brute > 0).any() and (brute[~computed] <= 0).all()  # violations exist, none lost
+    assert 0 < computed.mean() < 1  # the broad phase both keeps and drops pairs
+    np.testing.assert_allclose(fast[computed], brute[computed], atol=1e-12)

@@ -91,13 +91,45 @@ def _moved_links(root: ET.Element) -> set:
     return moved
 
 
+@functools.lru_cache(maxsize=16)
+def _proxy_groups(urdf_path: str) -> Tuple[Tuple[str, np.ndarray, np.ndarray], ...]:
+    """Per link of the proxy: its name, its spheres' indices and their centres (4, n).
+
+    Centres are homogeneous columns, so placing a link's spheres is one matrix product of
+    its frames (T, 4, 4) for every frame of a batch.
+    """
+    proxy = collision_proxy(urdf_path)
+    links = np.array(proxy.links)
+    groups = []
+    for name in dict.fromkeys(proxy.links):
+        index = np.flatnonzero(links == name)
+        groups.append((name, index, np.vstack([proxy.centers[index].T, np.ones(len(index))])))
+    return tuple(groups)
+
+
+def place_proxy(hand: RobotHand, frames: Dict[str, np.ndarray]) -> np.ndarray:
+    """Proxy sphere centres (T, P, 3) in the base frame from FK ``frames`` (T, 4, 4 each)."""
+    groups = _proxy_groups(hand.urdf_path)
+    count = frames[hand.kinematics.model.root].shape[0]
+    out = np.empty((count, len(collision_proxy(hand.urdf_path).radii), 3))
+    for name, index, homogeneous in groups:
+        placed = np.ascontiguousarray(frames[name]).reshape(-1, 4) @ homogeneous
+        out[:, index] = placed.reshape(count, 4, -1)[:, :3].transpose(0, 2, 1)
+    return out
+
+
+def base_to_world(rot_w: np.ndarray, pos_w: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """World points (T, P, 3) from base-frame ``points`` and base rotations/positions.
+
+    A batched matrix product (``einsum`` over the same indices is ~15x slower).
+    """
+    return points @ rot_w.transpose(0, 2, 1) + pos_w[:, None]
+
+
 def proxy_points(hand: RobotHand, q: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     """Proxy sphere centres (T, P, 3) in the base frame for joints (T, J), and radii (P,)."""
-    proxy = collision_proxy(hand.urdf_path)
-    frames = hand.kinematics.forward(q)
-    rot = np.stack([frames[n][:, :3, :3] for n in proxy.links], axis=1)
-    trans = np.stack([frames[n][:, :3, 3] for n in proxy.links], axis=1)
-    return np.einsum("tpij,pj->tpi", rot, proxy.centers) + trans, proxy.radii
+    return (place_proxy(hand, hand.kinematics.forward(q)),
+            collision_proxy(hand.urdf_path).radii)
 
 
 @functools.lru_cache(maxsize=32)
@@ -160,7 +192,7 @@ def _penetration_push(hand: RobotHand, q: np.ndarray, rot_w: np.ndarray, pos_w: 
                       opts: WorldFitOptions) -> np.ndarray:
     """World translation (T, 3) that lifts the proxy out of its deepest penetration."""
     centers, radii = proxy_points(hand, q)
-    world = np.einsum("tij,tpj->tpi", rot_w, centers) + pos_w[:, None]
+    world = base_to_world(rot_w, pos_w, centers)
     push = np.zeros((q.shape[0], 3))
     table = radii - world[..., 2]  # (T, P) depth below the table plane
     if obj is not None and obj_feats is not None:
@@ -192,7 +224,7 @@ def _contact_pull(hand: RobotHand, q: np.ndarray, rot_w: np.ndarray, pos_w: np.n
     if obj is None or obj_feats is None or not contact.any():
         return pull
     centers, radii = proxy_points(hand, q)
-    world = np.einsum("tij,tpj->tpi", rot_w, centers) + pos_w[:, None]
+    world = base_to_world(rot_w, pos_w, centers)
     reach = float(radii.max(initial=0.0)) + opts.pull_band_m + 0.01
     sd, normal = proxy_signed_distance(obj, world, obj_feats, reach)
     gap = sd - radii
@@ -215,8 +247,14 @@ class ProxyLayout:
     """Per-hand constants of the proxy: joint ancestry, finger pairs that may collide."""
 
     ancestry: np.ndarray  # (P, n_all) 1 where a moving joint moves the sphere's link
-    pair_a: np.ndarray  # (Q,) sphere index of each cross-finger pair
+    pair_a: np.ndarray  # (Q,) sphere index of each cross-finger pair, grouped by link pair
     pair_b: np.ndarray  # (Q,)
+    # Broad phase: the pairs of link pair g are pair_a/b[block_start[g]:block_start[g + 1]];
+    # a link's spheres lie within link_reach of their mean (link_average @ centres).
+    block_start: np.ndarray  # (G + 1,)
+    block_links: np.ndarray  # (G, 2) indices of the two links (rows of link_average)
+    link_average: np.ndarray  # (L, P) mean over each link's spheres
+    link_reach: np.ndarray  # (L,) max over its spheres of |centre - mean| + radius
 
 
 def _finger_of_links(hand: RobotHand) -> Dict[str, str]:
@@ -260,7 +298,52 @@ def _proxy_layout_cached(urdf_path: str, yaml_path: str, side: str) -> ProxyLayo
     touching = {(a, b) for a, b in zip(links[ia][gap < 0], links[ib][gap < 0])}
     keep = np.array([(a, b) not in touching and (b, a) not in touching
                      for a, b in zip(links[ia], links[ib])], dtype=bool)
-    return ProxyLayout(ancestry, ia[keep], ib[keep])
+    return _with_broad_phase(ancestry, ia[keep], ib[keep], proxy)
+
+
+def _with_broad_phase(ancestry: np.ndarray, pair_a: np.ndarray, pair_b: np.ndarray,
+                      proxy: CollisionProxy) -> ProxyLayout:
+    """Build the layout: sphere pairs grouped by link pair, and each link's bound."""
+    names = list(dict.fromkeys(proxy.links))
+    link_of = np.array([names.index(n) for n in proxy.links], dtype=int)
+    average = np.zeros((len(names), len(link_of)))
+    average[link_of, np.arange(len(link_of))] = 1.0
+    average /= average.sum(axis=1, keepdims=True)
+    spread = np.linalg.norm(proxy.centers - (average @ proxy.centers)[link_of], axis=1)
+    reach = np.zeros(len(names))
+    np.maximum.at(reach, link_of, spread + proxy.radii)
+    key = link_of[pair_a] * len(names) + link_of[pair_b]
+    order = np.argsort(key, kind="stable")
+    blocks, start = np.unique(key[order], return_index=True)
+    return ProxyLayout(ancestry, pair_a[order], pair_b[order],
+                       np.r_[start, len(order)].astype(int),
+                       np.stack([blocks // len(names), blocks % len(names)], axis=1),
+                       average, reach)
+
+
+def _self_excess(layout: ProxyLayout, world: np.ndarray, radii: np.ndarray,
+                 gap_goal: float) -> np.ndarray:
+    """Excess (T, Q) of every finger sphere pair: r_a + r_b + gap - distance.
+
+    Exact wherever it can be positive; ``-inf`` where the link bounds of the pair's two
+    links are apart by more than their reaches plus the gap (no pair of theirs is close):
+    most link pairs are far apart in most frames, and Q is thousands of pairs.
+    """
+    out = np.full((world.shape[0], len(layout.pair_a)), -np.inf)
+    means = layout.link_average @ world  # (T, L, 3)
+    la, lb = layout.block_links[:, 0], layout.block_links[:, 1]
+    apart = np.linalg.norm(means[:, la] - means[:, lb], axis=-1)
+    t, g = np.nonzero(apart < layout.link_reach[la] + layout.link_reach[lb] + gap_goal)
+    if t.size == 0:
+        return out
+    counts = np.diff(layout.block_start)[g]
+    first = np.repeat(layout.block_start[g] - np.cumsum(counts) + counts, counts)
+    k = first + np.arange(counts.sum())
+    frames = np.repeat(t, counts)
+    a, b = layout.pair_a[k], layout.pair_b[k]
+    dist = np.linalg.norm(world[frames, a] - world[frames, b], axis=-1)
+    out[frames, k] = radii[a] + radii[b] + gap_goal - dist
+    return out
 
 
 def point_jacobian(hand: RobotHand, axes: np.ndarray, origins: np.ndarray,
@@ -288,19 +371,9 @@ def _violations(hand: RobotHand, q: np.ndarray, world: np.ndarray, rot_w: np.nda
         sd, normal = proxy_signed_distance(obj, world, obj_feats, reach)
         obj_excess = radii - sd - opts.object_depth_goal_m
     table_excess = radii - world[..., 2] - opts.object_depth_goal_m
-    # |a - b|^2 = |a|^2 + |b|^2 - 2 a.b over the finger spheres: one batched matrix product
-    # instead of gathering (T, Q, 3) differences (Q is thousands of pairs).
     if len(layout.pair_a) == 0:  # no finger pairs can collide (e.g. a 1-DoF-finger hand)
         return obj_excess, table_excess, np.zeros((len(world), 0)), normal
-    used, local = np.unique(np.r_[layout.pair_a, layout.pair_b], return_inverse=True)
-    pts = world[:, used] - world[:, used].mean(axis=1, keepdims=True)
-    sq_norm = np.einsum("tpi,tpi->tp", pts, pts)
-    gram = pts @ pts.transpose(0, 2, 1)
-    la, lb = local[:len(layout.pair_a)], local[len(layout.pair_a):]
-    flat = la * len(used) + lb
-    sq = sq_norm[:, la] + sq_norm[:, lb] - 2.0 * gram.reshape(len(world), -1)[:, flat]
-    dist = np.sqrt(np.clip(sq, 0.0, None))
-    self_excess = radii[layout.pair_a] + radii[layout.pair_b] + opts.self_gap_goal_m - dist
+    self_excess = _self_excess(layout, world, radii, opts.self_gap_goal_m)
     return obj_excess, table_excess, self_excess, normal
 
 
@@ -310,13 +383,10 @@ def _resolution_step(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.nd
     """One damped Gauss-Newton step (on frames ``q``/``d`` given) out of the excesses."""
     obj_excess, table_excess, self_excess, normal = excess
     layout = _proxy_layout_cached(hand.urdf_path, hand.yaml_path, hand.side)
-    proxy = collision_proxy(hand.urdf_path)
     count, joints = q.shape
     free = np.array([n not in hand.hold_joints for n in hand.joint_names], dtype=float)
     frames, axes, origins = joint_axes(hand, q)
-    rot = np.stack([frames[n][:, :3, :3] for n in proxy.links], axis=1)
-    trans = np.stack([frames[n][:, :3, 3] for n in proxy.links], axis=1)
-    centers = np.einsum("tpij,pj->tpi", rot, proxy.centers) + trans
+    centers = place_proxy(hand, frames)
 
     def rows_of(t: np.ndarray, p: np.ndarray, direction: np.ndarray,
                 with_offset: bool) -> np.ndarray:
@@ -372,8 +442,7 @@ def resolve_collisions(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.
         states = [None if x is None else x[check]
                   for x in _with_midpoints(q, d, rot_w, pos_w, feats)]
         centers, _ = proxy_points(hand, states[0])
-        world = np.einsum("tij,tpj->tpi", states[2], centers + states[1][:, None]) \
-            + states[3][:, None]
+        world = base_to_world(states[2], states[3], centers + states[1][:, None])
         excess = _violations(hand, states[0], world, states[2], obj, states[4], opts)
         hit = np.flatnonzero(np.max([np.max(e, axis=1, initial=-np.inf) for e in excess[:3]],
                                     axis=0) > 0)

@@ -53,10 +53,14 @@ def joint_axes(hand: RobotHand, q: np.ndarray) -> Tuple[Dict[str, np.ndarray], .
     kin = hand.kinematics
     frames = kin.forward(q)
     names = kin.all_joint_names
-    jframes = np.stack([frames["@" + n] for n in names], axis=1)  # (T, n_all, 4, 4)
+    count = np.atleast_2d(q).shape[0]
     local = _table(hand, ())[1]
-    axes = np.einsum("tnij,nj->tni", jframes[..., :3, :3], local)
-    return frames, axes, jframes[..., :3, 3]
+    axes, origins = np.empty((count, len(names), 3)), np.empty((count, len(names), 3))
+    for n, name in enumerate(names):
+        frame = frames["@" + name]
+        axes[:, n] = frame[:, :3, :3] @ local[n]
+        origins[:, n] = frame[:, :3, 3]
+    return frames, axes, origins
 
 
 def jacobian_columns(hand: RobotHand, axes: np.ndarray, origins: np.ndarray,
@@ -68,18 +72,22 @@ def jacobian_columns(hand: RobotHand, axes: np.ndarray, origins: np.ndarray,
     """
     kin = hand.kinematics
     prismatic = _table(hand, ())[2]
-    cols = np.cross(axes, points[..., None, :] - origins)  # (..., n_all, 3)
+    lever = points[..., None, :] - origins  # (..., n_all, 3)
+    a, r = [axes[..., i] for i in range(3)], [lever[..., i] for i in range(3)]
+    # axis x lever written out, components first: np.cross is ~1.6x slower here
+    cols = np.stack([a[1] * r[2] - a[2] * r[1], a[2] * r[0] - a[0] * r[2],
+                     a[0] * r[1] - a[1] * r[0]], axis=-2)  # (..., 3, n_all)
     if prismatic.any():
-        cols[..., prismatic, :] = axes[..., prismatic, :]
-    cols = cols * ancestry[..., None]
-    return np.swapaxes(cols, -1, -2) @ kin.coupling
+        cols[..., prismatic] = np.swapaxes(axes[..., prismatic, :], -1, -2)
+    return (cols * ancestry[..., None, :]) @ kin.coupling
 
 
 def link_jacobians(hand: RobotHand, q: np.ndarray, links: Sequence[str]
                    ) -> Tuple[np.ndarray, np.ndarray]:
     """Positions (T, K, 3) of ``links``' origins and their Jacobians (T, K, 3, J) at ``q``.
 
-    The same numbers as ``Kinematics.positions_and_jacobian``, batched.
+    Columns are ``axis x (p - origin)`` of every moving ancestor joint (the axis for a
+    prismatic one), mimic joints folded into their sources.
     """
     frames, axes, origins = joint_axes(hand, q)
     pos = np.stack([frames[name][:, :3, 3] for name in links], axis=1)

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Dict, Optional, Tuple, Union
 
 import numpy as np
+from threadpoolctl import ThreadpoolController
 
 from ...core.errors import InvalidInput
 from ...core.sequence import HOISequence
@@ -233,6 +234,26 @@ def retarget_sequence(seq: HOISequence, hand: Union[str, RobotHand], side: str =
         _only_config(method, rate_hz, not world_fit, options is not None,
                      time_scaling is not None)
     fps = check_rate(seq.fps, "seq.fps")
+    with _blas_controller().limit(limits=SOLVER_BLAS_THREADS, user_api="blas"):
+        return _retarget_sides(seq, hand, side, config, fps, check)
+
+
+# The solvers' matrices are small (tens of joints, a few hundred spheres per frame): BLAS
+# threads cost more to start than they give (the world path ran 20-30% faster with one
+# thread than with two on a 2-core machine). Limited only while a sequence is retargeted.
+SOLVER_BLAS_THREADS = 1
+
+
+@functools.lru_cache(maxsize=1)
+def _blas_controller() -> ThreadpoolController:
+    """Return the process' thread-pool controller (finding the libraries takes ms)."""
+    return ThreadpoolController()
+
+
+def _retarget_sides(seq: HOISequence, hand: Union[str, RobotHand], side: str,
+                    config: RetargetConfig, fps: float, check: Callable[[], None]
+                    ) -> Dict[str, RetargetResult]:
+    """Retarget each requested side of ``seq`` with ``config`` (see ``retarget_sequence``)."""
     bound = config.time_scaling.mode == "off"
     obj = sequence_object(seq) if config.world_fit else None
     stages = {}

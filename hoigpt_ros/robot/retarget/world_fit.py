@@ -105,13 +105,13 @@ def finger_chains(hand: RobotHand, depth: int = 3) -> List[List[str]]:
 
 
 @functools.lru_cache(maxsize=32)
-def _finger_pair_matrix(chain_lengths: Tuple[int, ...]) -> np.ndarray:
-    """Difference weights (P, L) of every pair of bone points on different fingers.
+def _finger_samples(chain_lengths: Tuple[int, ...]
+                    ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Bone sample weights (S, L) and the pairs (P,), (P,) of samples on different fingers.
 
     Each finger's chain (tip first, ``chain_lengths`` links) is sampled at its links and a
-    third and two thirds along each bone; row ``p`` of the result maps the chains' link
-    positions (L, 3), concatenated, to ``point_a - point_b`` of pair ``p``. Built once per
-    chain layout so the solver's iterations are two matrix products.
+    third and two thirds along each bone; row ``s`` of the weights maps the chains' link
+    positions (L, 3), concatenated, to sample ``s``. Built once per chain layout.
     """
     total = int(sum(chain_lengths))
     rows, finger = [], []
@@ -125,22 +125,10 @@ def _finger_pair_matrix(chain_lengths: Tuple[int, ...]) -> np.ndarray:
                 rows.append(row)
                 finger.append(f)
         start += length
-    samples, finger = np.stack(rows), np.array(finger)
+    finger = np.array(finger)
     ia, ib = np.triu_indices(len(finger), 1)
     keep = finger[ia] != finger[ib]
-    return samples[ia[keep]] - samples[ib[keep]]
-
-
-@functools.lru_cache(maxsize=32)
-def _sparse_pairs(chain_lengths: Tuple[int, ...]) -> Tuple[np.ndarray, np.ndarray]:
-    """Return the nonzero entries of :func:`_finger_pair_matrix`: links, weights (P, 4)."""
-    pairs = _finger_pair_matrix(chain_lengths)
-    links = np.zeros((len(pairs), 4), dtype=int)
-    weights = np.zeros((len(pairs), 4))
-    for k, row in enumerate(pairs):
-        nonzero = np.flatnonzero(row)
-        links[k, :len(nonzero)], weights[k, :len(nonzero)] = nonzero, row[nonzero]
-    return links, weights
+    return np.stack(rows), ia[keep], ib[keep]
 
 
 def _finger_clearance_terms(pos: np.ndarray, jac: np.ndarray, chains: List[List[str]],
@@ -152,21 +140,27 @@ def _finger_clearance_terms(pos: np.ndarray, jac: np.ndarray, chains: List[List[
     where positive (robot fingers are thicker than human ones and would collide).
     ``pos``/``jac`` are the positions/Jacobians of the chains' links, concatenated.
     """
-    pairs = _finger_pair_matrix(tuple(len(c) for c in chains))  # (P, L)
-    diff = pairs @ pos  # (T, P, 3)
-    dist = np.linalg.norm(diff, axis=-1)
-    count, joints = pos.shape[0], jac.shape[-1]
-    t, p = np.nonzero(dist < min_distance)  # only the violated pairs cost anything
+    samples, ia, ib = _finger_samples(tuple(len(c) for c in chains))
+    count, links, joints = pos.shape[0], pos.shape[1], jac.shape[-1]
+    points = samples @ pos  # (T, S, 3)
+    points -= points.mean(axis=1, keepdims=True)  # smaller numbers for the Gram form
+    # |a - b|^2 = |a|^2 + |b|^2 - 2 a.b from one batched product: far cheaper than the
+    # (T, P, 3) differences of every pair when only the violated ones are needed.
+    sq_norm = np.einsum("tsi,tsi->ts", points, points)
+    gram = (points @ points.transpose(0, 2, 1)).reshape(count, -1)
+    sq = sq_norm[:, ia] + sq_norm[:, ib] - 2.0 * gram[:, ia * len(samples) + ib]
+    t, p = np.nonzero(sq < min_distance ** 2)  # only the violated pairs cost anything
     if t.size == 0:
         return np.zeros((count, joints, joints)), np.zeros((count, joints))
-    res = (min_distance - dist[t, p]) * weight
-    unit = diff[t, p] / np.maximum(dist[t, p], 1e-9)[:, None]
-    # d(pa - pb)/dq of each violated pair: its pair row applied to that frame's Jacobians;
-    # a row touches at most four links, so only those are gathered (thick fingers violate
-    # thousands of pairs per sequence).
-    links, weights = _sparse_pairs(tuple(len(c) for c in chains))
-    along = np.einsum("ki,kcij->kcj", unit, jac[t[:, None], links[p]])  # (K, 4, J)
-    row = np.einsum("kc,kcj->kj", weights[p], along) * weight
+    flat_a, flat_b = t * len(samples) + ia[p], t * len(samples) + ib[p]
+    diff = points.reshape(-1, 3)[flat_a] - points.reshape(-1, 3)[flat_b]
+    dist = np.sqrt(np.einsum("ki,ki->k", diff, diff))
+    res = (min_distance - dist) * weight
+    unit = diff / np.maximum(dist, 1e-9)[:, None]
+    # The samples' Jacobians once per frame, then d(pa - pb)/dq of each violated pair
+    # (thick fingers violate thousands of pairs per sequence).
+    sample_jac = (samples @ jac.reshape(count, links, -1)).reshape(-1, 3, joints)
+    row = (unit[:, None, :] @ (sample_jac[flat_a] - sample_jac[flat_b]))[:, 0] * weight
     return frame_normal_equations(t, row, res, count)  # np.nonzero returns t sorted
 
 
