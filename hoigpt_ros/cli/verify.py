@@ -181,7 +181,8 @@ def run_hands_bench(args: argparse.Namespace) -> int:
     """Compare hands with the built-in hand of their family; exit 1 when a target is missed."""
     from ..robot.hands_bench import run_hands_bench as bench
 
-    return bench(args.hand, args.sequences, args.family, args.corpus, args.seed, args.config)
+    return bench(args.hand, args.sequences, args.family, args.corpus, args.seed, args.config,
+                 object_meshes=args.object_mesh, object_sequences=args.object_sequences)
 
 
 def register_bench(bench_subparsers: Any) -> None:
@@ -216,4 +217,9 @@ def register_bench(bench_subparsers: Any) -> None:
     p.add_argument("--seed", type=int, default=7)
     p.add_argument("--verification-config", "--config", dest="config", default=None,
                    help="verification YAML (default: the shipped config/verification.yaml)")
+    p.add_argument("--object-mesh", action="append", default=[], metavar="PATH",
+                   help="also run with this object in place of the corpus' one (a mesh "
+                   "file, or mug / bottle / banana for the real-shaped fixtures); repeat")
+    p.add_argument("--object-sequences", type=int, default=10,
+                   help="sequences run with each --object-mesh (the first ones)")
     p.set_defaults(func=run_hands_bench)

@@ -10,20 +10,29 @@ same run with the two hands alternating on every sequence. Targets (issue #19): 
 error within :data:`ERROR_RATIO_TARGET` x and pass rate within :data:`PASS_POINTS_TARGET`
 points of the built-in hand's, world path at :data:`SPEED_TARGET` frames/s or faster.
 
+With ``--object-mesh`` (a mesh file, or ``mug`` / ``bottle`` / ``banana`` for the
+real-shaped fixtures of ``core.objects.mesh_fixtures``) the first ``--object-sequences``
+sequences are also run with that object in place of the corpus' one, as users run them:
+the grasps re-fitted to the new surface first (``Runtime.use_object``; a sequence whose
+grasp cannot be re-fitted is refused as ``object_mismatch`` for every hand), then the
+same hands, one table per object.
+
     hoigpt bench hands --hand A.yaml [--hand B.yaml ...] [--sequences 40] [--family allegro]
+                       [--object-mesh mug --object-mesh my_cup.obj] [--object-sequences 10]
 """
 
 from __future__ import annotations
 
 import collections
 import os
+import tempfile
 import time
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
-from ..core.errors import InvalidInput
+from ..core.errors import HOIError, InvalidInput
 from ..core.sequence import HOISequence
 from . import verification as ver
 from .gate_bench import corpus_sequences, touching_sides
@@ -84,6 +93,44 @@ def grasp_sequences(corpus: Optional[str], num: int, seed: int) -> List[HOISeque
     return found
 
 
+def object_spec(name: str, folder: str) -> dict:
+    """Return the spec of ``--object-mesh NAME``: a mesh file, or a fixture written to ``folder``.
+
+    A path that exists is a user mesh; ``mug``, ``bottle`` and ``banana`` (when no such
+    file exists) are the real-shaped fixtures; anything else is an InvalidInput naming
+    ``object_mesh``.
+    """
+    from ..core.objects.mesh import mesh_spec
+    from ..core.objects.mesh_fixtures import FIXTURE_KINDS, write_object_mesh
+
+    if os.path.isfile(name):
+        return mesh_spec(name)
+    if name in FIXTURE_KINDS:
+        return mesh_spec(write_object_mesh(name, folder))
+    raise InvalidInput(f"no such mesh file {name!r} (or a fixture: "
+                       f"{', '.join(FIXTURE_KINDS)})", "object_mesh")
+
+
+def with_user_object(seqs: Sequence[HOISequence], spec: dict, progress: bool = False
+                     ) -> List["HOISequence | Refused"]:
+    """Each sequence with the object of ``spec`` in place and its grasps re-fitted.
+
+    A sequence whose grasp cannot make contact on the new object becomes a
+    :class:`Refused` (``object_mismatch``), as the runtime refuses it.
+    """
+    from ..runtime.facade import Runtime
+
+    out: List["HOISequence | Refused"] = []
+    for seq in seqs:
+        try:
+            out.append(Runtime.use_object(seq, spec)[0])
+        except HOIError as exc:  # ObjectMismatch: the plan is refused before the gate
+            out.append(Refused("object_mismatch", exc.message))
+            if progress:
+                print(f"  {spec['object_id']}: {seq.meta.get('id', '?')} refused: {exc.message}")
+    return out
+
+
 def family_of(hand: RobotHand, family: Optional[str]) -> str:
     """Return the built-in hand to compare ``hand`` with: ``family``, else one in its name."""
     known = [n for n in list_hands() if n in SHIPPED] or list(SHIPPED)
@@ -100,13 +147,25 @@ def family_of(hand: RobotHand, family: Optional[str]) -> str:
                        f"({', '.join(known)})", "family")
 
 
-def _run_one(run: HandRun, seq: HOISequence, config: Optional[str],
+@dataclass(frozen=True)
+class Refused:
+    """A sequence refused before retargeting (its grasps do not fit the new object)."""
+
+    check: str
+    message: str
+
+
+def _run_one(run: HandRun, seq: "HOISequence | Refused", config: Optional[str],
              verbose: bool = False) -> None:
     """Retarget (timed) and gate one sequence with one hand; add it to ``run``.
 
     The hand is loaded once per side beforehand, so the time is the world path's own
     (a two-handed plan loads its left hand inside, as every caller's does).
     """
+    if isinstance(seq, Refused):  # no plan: the object's grasps could not be re-fitted
+        run.passed.append(False)
+        run.failures.update({seq.check})
+        return
     sides = touching_sides(seq)
     start = time.perf_counter()
     plan = retarget_sequence(seq, run.sided["left" if sides == "left" else "right"], sides)
@@ -132,7 +191,8 @@ def _warm_up(run: HandRun, seq: HOISequence) -> None:
     run.setup_s = time.perf_counter() - start
 
 
-def run_hands(hands: Sequence[str], seqs: Sequence[HOISequence], family: Optional[str] = None,
+def run_hands(hands: Sequence[str], seqs: Sequence["HOISequence | Refused"],
+              family: Optional[str] = None,
               config: Optional[str] = None, progress: bool = False
               ) -> List[Dict[str, HandRun]]:
     """Run every hand and its family's built-in hand on ``seqs``, alternating per sequence.
@@ -146,13 +206,16 @@ def run_hands(hands: Sequence[str], seqs: Sequence[HOISequence], family: Optiona
     runs = {path: HandRun(h.name, fam, path) for path, h, fam in zip(hands, loaded, families)}
     builtins = {fam: HandRun(fam, fam, fam) for fam in families}
     order = list(runs.values()) + list(builtins.values())
+    usable = [s for s in seqs if isinstance(s, HOISequence)]
     for run in order:
-        _warm_up(run, seqs[0])
+        if usable:
+            _warm_up(run, usable[0])
     for k, seq in enumerate(seqs):
         for run in order:
             _run_one(run, seq, config, progress)
         if progress:
-            print(f"  sequence {k + 1}/{len(seqs)} {seq.meta.get('id', '')}", flush=True)
+            name = seq.message if isinstance(seq, Refused) else seq.meta.get("id", "")
+            print(f"  sequence {k + 1}/{len(seqs)} {name}", flush=True)
     return [{"hand": runs[p], "builtin": builtins[f]} for p, f in zip(hands, families)]
 
 
@@ -204,22 +267,39 @@ def format_refusals(pairs: Sequence[Dict[str, HandRun]]) -> str:
 
 def run_hands_bench(hands: Sequence[str], sequences: int = 10, family: Optional[str] = None,
                     corpus: Optional[str] = None, seed: int = 7,
-                    config: Optional[str] = None, progress: bool = True) -> int:
-    """Run the benchmark and print it; return 0 when every hand meets every target."""
+                    config: Optional[str] = None, progress: bool = True,
+                    object_meshes: Sequence[str] = (), object_sequences: int = 10) -> int:
+    """Run the benchmark and print it; return 0 when every hand meets every target.
+
+    The targets are judged on the corpus' objects; the object tables are for reading.
+    """
     if not hands:
         raise InvalidInput("give at least one --hand HAND.yaml", "hand")
+    if object_meshes and object_sequences < 1:
+        raise InvalidInput(f"must be >= 1, got {object_sequences}", "object_sequences")
     start = time.perf_counter()
     seqs = grasp_sequences(corpus, sequences, seed)
     print(f"hands bench: {len(seqs)} grasping corpus sequences (seed {seed}), the world "
           "path and the gate, each hand beside its family's built-in hand in the same run; "
           f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
-    pairs = run_hands(hands, seqs, family, config, progress)
-    print(format_table(pairs))
+    tables = [("the corpus' objects", run_hands(hands, seqs, family, config, progress))]
+    with tempfile.TemporaryDirectory(prefix="hoigpt-bench-objects-") as folder:
+        for name in object_meshes:
+            spec = object_spec(name, folder)
+            swapped = with_user_object(seqs[:object_sequences], spec, progress)
+            refused = sum(isinstance(s, Refused) for s in swapped)
+            label = (f"object {spec['object_id']} ({len(swapped)} sequences, grasps re-fitted; "
+                     f"{refused} refused as object_mismatch)")
+            print(f"{label}:", flush=True)
+            tables.append((label, run_hands(hands, swapped, family, config, progress)))
+    for label, pairs in tables:
+        print(f"{label}:")
+        print(format_table(pairs))
+        print("refusals (gating checks failed, plans per check):")
+        print(format_refusals(pairs))
     print(f"targets: error <= {ERROR_RATIO_TARGET}x the built-in hand's, pass rate within "
           f"{PASS_POINTS_TARGET:.0f} points, >= {SPEED_TARGET:.0f} frames/s; slowed: plans "
           "time-scaled for the hand's velocity limits, x: their mean duration factor")
-    print("refusals (gating checks failed, plans per check):")
-    print(format_refusals(pairs))
     print(f"wall time {time.perf_counter() - start:.1f} s, load average "
           f"{os.getloadavg()[0]:.1f} (frames/s are wall-clock: compare the ratios)")
-    return 0 if all(all(targets_met(p).values()) for p in pairs) else 1
+    return 0 if all(all(targets_met(p).values()) for p in tables[0][1]) else 1

@@ -71,3 +71,24 @@ def test_cli_bench_hands_prints_the_table(mesh_hand, corpus, capsys):
     assert "hands bench: 1 grasping corpus sequences" in out and "inspire_like" in out
     assert main(["bench", "hands", "--hand", mesh_hand, "--family", "robotiq",
                  "--sequences", "1", "--corpus", corpus]) == 2
+
+
+def test_object_meshes_are_fixtures_or_files_and_refusals_count(mesh_hand, corpus, tmp_path):
+    from hoigpt_ros.core.objects.mesh_fixtures import write_object_mesh
+    spec = hb.object_spec("bottle", str(tmp_path))
+    assert spec["kind"] == "mesh" and spec["object_id"] == "bottle"
+    mine = write_object_mesh("mug", tmp_path / "mine")
+    assert hb.object_spec(str(mine), str(tmp_path))["path"] == str(mine)
+    with pytest.raises(InvalidInput) as err:
+        hb.object_spec("teapot", str(tmp_path))
+    assert err.value.field == "object_mesh"
+    seq = hb.grasp_sequences(corpus, 1, 7)[0].slice(0, 60)
+    swapped = hb.with_user_object([seq], spec)
+    assert len(swapped) == 1
+    if not isinstance(swapped[0], hb.Refused):
+        assert swapped[0].meta["object_spec"]["object_id"] == "bottle"
+    # a refused sequence counts as a refusal of every hand, for the named check
+    pairs = hb.run_hands([mesh_hand], [seq, hb.Refused("object_mismatch", "no contact")])
+    for run in (pairs[0]["hand"], pairs[0]["builtin"]):
+        assert len(run.passed) == 2 and run.passed[1] is False
+        assert run.failures["object_mismatch"] == 1
