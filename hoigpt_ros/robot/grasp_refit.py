@@ -7,7 +7,9 @@ held grasp onto the new surface with the corpus' own closing search
 (:func:`hoigpt_ros.data.grasping.synthesize_grasp`: the flat hand slides along its
 approach until it clears the surface, then each finger curls until it touches):
 
-1. the contact segments of each hand come from the sequence's contact labels;
+1. the contact segments of each hand come from the sequence's contact labels; one
+   shorter than :data:`MIN_HOLD_S` is a touch, not a grasp (a fingertip grazing the
+   object as the other hand lets go): it holds nothing, so it is left as recorded;
 2. per segment, the held grasp is the wrist pose in the object frame at the segment's
    most typical frame (nearest the median relative position); when the recorded hand
    there already holds the new object (the corpus' acceptance rule, up to
@@ -52,6 +54,7 @@ RAY_RANGE_M = (-0.06, 0.16)  # along the approach from the palm centre (m)
 RAY_STEP_M = 0.004
 MAX_TRIES = 24  # closing searches per segment
 RAMP_S = 1.0  # the shift blends in over the reach before a grasp and out after it
+MIN_HOLD_S = 0.2  # a contact segment shorter than this is a touch: nothing to re-fit
 MAX_SHIFT_M = 0.15  # a grasp moved further is a different plan: not accepted
 GRID_PITCH_M = 0.003
 GRID_MAX_NODES = 120000
@@ -80,6 +83,7 @@ class SegmentFit:
     stop: int
     shift_m: float
     curl: Tuple[float, ...]
+    touch: bool = False  # shorter than MIN_HOLD_S: left as recorded
 
 
 @dataclass
@@ -98,6 +102,9 @@ class RefitReport:
         lines = [f"grasp refit onto {self.object_id}: {len(self.segments)} segment(s)"]
         for s in self.segments:
             head = f"  {s.side} frames {s.start}-{s.stop - 1}: "
+            if s.touch:
+                lines.append(head + "a touch, not a grasp: left as recorded")
+                continue
             lines.append(head + ("the recorded grasp already holds it" if not s.curl else
                                  f"wrist moved {s.shift_m * 1e3:.1f} mm, curls "
                                  + " ".join(f"{c:.2f}" for c in s.curl)))
@@ -248,6 +255,9 @@ def _refit_side(seq: Any, side: str, sdf: grasping.CulledSDF, name: str,
     kept = np.zeros(n, dtype=bool)
     fingers = rotmats[:, 1:].copy()
     for start, stop in segments:
+        if stop - start < MIN_HOLD_S * seq.fps:
+            fits.append(SegmentFit(side, int(start), int(stop), 0.0, (), touch=True))
+            continue
         ref = start + int(np.argmin(np.linalg.norm(
             rel_p[start:stop] - np.median(rel_p[start:stop], axis=0), axis=1)))
         if _recorded_fits(sdf, seq, side, ref):  # nothing to re-fit: keep the recording

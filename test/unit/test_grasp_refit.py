@@ -103,3 +103,18 @@ def test_the_grid_distance_is_exact_near_the_surface(meshes):
 def test_a_procedural_object_is_its_own_fast_distance():
     can = objects.get_object("can")
     assert gr._fast_sdf(can) is can
+
+
+def test_a_brief_touch_is_not_a_grasp_to_refit(mug_sequence, tmp_path):
+    """A contact shorter than MIN_HOLD_S holds nothing: kept as recorded, not refused."""
+    coaster = tmp_path / "coaster.stl"  # the left hand's real grasp is refused on it
+    trimesh.creation.box(extents=[0.06, 0.06, 0.008]).export(coaster)
+    touch = mug_sequence.copy()
+    first = int(np.flatnonzero(mug_sequence.contact[:, 0])[0])
+    touch.contact = np.zeros_like(mug_sequence.contact)
+    touch.contact[first:first + 2, 0] = True  # 2 frames (67 ms at 30 fps)
+    refit, report = Runtime.use_object(touch, mesh_spec(coaster))
+    assert [(s.side, s.start, s.stop, s.touch) for s in report.segments] == [
+        ("left", first, first + 2, True)]
+    assert "a touch, not a grasp" in report.summary()
+    np.testing.assert_allclose(refit.left, touch.left, atol=1e-6)
