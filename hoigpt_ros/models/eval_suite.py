@@ -179,7 +179,7 @@ class EvalContext:
             self.reader.ids(split)  # raises InvalidInput naming the split
         self.evaluator = evaluator if evaluator is not None else load_evaluator_dir(
             evaluator_dir)
-        from ..runtime.facade import default_model_dir
+        from ..resources import default_model_dir
         self.model_dir = model_dir or default_model_dir()
         self._lm, self._sentences = lm, sentences
         self._items: Optional[List[HOISequence]] = None

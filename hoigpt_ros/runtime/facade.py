@@ -20,22 +20,7 @@ from typing import Any, Callable, Dict, List, Optional
 from ..core.errors import (MODEL_ERROR, SUCCESS, UNKNOWN_HAND, UNKNOWN_OBJECT,
                            VERIFICATION_FAILED, HOIError)
 from ..core.sequence import HOISequence
-
-DEFAULT_MODEL_DIR = os.path.normpath(os.path.join(os.path.dirname(__file__), "..", "..",
-                                                  "models", "default"))
-
-
-def default_model_dir() -> str:
-    """``$HOIGPT_MODEL_DIR``, else the embedded ``models/default`` (source or installed share)."""
-    if os.environ.get("HOIGPT_MODEL_DIR"):
-        return os.environ["HOIGPT_MODEL_DIR"]
-    if os.path.isdir(DEFAULT_MODEL_DIR):
-        return DEFAULT_MODEL_DIR
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        return os.path.join(get_package_share_directory("hoigpt_ros"), "models", "default")
-    except Exception:  # noqa: BLE001 - no ament index: fall back to the source layout
-        return DEFAULT_MODEL_DIR
+from ..resources import default_model_dir  # the one lookup (re-exported for callers)
 
 
 @dataclass

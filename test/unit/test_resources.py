@@ -14,7 +14,7 @@ def test_default_model_dir_is_the_embedded_one(monkeypatch):
     monkeypatch.delenv(resources.MODEL_DIR_ENV, raising=False)
     found = resources.default_model_dir()
     assert os.path.isdir(os.path.join(found, "tokenizer"))
-    assert os.path.samefile(found, facade.default_model_dir())
+    assert facade.default_model_dir is resources.default_model_dir  # one lookup
 
 
 def test_environment_overrides_the_model_dir(monkeypatch, tmp_path):
