@@ -32,7 +32,7 @@ from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
-from ..core.errors import HOIError, InvalidInput
+from ..core.errors import InvalidInput
 from ..core.sequence import HOISequence
 from . import verification as ver
 from .gate_bench import corpus_sequences, touching_sides
@@ -119,12 +119,13 @@ def with_user_object(seqs: Sequence[HOISequence], spec: dict, progress: bool = F
     :class:`Refused` (``object_mismatch``), as the runtime refuses it.
     """
     from ..runtime.facade import Runtime
+    from .grasp_refit import ObjectMismatch
 
     out: List["HOISequence | Refused"] = []
     for seq in seqs:
         try:
             out.append(Runtime.use_object(seq, spec)[0])
-        except HOIError as exc:  # ObjectMismatch: the plan is refused before the gate
+        except ObjectMismatch as exc:  # the plan is refused before the gate
             out.append(Refused("object_mismatch", exc.message))
             if progress:
                 print(f"  {spec['object_id']}: {seq.meta.get('id', '?')} refused: {exc.message}")
@@ -278,14 +279,14 @@ def run_hands_bench(hands: Sequence[str], sequences: int = 10, family: Optional[
     if object_meshes and object_sequences < 1:
         raise InvalidInput(f"must be >= 1, got {object_sequences}", "object_sequences")
     start = time.perf_counter()
-    seqs = grasp_sequences(corpus, sequences, seed)
-    print(f"hands bench: {len(seqs)} grasping corpus sequences (seed {seed}), the world "
-          "path and the gate, each hand beside its family's built-in hand in the same run; "
-          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
-    tables = [("the corpus' objects", run_hands(hands, seqs, family, config, progress))]
     with tempfile.TemporaryDirectory(prefix="hoigpt-bench-objects-") as folder:
-        for name in object_meshes:
-            spec = object_spec(name, folder)
+        specs = [object_spec(name, folder) for name in object_meshes]  # bad names fail first
+        seqs = grasp_sequences(corpus, sequences, seed)
+        print(f"hands bench: {len(seqs)} grasping corpus sequences (seed {seed}), the world "
+              "path and the gate, each hand beside its family's built-in hand in the same "
+              f"run; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
+        tables = [("the corpus' objects", run_hands(hands, seqs, family, config, progress))]
+        for spec in specs:
             swapped = with_user_object(seqs[:object_sequences], spec, progress)
             refused = sum(isinstance(s, Refused) for s in swapped)
             label = (f"object {spec['object_id']} ({len(swapped)} sequences, grasps re-fitted; "

@@ -298,26 +298,30 @@ def _proxy_layout_cached(urdf_path: str, yaml_path: str, side: str) -> ProxyLayo
     touching = {(a, b) for a, b in zip(links[ia][gap < 0], links[ib][gap < 0])}
     keep = np.array([(a, b) not in touching and (b, a) not in touching
                      for a, b in zip(links[ia], links[ib])], dtype=bool)
-    return _with_broad_phase(ancestry, ia[keep], ib[keep], proxy)
+    return _with_broad_phase(ancestry, ia[keep], ib[keep], urdf_path)
 
 
 def _with_broad_phase(ancestry: np.ndarray, pair_a: np.ndarray, pair_b: np.ndarray,
-                      proxy: CollisionProxy) -> ProxyLayout:
+                      urdf_path: str) -> ProxyLayout:
     """Build the layout: sphere pairs grouped by link pair, and each link's bound."""
-    names = list(dict.fromkeys(proxy.links))
-    link_of = np.array([names.index(n) for n in proxy.links], dtype=int)
-    average = np.zeros((len(names), len(link_of)))
+    proxy = collision_proxy(urdf_path)
+    groups = _proxy_groups(urdf_path)
+    names = len(groups)
+    link_of = np.zeros(len(proxy.radii), dtype=int)
+    for g, (_, index, _) in enumerate(groups):
+        link_of[index] = g
+    average = np.zeros((names, len(link_of)))
     average[link_of, np.arange(len(link_of))] = 1.0
     average /= average.sum(axis=1, keepdims=True)
     spread = np.linalg.norm(proxy.centers - (average @ proxy.centers)[link_of], axis=1)
-    reach = np.zeros(len(names))
+    reach = np.zeros(names)
     np.maximum.at(reach, link_of, spread + proxy.radii)
-    key = link_of[pair_a] * len(names) + link_of[pair_b]
+    key = link_of[pair_a] * names + link_of[pair_b]
     order = np.argsort(key, kind="stable")
     blocks, start = np.unique(key[order], return_index=True)
     return ProxyLayout(ancestry, pair_a[order], pair_b[order],
                        np.r_[start, len(order)].astype(int),
-                       np.stack([blocks // len(names), blocks % len(names)], axis=1),
+                       np.stack([blocks // names, blocks % names], axis=1),
                        average, reach)
 
 

@@ -29,6 +29,11 @@ from .filters import (bound_velocity, fingertip_errors, resample, resample_poses
 from .collisions import resolve_collisions
 from .world_fit import fit_in_world, sequence_object, world_fingertip_errors
 
+# The solvers' matrices are small (tens of joints, a few hundred spheres per frame): BLAS
+# threads cost more to start than they give (the world path ran 20-30% faster with one
+# thread than with two on a 2-core machine). Limited only while a sequence is retargeted.
+SOLVER_BLAS_THREADS = 1
+
 
 def resolve_method(method: Optional[str], hand: Optional[RobotHand] = None) -> str:
     """Return ``method``, else ``hand.default_method``, else ``dls``; checked."""
@@ -236,12 +241,6 @@ def retarget_sequence(seq: HOISequence, hand: Union[str, RobotHand], side: str =
     fps = check_rate(seq.fps, "seq.fps")
     with _blas_controller().limit(limits=SOLVER_BLAS_THREADS, user_api="blas"):
         return _retarget_sides(seq, hand, side, config, fps, check)
-
-
-# The solvers' matrices are small (tens of joints, a few hundred spheres per frame): BLAS
-# threads cost more to start than they give (the world path ran 20-30% faster with one
-# thread than with two on a 2-core machine). Limited only while a sequence is retargeted.
-SOLVER_BLAS_THREADS = 1
 
 
 @functools.lru_cache(maxsize=1)
