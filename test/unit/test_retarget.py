@@ -316,9 +316,46 @@ def test_self_excess_broad_phase_is_exact_where_pairs_can_touch(name):
                                                    (40, hand.num_joints)))
     world, radii = proxy_points(hand, q)
     a, b = layout.pair_a, layout.pair_b
-    brute = radii[a] + radii[b] + 0.004 - np.linalg.norm(world[:, a] - world[:, b], axis=-1)
+    gap = np.minimum(0.004, layout.pair_rest_gap)
+    brute = radii[a] + radii[b] + gap - np.linalg.norm(world[:, a] - world[:, b], axis=-1)
     fast = _self_excess(layout, world, radii, 0.004)
     computed = np.isfinite(fast)
     assert (brute > 0).any() and (brute[~computed] <= 0).all()  # violations exist, none lost
     assert 0 < computed.mean() < 1  # the broad phase both keeps and drops pairs
     np.testing.assert_allclose(fast[computed], brute[computed], atol=1e-12)
+
+
+def test_collision_resolution_never_leaves_a_frame_worse(tmp_path, monkeypatch):
+    """Each frame leaves the resolution no worse than it came (object, table, self summed).
+
+    The inspire-like fixture hand on a corpus grasp whose filtered motion has a finger
+    18.8 mm deep in the object: the linearised steps there first push another finger into
+    its neighbour, which an unguarded resolver could leave as it was at the last pass.
+    """
+    from hoigpt_ros.robot import retarget
+    from hoigpt_ros.robot.hand_fixtures import write_third_party_hand
+    from hoigpt_ros.robot.hands_bench import grasp_sequences
+    from hoigpt_ros.robot.retarget import collisions, pipeline
+
+    seen = []
+
+    def recorded(*args):
+        seen.append((args, resolve_collisions(*args)))
+        return seen[-1][1]
+
+    monkeypatch.setattr(pipeline, "resolve_collisions", recorded)
+    yaml_path = write_third_party_hand("inspire_like", tmp_path, with_base_frame=True)
+    seq = grasp_sequences(None, 4, 7)[3]
+    retarget.retarget_sequence(seq, str(yaml_path), "right")
+    (hand, q, d, rot_w, pos_w, obj, feats, options), (q_out, d_out) = seen[0]
+
+    def merits(q_now, d_now):
+        states = collisions._StateExcess(hand, rot_w, pos_w, obj, feats,
+                                         options or retarget.WorldFitOptions())
+        states.evaluate(q_now, d_now, np.arange(states.size))
+        return states.frame_merit(np.arange(len(q_now))), states.kinds[0, :len(q_now)]
+
+    (before, object_before), (after, object_after) = merits(q, d), merits(q_out, d_out)
+    assert (after <= before + 1e-6).all()
+    assert object_before.max() > 0.015 and object_after.max() < 0.008  # excess over 2 mm
+    assert (q_out >= hand.lower - 1e-9).all() and (q_out <= hand.upper + 1e-9).all()

@@ -14,7 +14,8 @@ from hoigpt_ros.resources import share_path
 from hoigpt_ros.robot import verification as ver
 from hoigpt_ros.robot.hands import load_hand
 from hoigpt_ros.robot.retarget import (VELOCITY_MARGIN, RetargetResult, TimeScaling,
-                                       bound_velocity, retarget_sequence, stretch_factors)
+                                       bound_velocity, ramp_corrections, retarget_sequence,
+                                       stretch_factors)
 
 pytestmark = pytest.mark.unit
 SLOW = 0.5  # rad/s on every joint: a real Inspire's limit
@@ -60,6 +61,26 @@ def test_stretch_factors_cover_the_need_and_change_smoothly():
     assert stretch_factors([(q, limit)], dt, "segment", 5, 3.0).max() == 3.0  # capped
     bounded = bound_velocity(q, limit, dt * seg)
     np.testing.assert_allclose(bounded, q)  # on the stretched clock nothing lags
+
+
+def test_ramped_corrections_are_reached_by_the_velocity_bound():
+    """A one-frame collision fix is ramped in and out, so the bound reaches it in time."""
+    dt, limit = 0.1, np.array([1.0, 1.0])
+    motion = np.zeros((21, 2))
+    delta = np.zeros_like(motion)
+    delta[10] = [0.5, -0.3]  # one frame needs the fingers opened by 0.5 / 0.3 rad
+    delta[12, 0] = 0.2  # a smaller fix nearby, inside the first one's ramp
+    ramp = ramp_corrections(delta, 0.5 * limit, dt)
+    t = np.arange(21)
+    np.testing.assert_allclose(ramp[:, 0], np.maximum(0.5 - 0.05 * np.abs(t - 10), 0.0),
+                               atol=1e-12)
+    np.testing.assert_allclose(ramp[:, 1], -np.maximum(0.3 - 0.05 * np.abs(t - 10), 0.0),
+                               atol=1e-12)
+    assert (np.abs(ramp) >= np.abs(delta) - 1e-12).all()  # every frame keeps its own fix
+    np.testing.assert_allclose(bound_velocity(motion + ramp, limit, dt), motion + ramp)
+    lagged = bound_velocity(motion + delta, limit, dt)  # without the ramp: one step of 0.1
+    assert lagged[10, 0] == pytest.approx(0.1) and ramp[10, 0] == pytest.approx(0.5)
+    np.testing.assert_allclose(ramp_corrections(delta[:1], limit, dt), delta[:1])
 
 
 def test_a_slow_hand_is_time_scaled_not_lagged(plans, grasp, slow_hand):

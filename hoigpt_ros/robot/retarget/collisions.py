@@ -249,6 +249,9 @@ class ProxyLayout:
     ancestry: np.ndarray  # (P, n_all) 1 where a moving joint moves the sphere's link
     pair_a: np.ndarray  # (Q,) sphere index of each cross-finger pair, grouped by link pair
     pair_b: np.ndarray  # (Q,)
+    # Clearance (Q,) >= 0 of the pair's two fingers at the zero pose: fingers built closer
+    # than the resolver's gap goal (parallel Inspire fingers) are held only to that.
+    pair_rest_gap: np.ndarray
     # Broad phase: the pairs of link pair g are pair_a/b[block_start[g]:block_start[g + 1]];
     # a link's spheres lie within link_reach of their mean (link_average @ centres).
     block_start: np.ndarray  # (G + 1,)
@@ -298,11 +301,16 @@ def _proxy_layout_cached(urdf_path: str, yaml_path: str, side: str) -> ProxyLayo
     touching = {(a, b) for a, b in zip(links[ia][gap < 0], links[ib][gap < 0])}
     keep = np.array([(a, b) not in touching and (b, a) not in touching
                      for a, b in zip(links[ia], links[ib])], dtype=bool)
-    return _with_broad_phase(ancestry, ia[keep], ib[keep], urdf_path)
+    fingers = [tuple(sorted(pair)) for pair in zip(owner[ia[keep]], owner[ib[keep]])]
+    rest: Dict[Tuple[str, str], float] = {}
+    for pair, clearance in zip(fingers, gap[keep]):
+        rest[pair] = min(rest.get(pair, np.inf), max(float(clearance), 0.0))
+    return _with_broad_phase(ancestry, ia[keep], ib[keep], urdf_path,
+                             np.array([rest[pair] for pair in fingers]))
 
 
 def _with_broad_phase(ancestry: np.ndarray, pair_a: np.ndarray, pair_b: np.ndarray,
-                      urdf_path: str) -> ProxyLayout:
+                      urdf_path: str, rest_gap: np.ndarray) -> ProxyLayout:
     """Build the layout: sphere pairs grouped by link pair, and each link's bound."""
     proxy = collision_proxy(urdf_path)
     groups = _proxy_groups(urdf_path)
@@ -319,7 +327,7 @@ def _with_broad_phase(ancestry: np.ndarray, pair_a: np.ndarray, pair_b: np.ndarr
     key = link_of[pair_a] * names + link_of[pair_b]
     order = np.argsort(key, kind="stable")
     blocks, start = np.unique(key[order], return_index=True)
-    return ProxyLayout(ancestry, pair_a[order], pair_b[order],
+    return ProxyLayout(ancestry, pair_a[order], pair_b[order], rest_gap[order],
                        np.r_[start, len(order)].astype(int),
                        np.stack([blocks // names, blocks % names], axis=1),
                        average, reach)
@@ -329,6 +337,7 @@ def _self_excess(layout: ProxyLayout, world: np.ndarray, radii: np.ndarray,
                  gap_goal: float) -> np.ndarray:
     """Excess (T, Q) of every finger sphere pair: r_a + r_b + gap - distance.
 
+    The gap is ``gap_goal``, or the pair's fingers' clearance at rest where that is less.
     Exact wherever it can be positive; ``-inf`` where the link bounds of the pair's two
     links are apart by more than their reaches plus the gap (no pair of theirs is close):
     most link pairs are far apart in most frames, and Q is thousands of pairs.
@@ -346,7 +355,7 @@ def _self_excess(layout: ProxyLayout, world: np.ndarray, radii: np.ndarray,
     frames = np.repeat(t, counts)
     a, b = layout.pair_a[k], layout.pair_b[k]
     dist = np.linalg.norm(world[frames, a] - world[frames, b], axis=-1)
-    out[frames, k] = radii[a] + radii[b] + gap_goal - dist
+    out[frames, k] = radii[a] + radii[b] + np.minimum(gap_goal, layout.pair_rest_gap[k]) - dist
     return out
 
 
@@ -400,17 +409,20 @@ def _resolution_step(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.nd
 
     up = np.einsum("tji,j->ti", rot_w, np.array([0.0, 0.0, 1.0]))
     terms = []
+    # Spheres within ``resolve_guard_m`` of violating enter with a zero residual: the step
+    # then keeps them where they are instead of pushing them in while it frees the others.
+    guard = -opts.resolve_guard_m
     for depth_excess, direction in ((obj_excess, None), (table_excess, up)):
-        t, p = np.nonzero(depth_excess > 0)
+        t, p = np.nonzero(depth_excess > guard)
         local = (np.einsum("kji,kj->ki", rot_w[t], normal[t, p]) if direction is None
                  else direction[t])
-        terms.append((t, rows_of(t, p, local, True), depth_excess[t, p]))
-    t, k = np.nonzero(self_excess > 0)
+        terms.append((t, rows_of(t, p, local, True), depth_excess[t, p].clip(0.0)))
+    t, k = np.nonzero(self_excess > guard)
     a, b = layout.pair_a[k], layout.pair_b[k]
     diff = centers[t, a] - centers[t, b]
     unit = diff / np.linalg.norm(diff, axis=-1).clip(1e-9)[:, None]
     terms.append((t, rows_of(t, a, unit, False) - rows_of(t, b, unit, False),
-                  self_excess[t, k]))
+                  self_excess[t, k].clip(0.0)))
     t = np.concatenate([x[0] for x in terms])
     order = np.argsort(t, kind="stable")
     rows = np.concatenate([x[1] for x in terms])[order]
@@ -435,44 +447,120 @@ def resolve_collisions(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.
     or the table, or two fingers' spheres are closer than ``self_gap_goal_m``, change.
     The midpoints between frames are checked too (a player interpolates the plan, and a
     fast hand can pass through a small object between two clear frames): a step that
-    clears a midpoint is applied to both of its frames.
+    clears a midpoint is applied to both of its frames. The linearised steps are not
+    monotone (freeing one sphere can push another, not yet violating, into the object or a
+    neighbouring finger; the next step frees that one), so each frame returns the state of
+    the iteration where its merit (:meth:`_StateExcess.frame_merit`) was lowest: no frame
+    leaves with a worse merit than it came in with.
     """
     opts = options or WorldFitOptions()
     q, d = q.copy(), d.copy()
     feats = None if obj_feats is None else np.asarray(obj_feats, dtype=np.float64)
-    count = q.shape[0]
-    check = np.arange(2 * count - 1)  # states to test: all at first, then those that moved
+    states = _StateExcess(hand, rot_w, pos_w, obj, feats, opts)
+    every = np.arange(q.shape[0])
+    states.evaluate(q, d, np.arange(states.size))
+    best, best_q, best_d = states.frame_merit(every), q.copy(), d.copy()
     for _ in range(opts.resolve_iterations):
-        states = [None if x is None else x[check]
-                  for x in _with_midpoints(q, d, rot_w, pos_w, feats)]
-        centers, _ = proxy_points(hand, states[0])
-        world = base_to_world(states[2], states[3], centers + states[1][:, None])
-        excess = _violations(hand, states[0], world, states[2], obj, states[4], opts)
-        hit = np.flatnonzero(np.max([np.max(e, axis=1, initial=-np.inf) for e in excess[:3]],
-                                    axis=0) > 0)
+        hit = np.flatnonzero(states.worst > opts.resolve_tolerance_m)
         if hit.size == 0:
             break
-        bad = check[hit]
-        q_new, d_new = _resolution_step(hand, states[0][hit], states[1][hit],
-                                        states[2][hit], tuple(e[hit] for e in excess), opts)
-        states = [x[hit] for x in states[:2]]
-        dq, dd = q_new - states[0], d_new - states[1]
-        step_q, step_d, votes = np.zeros_like(q), np.zeros_like(d), np.zeros(count)
-        mid = bad >= count
-        for shift in (0, 1):  # midpoint k lies between frames k and k + 1
-            idx = np.where(mid, bad - count + shift, bad)
-            use = mid | (shift == 0)
-            np.add.at(step_q, idx[use], dq[use])
-            np.add.at(step_d, idx[use], dd[use])
-            np.add.at(votes, idx[use], 1.0)
-        # A frame gets the mean of its own step and those of its neighbouring midpoints.
-        step_q, step_d = (x / votes.clip(1.0)[:, None] for x in (step_q, step_d))
-        q = hand.clip(q + np.clip(step_q, -opts.max_step, opts.max_step))
-        d = d + np.clip(step_d, -opts.max_offset_step, opts.max_offset_step)
-        moved = np.flatnonzero(votes > 0)  # a moved frame and its two midpoints
-        check = np.unique(np.r_[moved, count + moved, count + moved - 1])
-        check = check[(check >= 0) & (check < 2 * count - 1) & (check != count - 1)]
-    return q, d
+        step_q, step_d, moved = _frame_steps(hand, q, d, rot_w, pos_w, feats, states, hit,
+                                             opts)
+        q[moved] = hand.clip(q[moved] + step_q[moved])
+        d[moved] = d[moved] + step_d[moved]
+        states.evaluate(q, d, states.around(moved))
+        merit = states.frame_merit(moved)
+        improved = merit < best[moved] - 1e-6
+        better = moved[improved]
+        best[better], best_q[better], best_d[better] = merit[improved], q[better], d[better]
+    return best_q, best_d
+
+
+def _frame_steps(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.ndarray,
+                 pos_w: np.ndarray, feats: Optional[np.ndarray], states: "_StateExcess",
+                 hit: np.ndarray, opts: WorldFitOptions
+                 ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-frame joint and offset steps (T, J), (T, 3) out of the ``hit`` states; moved frames.
+
+    A frame gets the mean of its own step and those of its neighbouring midpoints, each
+    clipped to the options' per-iteration bounds.
+    """
+    count = q.shape[0]
+    joint, offset, rot, _, _ = (x[hit] if x is not None else None
+                                for x in _with_midpoints(q, d, rot_w, pos_w, feats))
+    q_new, d_new = _resolution_step(hand, joint, offset, rot, states.excess(hit), opts)
+    dq, dd = q_new - joint, d_new - offset
+    step_q, step_d, votes = np.zeros_like(q), np.zeros_like(d), np.zeros(count)
+    mid = hit >= count
+    for shift in (0, 1):  # midpoint k lies between frames k and k + 1
+        idx = np.where(mid, hit - count + shift, hit)
+        use = mid | (shift == 0)
+        np.add.at(step_q, idx[use], dq[use])
+        np.add.at(step_d, idx[use], dd[use])
+        np.add.at(votes, idx[use], 1.0)
+    step_q, step_d = (x / votes.clip(1.0)[:, None] for x in (step_q, step_d))
+    return (np.clip(step_q, -opts.max_step, opts.max_step),
+            np.clip(step_d, -opts.max_offset_step, opts.max_offset_step),
+            np.flatnonzero(votes > 0))
+
+
+class _StateExcess:
+    """Excess depths of the frames and the midpoints between them, updated where changed.
+
+    States ``0 .. T-1`` are the frames, ``T + k`` the midpoint between frames ``k`` and
+    ``k + 1``; ``worst`` (2T - 1,) is each state's largest excess over every check.
+    """
+
+    def __init__(self, hand: RobotHand, rot_w: np.ndarray, pos_w: np.ndarray, obj: Any,
+                 feats: Optional[np.ndarray], opts: WorldFitOptions) -> None:
+        self.hand, self.rot_w, self.pos_w = hand, rot_w, pos_w
+        self.obj, self.feats, self.opts = obj, feats, opts
+        self.count = rot_w.shape[0]
+        self.size = 2 * self.count - 1
+        self.worst = np.full(self.size, -np.inf)
+        self.kinds = np.full((3, self.size), -np.inf)  # object, table, self worst per state
+        self._excess: Optional[List[np.ndarray]] = None
+
+    def evaluate(self, q: np.ndarray, d: np.ndarray, idx: np.ndarray) -> None:
+        """Recompute the excesses of states ``idx`` at joints ``q`` and offsets ``d``."""
+        if idx.size == 0:
+            return
+        joint, offset, rot, pos, feats = (
+            None if x is None else x[idx]
+            for x in _with_midpoints(q, d, self.rot_w, self.pos_w, self.feats))
+        centers, _ = proxy_points(self.hand, joint)
+        world = base_to_world(rot, pos, centers + offset[:, None])
+        excess = _violations(self.hand, joint, world, rot, self.obj, feats, self.opts)
+        if self._excess is None:
+            self._excess = [np.zeros((self.size,) + e.shape[1:], dtype=e.dtype)
+                            for e in excess]
+        for full, part in zip(self._excess, excess):
+            full[idx] = part
+        self.kinds[:, idx] = [np.max(e, axis=1, initial=-np.inf) for e in excess[:3]]
+        self.worst[idx] = self.kinds[:, idx].max(axis=0)
+
+    def excess(self, idx: np.ndarray) -> Tuple[np.ndarray, ...]:
+        """Object, table and self excesses and object normals of states ``idx``."""
+        return tuple(e[idx] for e in self._excess)
+
+    def around(self, frames: np.ndarray) -> np.ndarray:
+        """States that change when ``frames`` move: the frames and their midpoints."""
+        after = self.count + frames[frames < self.count - 1]
+        before = self.count + frames[frames > 0] - 1
+        return np.unique(np.r_[frames, after, before])
+
+    def frame_merit(self, frames: np.ndarray) -> np.ndarray:
+        """Sum (F,) over object, table and self of each frame's worst positive excess.
+
+        A frame's worst is over its own state and its two midpoints. Summed per kind, so a
+        frame whose object contact improves is not held back by a table overlap no step
+        can clear, and a step that trades one kind for another deeper one is not taken.
+        """
+        kinds = self.kinds.clip(0.0)
+        merit = kinds[:, frames].copy()
+        for side, mids in ((frames > 0, frames - 1), (frames < self.count - 1, frames)):
+            merit[:, side] = np.maximum(merit[:, side], kinds[:, self.count + mids[side]])
+        return merit.sum(axis=0)
 
 
 def _with_midpoints(q: np.ndarray, d: np.ndarray, rot_w: np.ndarray, pos_w: np.ndarray,

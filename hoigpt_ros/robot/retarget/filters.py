@@ -39,6 +39,34 @@ def bound_velocity(q: np.ndarray, max_velocity: np.ndarray,
     return out
 
 
+def ramp_corrections(delta: np.ndarray, rate: np.ndarray,
+                     dt: Union[float, np.ndarray]) -> np.ndarray:
+    """Spread per-frame corrections (T, J) to their neighbours at ``rate`` (J,) per second.
+
+    Each frame keeps at least its own correction, and a correction of ``c`` at one frame
+    is ramped in before it and out after it, falling by ``rate`` per second: a velocity
+    bound applied afterwards then reaches the corrected pose in time instead of lagging
+    behind it (a collision fix one frame long would otherwise be cut to one step of the
+    bound). Where positive and negative corrections overlap the larger one wins.
+    """
+    if delta.shape[0] < 2:
+        return delta.copy()
+    steps = np.broadcast_to(np.asarray(dt, dtype=np.float64), (delta.shape[0] - 1,))
+    falls = steps[:, None] * np.asarray(rate, dtype=np.float64)[None]
+    up, down = _cone_envelope(delta.clip(0.0), falls), _cone_envelope((-delta).clip(0.0), falls)
+    return np.where(up >= down, up, -down)
+
+
+def _cone_envelope(values: np.ndarray, falls: np.ndarray) -> np.ndarray:
+    """``max_s (values_s - fall between t and s)`` for non-negative (T, J) values."""
+    out = values.copy()
+    for t in range(1, out.shape[0]):
+        out[t] = np.maximum(out[t], out[t - 1] - falls[t - 1])
+    for t in range(out.shape[0] - 2, -1, -1):
+        out[t] = np.maximum(out[t], out[t + 1] - falls[t])
+    return out
+
+
 def stretch_factors(motions: Sequence[Tuple[np.ndarray, np.ndarray]], dt: float, mode: str,
                     window: int, max_factor: float) -> np.ndarray:
     """Per-interval time stretch (T - 1,) >= 1 that lets every ``(q, max_velocity)`` follow.

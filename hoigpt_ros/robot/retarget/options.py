@@ -50,6 +50,8 @@ class WorldFitOptions:
     resolve_iterations: int = 6  # collision-resolution passes on joints and base offset
     object_depth_goal_m: float = 0.002  # proxy spheres pressed deeper are pushed out (m)
     self_gap_goal_m: float = 0.002  # clearance sought between spheres of two fingers (m)
+    resolve_tolerance_m: float = 1e-4  # excess left alone (numerical, not a collision)
+    resolve_guard_m: float = 0.003  # spheres this close to violating are held in place
     resolve_damping: float = 1e-4  # Levenberg term of the resolution steps
     resolve_offset_damping: float = 1e-3  # ... on the base offset (joints move first)
 
