@@ -325,12 +325,16 @@ def test_self_excess_broad_phase_is_exact_where_pairs_can_touch(name):
     np.testing.assert_allclose(fast[computed], brute[computed], atol=1e-12)
 
 
-def test_collision_resolution_never_leaves_a_frame_worse(tmp_path, monkeypatch):
+@pytest.mark.parametrize("index, side", [(3, "right"), (15, "left")])
+def test_collision_resolution_never_leaves_a_frame_worse(tmp_path, monkeypatch, index, side):
     """Each frame leaves the resolution no worse than it came (object, table, self summed).
 
-    The inspire-like fixture hand on a corpus grasp whose filtered motion has a finger
-    18.8 mm deep in the object: the linearised steps there first push another finger into
-    its neighbour, which an unguarded resolver could leave as it was at the last pass.
+    The inspire-like fixture hand on corpus grasps. Sequence 3: the filtered motion has a
+    finger 18.8 mm deep in the object, and the linearised steps there first push another
+    finger into its neighbour (an unguarded resolver could leave it so at the last pass).
+    Sequence 15: the recorded wrist jumps 15 cm between frames 13 and 14, so frames taken
+    from different passes put the midpoint between them 19.6 mm inside the object unless
+    they are checked together.
     """
     from hoigpt_ros.robot import retarget
     from hoigpt_ros.robot.hand_fixtures import write_third_party_hand
@@ -345,17 +349,19 @@ def test_collision_resolution_never_leaves_a_frame_worse(tmp_path, monkeypatch):
 
     monkeypatch.setattr(pipeline, "resolve_collisions", recorded)
     yaml_path = write_third_party_hand("inspire_like", tmp_path, with_base_frame=True)
-    seq = grasp_sequences(None, 4, 7)[3]
-    retarget.retarget_sequence(seq, str(yaml_path), "right")
+    seq = grasp_sequences(None, index + 1, 7)[index]
+    retarget.retarget_sequence(seq, str(yaml_path), side)
     (hand, q, d, rot_w, pos_w, obj, feats, options), (q_out, d_out) = seen[0]
 
     def merits(q_now, d_now):
         states = collisions._StateExcess(hand, rot_w, pos_w, obj, feats,
                                          options or retarget.WorldFitOptions())
         states.evaluate(q_now, d_now, np.arange(states.size))
-        return states.frame_merit(np.arange(len(q_now))), states.kinds[0, :len(q_now)]
+        return states.frame_merit(np.arange(len(q_now))), states.kinds[0]
 
     (before, object_before), (after, object_after) = merits(q, d), merits(q_out, d_out)
     assert (after <= before + 1e-6).all()
-    assert object_before.max() > 0.015 and object_after.max() < 0.008  # excess over 2 mm
+    assert object_after.max() < 0.008  # excess over the 2 mm goal, frames and midpoints
+    if index == 3:
+        assert object_before.max() > 0.015
     assert (q_out >= hand.lower - 1e-9).all() and (q_out <= hand.upper + 1e-9).all()

@@ -450,8 +450,9 @@ def resolve_collisions(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.
     clears a midpoint is applied to both of its frames. The linearised steps are not
     monotone (freeing one sphere can push another, not yet violating, into the object or a
     neighbouring finger; the next step frees that one), so each frame returns the state of
-    the iteration where its merit (:meth:`_StateExcess.frame_merit`) was lowest: no frame
-    leaves with a worse merit than it came in with.
+    the iteration where its merit (:meth:`_StateExcess.frame_merit`) was lowest, unless
+    that spoils a midpoint with a neighbour taken from another pass (:func:`_consistent`):
+    no frame leaves with a worse merit than it came in with.
     """
     opts = options or WorldFitOptions()
     q, d = q.copy(), d.copy()
@@ -459,6 +460,7 @@ def resolve_collisions(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.
     states = _StateExcess(hand, rot_w, pos_w, obj, feats, opts)
     every = np.arange(q.shape[0])
     states.evaluate(q, d, np.arange(states.size))
+    first_q, first_d = q.copy(), d.copy()
     best, best_q, best_d = states.frame_merit(every), q.copy(), d.copy()
     for _ in range(opts.resolve_iterations):
         hit = np.flatnonzero(states.worst > opts.resolve_tolerance_m)
@@ -473,7 +475,33 @@ def resolve_collisions(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.
         improved = merit < best[moved] - 1e-6
         better = moved[improved]
         best[better], best_q[better], best_d[better] = merit[improved], q[better], d[better]
-    return best_q, best_d
+    return _consistent(states, best, best_q, best_d, first_q, first_d)
+
+
+def _consistent(states: "_StateExcess", best: np.ndarray, best_q: np.ndarray,
+                best_d: np.ndarray, first_q: np.ndarray, first_d: np.ndarray
+                ) -> Tuple[np.ndarray, np.ndarray]:
+    """Each frame's best state, unless it spoils a midpoint with a neighbour from another pass.
+
+    Two neighbouring frames taken from different passes were never checked together: where
+    their midpoint is worse than either frame's recorded merit, both go back to the state
+    they came in with (checked together before the first pass), repeated until no such
+    midpoint is left.
+    """
+    q, d = best_q.copy(), best_d.copy()
+    count = states.count
+    original = np.all(q == first_q, axis=1) & np.all(d == first_d, axis=1)
+    states.evaluate(q, d, states.around(np.flatnonzero(~original)))
+    while count > 1:
+        mid = states.kinds[:, count:].clip(0.0).sum(axis=0)
+        spoilt = np.flatnonzero((mid > np.maximum(best[:-1], best[1:]) + 1e-6)
+                                & ~(original[:-1] & original[1:]))
+        if spoilt.size == 0:
+            break
+        frames = np.unique(np.r_[spoilt, spoilt + 1])
+        q[frames], d[frames], original[frames] = first_q[frames], first_d[frames], True
+        states.evaluate(q, d, states.around(frames))
+    return q, d
 
 
 def _frame_steps(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.ndarray,
