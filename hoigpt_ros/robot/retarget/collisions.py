@@ -466,8 +466,7 @@ def resolve_collisions(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.
         hit = np.flatnonzero(states.worst > opts.resolve_tolerance_m)
         if hit.size == 0:
             break
-        step_q, step_d, moved = _frame_steps(hand, q, d, rot_w, pos_w, feats, states, hit,
-                                             opts)
+        step_q, step_d, moved = _frame_steps(states, q, d, hit)
         q[moved] = hand.clip(q[moved] + step_q[moved])
         d[moved] = d[moved] + step_d[moved]
         states.evaluate(q, d, states.around(moved))
@@ -475,6 +474,8 @@ def resolve_collisions(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.
         improved = merit < best[moved] - 1e-6
         better = moved[improved]
         best[better], best_q[better], best_d[better] = merit[improved], q[better], d[better]
+    stale = np.flatnonzero(np.any(best_q != q, axis=1) | np.any(best_d != d, axis=1))
+    states.evaluate(best_q, best_d, states.around(stale))  # it holds the last pass
     return _consistent(states, best, best_q, best_d, first_q, first_d)
 
 
@@ -483,15 +484,14 @@ def _consistent(states: "_StateExcess", best: np.ndarray, best_q: np.ndarray,
                 ) -> Tuple[np.ndarray, np.ndarray]:
     """Each frame's best state, unless it spoils a midpoint with a neighbour from another pass.
 
-    Two neighbouring frames taken from different passes were never checked together: where
-    their midpoint is worse than either frame's recorded merit, both go back to the state
-    they came in with (checked together before the first pass), repeated until no such
-    midpoint is left.
+    ``states`` holds the excesses at the best states. Two neighbouring frames taken from
+    different passes were never checked together: where their midpoint is worse than
+    either frame's recorded merit, both go back to the state they came in with (checked
+    together before the first pass), repeated until no such midpoint is left.
     """
     q, d = best_q.copy(), best_d.copy()
     count = states.count
     original = np.all(q == first_q, axis=1) & np.all(d == first_d, axis=1)
-    states.evaluate(q, d, states.around(np.flatnonzero(~original)))
     while count > 1:
         mid = states.kinds[:, count:].clip(0.0).sum(axis=0)
         spoilt = np.flatnonzero((mid > np.maximum(best[:-1], best[1:]) + 1e-6)
@@ -504,19 +504,18 @@ def _consistent(states: "_StateExcess", best: np.ndarray, best_q: np.ndarray,
     return q, d
 
 
-def _frame_steps(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.ndarray,
-                 pos_w: np.ndarray, feats: Optional[np.ndarray], states: "_StateExcess",
-                 hit: np.ndarray, opts: WorldFitOptions
+def _frame_steps(states: "_StateExcess", q: np.ndarray, d: np.ndarray, hit: np.ndarray
                  ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per-frame joint and offset steps (T, J), (T, 3) out of the ``hit`` states; moved frames.
 
     A frame gets the mean of its own step and those of its neighbouring midpoints, each
     clipped to the options' per-iteration bounds.
     """
-    count = q.shape[0]
-    joint, offset, rot, _, _ = (x[hit] if x is not None else None
-                                for x in _with_midpoints(q, d, rot_w, pos_w, feats))
-    q_new, d_new = _resolution_step(hand, joint, offset, rot, states.excess(hit), opts)
+    count, opts = q.shape[0], states.opts
+    joint, offset, rot, _, _ = (
+        None if x is None else x[hit]
+        for x in _with_midpoints(q, d, states.rot_w, states.pos_w, states.feats))
+    q_new, d_new = _resolution_step(states.hand, joint, offset, rot, states.excess(hit), opts)
     dq, dd = q_new - joint, d_new - offset
     step_q, step_d, votes = np.zeros_like(q), np.zeros_like(d), np.zeros(count)
     mid = hit >= count
@@ -536,7 +535,7 @@ class _StateExcess:
     """Excess depths of the frames and the midpoints between them, updated where changed.
 
     States ``0 .. T-1`` are the frames, ``T + k`` the midpoint between frames ``k`` and
-    ``k + 1``; ``worst`` (2T - 1,) is each state's largest excess over every check.
+    ``k + 1``; ``kinds`` (3, 2T - 1) is each state's largest object, table and self excess.
     """
 
     def __init__(self, hand: RobotHand, rot_w: np.ndarray, pos_w: np.ndarray, obj: Any,
@@ -545,7 +544,6 @@ class _StateExcess:
         self.obj, self.feats, self.opts = obj, feats, opts
         self.count = rot_w.shape[0]
         self.size = 2 * self.count - 1
-        self.worst = np.full(self.size, -np.inf)
         self.kinds = np.full((3, self.size), -np.inf)  # object, table, self worst per state
         self._excess: Optional[List[np.ndarray]] = None
 
@@ -565,7 +563,11 @@ class _StateExcess:
         for full, part in zip(self._excess, excess):
             full[idx] = part
         self.kinds[:, idx] = [np.max(e, axis=1, initial=-np.inf) for e in excess[:3]]
-        self.worst[idx] = self.kinds[:, idx].max(axis=0)
+
+    @property
+    def worst(self) -> np.ndarray:
+        """(2T - 1,) each state's largest excess over every check."""
+        return self.kinds.max(axis=0)
 
     def excess(self, idx: np.ndarray) -> Tuple[np.ndarray, ...]:
         """Object, table and self excesses and object normals of states ``idx``."""

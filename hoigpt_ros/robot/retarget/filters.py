@@ -53,7 +53,10 @@ def ramp_corrections(delta: np.ndarray, rate: np.ndarray,
         return delta.copy()
     steps = np.broadcast_to(np.asarray(dt, dtype=np.float64), (delta.shape[0] - 1,))
     falls = steps[:, None] * np.asarray(rate, dtype=np.float64)[None]
-    up, down = _cone_envelope(delta.clip(0.0), falls), _cone_envelope((-delta).clip(0.0), falls)
+    joints = delta.shape[1]
+    both = _cone_envelope(np.concatenate([delta.clip(0.0), (-delta).clip(0.0)], axis=1),
+                          np.concatenate([falls, falls], axis=1))
+    up, down = both[:, :joints], both[:, joints:]
     return np.where(up >= down, up, -down)
 
 
