@@ -227,8 +227,30 @@ def check_object_spec(spec: Any, field: str, limits: Limits, catalogue: Catalogu
 # ---------------------------------------------------------------------- goals
 def estimate_sim_steps(frames: int, fps: float, sim: Simulation) -> int:
     """Count the MuJoCo steps of one replay of ``frames`` at ``fps`` (as the gate builds it)."""
-    duration = max(frames - 1, 0) / fps
-    return int(math.ceil((sim.settle_time_s + duration) / sim.timestep_s)) + 1
+    return replay_steps(max(frames - 1, 0) / fps, sim)
+
+
+def replay_steps(duration_s: float, sim: Simulation) -> int:
+    """Count the MuJoCo steps of one replay of a plan lasting ``duration_s``."""
+    return int(math.ceil((sim.settle_time_s + duration_s) / sim.timestep_s)) + 1
+
+
+def check_plan_steps(results: Any, limits: Limits, sim: Simulation) -> int:
+    """Check the replay of a retargeted plan against ``max_sim_steps``; return its steps.
+
+    The goal's own length was checked on arrival, but retargeting may slow a plan down
+    for the hand's velocity limits (up to its time-scaling cap), so the replay the gate
+    would run is checked again before it starts.
+    """
+    duration = max((float(r.time_from_start[-1]) for r in results.values()
+                    if len(r.time_from_start)), default=0.0)
+    steps = replay_steps(duration, sim)
+    if steps > limits.max_sim_steps:
+        slowed = max((r.time_scale for r in results.values()), default=1.0)
+        raise InvalidInput(f"the retargeted plan lasts {duration:.1f} s (slowed x{slowed:.1f} "
+                           f"for the hand's velocity limits): {steps} simulation steps per "
+                           f"replay is over max_sim_steps ({limits.max_sim_steps})", "sequence")
+    return steps
 
 
 def estimate_memory_mb(frames: int, sim_steps: int) -> float:
@@ -449,5 +471,5 @@ def check_observation(obs: Any, field: str = "frame") -> None:
 __all__ = ["PARAMETERS", "ParamSpec", "Limits", "Catalogue", "Simulation", "GoalSummary",
            "check_goal", "check_sequence", "check_sequence_message", "check_observation",
            "check_object_spec", "parse_json", "json_depth",
-           "clip", "shown", "estimate_sim_steps", "estimate_memory_mb", "parameter_names",
-           "dirs_value"]
+           "clip", "shown", "estimate_sim_steps", "check_plan_steps", "estimate_memory_mb",
+           "parameter_names", "dirs_value"]

@@ -60,7 +60,8 @@ PARAMETERS: Dict[str, ParamSpec] = {
     "min_fps": ParamSpec(1.0, "Lowest sequence frame rate (Hz).", 0.1, 1000.0),
     "max_fps": ParamSpec(240.0, "Highest sequence frame rate (Hz).", 0.1, 1000.0),
     "max_sim_steps": ParamSpec(40000, "Most MuJoCo steps per replay ((settle + duration) / "
-                               "timestep).", 100, 10000000),
+                               "timestep), checked on the goal and again on the retargeted "
+                               "plan (time scaling can make it longer).", 100, 10000000),
     "max_string_length": ParamSpec(256, "Longest name string (robot_hand, side, object ids, "
                                    "frame_id, a caption).", 16, 65536),
     "max_text_length": ParamSpec(4096, "Longest goal text (characters).", 16, 1048576),

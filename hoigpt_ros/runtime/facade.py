@@ -140,19 +140,24 @@ class Runtime:
     def plan(self, seq: HOISequence, hand: str, side: str = "right",
              method: Optional[str] = None, rate_hz: Optional[float] = None,
              cancel: Optional[Callable[[], None]] = None,
-             on_stage: Optional[Callable[[str], None]] = None) -> PlanOutcome:
+             on_stage: Optional[Callable[[str], None]] = None,
+             check_candidate: Optional[Callable[[Dict[str, Any]], Any]] = None
+             ) -> PlanOutcome:
         """Retarget and verify; the trajectory is released only when the gate passes.
 
         ``PlanOutcome.results`` is then the gate's ``verification.ReleasedPlan`` (a
         read-only mapping side -> RetargetResult), the only value a node may publish.
         ``on_stage`` is called with ``"retargeting"`` and ``"verifying"`` as each begins;
-        ``cancel`` is passed to both stages.
+        ``cancel`` is passed to both stages; ``check_candidate(results)`` runs between
+        them and may raise (a node's limit on the retargeted plan, e.g. its replay length).
         """
         from ..robot import verification
 
         if on_stage is not None:
             on_stage("retargeting")
         candidate = self.retarget(seq, hand, side, method, rate_hz, cancel=cancel)
+        if check_candidate is not None:
+            check_candidate(candidate)
         if on_stage is not None:
             on_stage("verifying")
         report, released = verification.gate(candidate, seq, hand, self.verification_config,

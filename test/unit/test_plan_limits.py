@@ -130,6 +130,21 @@ def test_frame_counts_duration_and_steps_are_limited_before_work():
     refused(bad_points, "sequence.frames.keypoints", "0 or 21")
 
 
+def test_a_time_scaled_plan_is_checked_again_for_its_replay_length():
+    from hoigpt_ros.robot.retarget.result import RetargetResult
+    source = np.arange(61) / 30.0  # 2 s of sequence, slowed x20 for the velocity limits
+    slowed = RetargetResult("allegro", "right", "dls", ["j0"], np.zeros((61, 1)),
+                            np.zeros((61, 1)), 20 * source, np.zeros((61, 7)), np.zeros(61),
+                            source_time=source)
+    tight = lim.Limits(max_sim_steps=20000)
+    assert check(goal(61), limits=tight).sim_steps == 1151  # the goal alone fits
+    with pytest.raises(HOIError) as err:
+        lim.check_plan_steps({"right": slowed}, tight, SIM)
+    assert err.value.code == INVALID_INPUT and err.value.field == "sequence"
+    assert "slowed x20.0" in err.value.message and "max_sim_steps (20000)" in err.value.message
+    assert lim.check_plan_steps({"right": slowed}, lim.Limits(), SIM) == 20151
+
+
 def test_unknown_names_have_their_codes():
     refused(goal(robot_hand="nohand"), "robot_hand", "allegro, leap", code=UNKNOWN_HAND)
     refused(goal(object__object_id="unicorn"), "object.object_id", code=UNKNOWN_OBJECT)
