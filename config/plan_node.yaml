@@ -47,8 +47,9 @@ hoigpt_plan:
     min_fps: 1.0
     # Highest sequence frame rate (Hz). (read-only, range [0.1, 1000])
     max_fps: 240.0
-    # Most MuJoCo steps per replay ((settle + duration) / timestep). (read-only, range
-    # [100, 1e+07])
+    # Most MuJoCo steps per replay ((settle + duration) / timestep), checked on the goal
+    # and again on the retargeted plan (time scaling can make it longer). (read-only,
+    # range [100, 1e+07])
     max_sim_steps: 40000
     # Longest name string (robot_hand, side, object ids, frame_id, a caption). (read-only,
     # range [16, 65536])
