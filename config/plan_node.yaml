@@ -29,6 +29,10 @@ hoigpt_plan:
     # Samples a text goal draws from the language model (seeds seed, seed + 1, ...) until
     # one passes the gate. (dynamic, range [1, 32])
     max_samples: 4
+    # A generated sample whose object moves for longer than this (s) with no hand labelled
+    # in contact is refused before retargeting, and the next one drawn (the gate allows
+    # 0.2 s on the robot; 0 turns the screen off). (dynamic, range [0, 60])
+    screen_unsupported_s: 1.0
     # Where text goals are generated: in_process (this node's runtime) or action (the
     # generate_hoi action of a hoigpt_generator node, possibly on another machine).
     # (read-only)

@@ -37,18 +37,26 @@ def _side(hands: List[str]) -> str:
 
 def gate_pass_rate(runtime: Any, items: List[Dict[str, Any]], samples: int, hand: str,
                    progress: bool = True) -> Dict[str, Any]:
-    """Run the planner's sample search on each prompt: index of the first pass (or None)."""
-    from tqdm import tqdm
+    """Run the planner's sample search on each prompt: index of the first pass (or None).
 
+    Samples are screened as the planner screens them (``screen_unsupported_s``'s default);
+    ``screened`` counts those refused before retargeting.
+    """
+    from tqdm import tqdm
+    from ..nodes.plan_params import PARAMETERS
+
+    screen_s = float(PARAMETERS["screen_unsupported_s"].default)
     firsts: List[Any] = []
     seconds: List[float] = []
+    reasons: List[str] = []
     for item in tqdm(items, desc="prompts", unit="prompt", disable=not progress):
         first = None
         for k in range(samples):
             start = time.perf_counter()
             seq = runtime.generate(item["prompt"], object_id=item["object"], seed=k)[0]
-            outcome = runtime.plan(seq, hand, _side(item["hands"]))
+            outcome = runtime.plan(seq, hand, _side(item["hands"]), screen_s=screen_s)
             seconds.append(time.perf_counter() - start)
+            reasons.append(outcome.error_message)
             if outcome.released:
                 first = k
                 break
@@ -57,7 +65,9 @@ def gate_pass_rate(runtime: Any, items: List[Dict[str, Any]], samples: int, hand
     return dict(prompts=len(items), samples=samples, hand=hand,
                 single=sum(f == 0 for f in firsts) / n,
                 within=sum(f is not None for f in firsts) / n,
-                firsts=firsts, seconds_per_sample=statistics.mean(seconds) if seconds else 0)
+                screened=sum("screened" in r for r in reasons), drawn=len(reasons),
+                firsts=firsts, reasons=reasons,
+                seconds_per_sample=statistics.mean(seconds) if seconds else 0)
 
 
 def _in_process_latency(runtime: Any, text: str, hand: str, goals: int) -> List[float]:
@@ -144,7 +154,8 @@ def _bench_serve(args: argparse.Namespace) -> int:
         print(f"gate pass rate, {r['prompts']} paraphrase prompts, {r['hand']}: single "
               f"sample {100 * r['single']:.1f}% | up to {r['samples']} samples "
               f"{100 * r['within']:.1f}% (goal >= 98%); {r['seconds_per_sample']:.2f} s per "
-              f"sample (generate + retarget + gate)")
+              f"sample (generate + retarget + gate); {r['screened']} of {r['drawn']} samples "
+              f"screened before retargeting")
     if "latency" in stages:
         text = args.text
         base = _in_process_latency(runtime, text, args.hand, args.goals)

@@ -383,10 +383,11 @@ class PlanNode(Node):
 
     def _plan(self, seq, summary: lim.GoalSummary, check, stage):
         rate = self.get_parameter("rate_hz").value or None
+        screen = self.get_parameter("screen_unsupported_s").value if summary.generate else 0.0
         return self.runtime.plan(seq, summary.hand_path or summary.hand, summary.side,
                                  rate_hz=rate, cancel=check, on_stage=stage,
                                  check_candidate=lambda results: lim.check_plan_steps(
-                                     results, self.limits, self.sim))
+                                     results, self.limits, self.sim), screen_s=screen)
 
     def _sample_until_released(self, handle, goal, summary: lim.GoalSummary, check, header,
                                result):

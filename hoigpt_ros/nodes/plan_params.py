@@ -46,6 +46,11 @@ PARAMETERS: Dict[str, ParamSpec] = {
     "max_samples": ParamSpec(4, "Samples a text goal draws from the language model (seeds "
                              "seed, seed + 1, ...) until one passes the gate.", 1, 32,
                              read_only=False),
+    "screen_unsupported_s": ParamSpec(1.0, "A generated sample whose object moves for "
+                                      "longer than this (s) with no hand labelled in "
+                                      "contact is refused before retargeting, and the next "
+                                      "one drawn (the gate allows 0.2 s on the robot; 0 "
+                                      "turns the screen off).", 0.0, 60.0, read_only=False),
     "generator": ParamSpec("in_process", "Where text goals are generated: in_process (this "
                            "node's runtime) or action (the generate_hoi action of a "
                            "hoigpt_generator node, possibly on another machine)."),

@@ -141,8 +141,8 @@ class Runtime:
              method: Optional[str] = None, rate_hz: Optional[float] = None,
              cancel: Optional[Callable[[], None]] = None,
              on_stage: Optional[Callable[[str], None]] = None,
-             check_candidate: Optional[Callable[[Dict[str, Any]], Any]] = None
-             ) -> PlanOutcome:
+             check_candidate: Optional[Callable[[Dict[str, Any]], Any]] = None,
+             screen_s: float = 0.0) -> PlanOutcome:
         """Retarget and verify; the trajectory is released only when the gate passes.
 
         ``PlanOutcome.results`` is then the gate's ``verification.ReleasedPlan`` (a
@@ -150,9 +150,20 @@ class Runtime:
         ``on_stage`` is called with ``"retargeting"`` and ``"verifying"`` as each begins;
         ``cancel`` is passed to both stages; ``check_candidate(results)`` runs between
         them and may raise (a node's limit on the retargeted plan, e.g. its replay length).
+        ``screen_s`` > 0 (for generated samples) refuses a sequence whose object moves
+        longer than that with no hand labelled in contact before any retargeting
+        (``robot.verification.screen``); its report has that one check.
         """
         from ..robot import verification
+        from ..robot.verification.screen import screen_sequence
 
+        if screen_s > 0:
+            screened = screen_sequence(seq, verification.load_config(
+                self.verification_config).simulation, screen_s, hand)
+            if not screened.passed:
+                return PlanOutcome(VERIFICATION_FAILED, "verification failed (screened before "
+                                   "retargeting: the human hand holds nothing): "
+                                   + screened.reason(), screened, None)
         if on_stage is not None:
             on_stage("retargeting")
         candidate = self.retarget(seq, hand, side, method, rate_hz, cancel=cancel)

@@ -439,3 +439,40 @@ def test_scripted_replay_measures_the_planned_pose(hand):
     ver.replay(scene, tl, 10, lambda data, i: offsets.append(
         np.linalg.norm(data.xpos[base] - tl.hands["right"].wrist_pos[i])))
     assert len(offsets) > 20 and max(offsets) < 1e-9
+
+
+def _lifted_then_let_go(frames: int = 90) -> HOISequence:
+    """The box rises 10 cm in the first second (held), then stays up with no hand labelled."""
+    seq = rest_sequence(frames, FPS, "box")
+    t = np.arange(frames) / FPS
+    seq.object[:, 2] = np.interp(t, [0.0, 1.0, t[-1]], [0.0, 0.1, 0.1])
+    seq.contact = np.zeros((frames, 2), dtype=bool)
+    seq.contact[t < 1.0, 1] = True
+    return seq
+
+
+def test_screen_measures_the_unheld_stretch_of_a_generated_sequence():
+    from hoigpt_ros.robot.verification.screen import screen_sequence, unsupported_seconds
+    sim = ver.SimulationConfig()
+    seq = _lifted_then_let_go()
+    assert unsupported_seconds(seq, sim) == pytest.approx(2.0, abs=1.5 / FPS)
+    refused = screen_sequence(seq, sim, 1.0, "allegro")
+    assert not refused.passed and refused.sim_time_s == 0.0
+    assert refused.reason().startswith("unsupported_object = 2") and "<= 1" in refused.reason()
+    assert screen_sequence(seq, sim, 2.5).passed
+    seq.contact[:, 0] = True  # the other hand holds it throughout
+    assert unsupported_seconds(seq, sim) == 0.0
+    spun = rest_sequence(60, FPS, "box")  # turning on the table at 1 rad/s, untouched
+    angle = np.arange(60) / FPS
+    spun.object[:, 3:9] = np.stack([np.cos(angle), np.sin(angle), 0 * angle,
+                                    -np.sin(angle), np.cos(angle), 0 * angle], axis=1)
+    assert unsupported_seconds(spun, sim) == pytest.approx(59 / FPS, abs=1.5 / FPS)
+
+
+def test_a_screened_sample_is_refused_without_retargeting():
+    from hoigpt_ros.core.errors import VERIFICATION_FAILED
+    from hoigpt_ros.runtime.facade import Runtime
+    outcome = Runtime(None).plan(_lifted_then_let_go(), "allegro", "right", screen_s=1.0)
+    assert outcome.error_code == VERIFICATION_FAILED and not outcome.released
+    assert "screened before retargeting" in outcome.error_message
+    assert outcome.candidate == {} and outcome.report.checks[0].mode == "screen"

@@ -78,7 +78,7 @@ def scripted_metrics(rec: ReplayRecord, tl: Timeline, side: str, sim: Simulation
         joint_tracking_error_max=float(rec.joint_error[side][m].max(initial=0.0)))
 
 
-def _longest_run(mask: np.ndarray) -> int:
+def longest_run(mask: np.ndarray) -> int:
     """Length of the longest run of True in a 1-D bool array."""
     best = run = 0
     for value in mask:
@@ -115,7 +115,7 @@ def support_metrics(rec: ReplayRecord, tl: Timeline, sim: SimulationConfig,
     needs = lifted | moving
     unsupported = needs & ~touched
     sample_dt = float(np.median(dt))
-    return dict(unsupported_object=_longest_run(unsupported) * sample_dt,
+    return dict(unsupported_object=longest_run(unsupported) * sample_dt,
                 unsupported_fraction=float(unsupported.mean()),
                 needs_support_fraction=float(needs.mean()))
 

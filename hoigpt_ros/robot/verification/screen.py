@@ -1,0 +1,57 @@
+"""A cheap look at a generated sequence before it is retargeted and replayed.
+
+The robot path makes contact only where the human hand's contact labels say so (the world
+fit attracts robot fingertips to labelled contacts), so a sample whose object travels for
+seconds with no labelled contact cannot pass the gate's ``unsupported_object`` check. The
+planner's sample search refuses such samples here, in milliseconds, instead of after the
+retargeting and the MuJoCo replays (seconds), and draws the next one.
+
+The same definitions as the scripted replay's support check, on the human sequence: a frame
+needs support when the object stands more than ``support_lift_m`` above its lowest pose in
+the sequence or moves or turns (or its hinge turns) faster than the thresholds; it is
+supported when either hand is labelled in contact.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from ...core import rotations as rot
+from ...core.sequence import ARTICULATION
+from .config import SimulationConfig
+from .metrics import longest_run
+from .report import Check, VerificationReport
+
+SCREEN_CHECK = "unsupported_object"
+
+
+def unsupported_seconds(seq: Any, sim: SimulationConfig) -> float:
+    """Longest stretch (s) in which ``seq``'s object needs a hand and none is labelled."""
+    obj = np.asarray(seq.object, np.float64)
+    if len(obj) < 2:
+        return 0.0
+    fps = float(seq.fps)
+    speed = np.r_[0.0, np.linalg.norm(np.diff(obj[:, :3], axis=0), axis=1) * fps]
+    mats = rot.rotation_6d_to_matrix(obj[:, 3:ARTICULATION])
+    turn = np.r_[0.0, rot.geodesic_angle(mats[1:], mats[:-1]) * fps]
+    hinge = np.r_[0.0, np.abs(np.diff(obj[:, ARTICULATION])) * fps]
+    lifted = obj[:, 2] - obj[:, 2].min() > sim.support_lift_m
+    moving = (speed > sim.support_speed_mps) | (np.maximum(turn, hinge)
+                                                > sim.support_angular_speed_rps)
+    touched = np.asarray(seq.contact, bool).reshape(len(obj), -1).any(axis=1)
+    return longest_run((lifted | moving) & ~touched) / fps
+
+
+def screen_sequence(seq: Any, sim: SimulationConfig, limit_s: float, hand: str = ""
+                    ) -> VerificationReport:
+    """One-check report: ``passed`` unless the unsupported stretch is over ``limit_s``."""
+    start = time.perf_counter()
+    value = unsupported_seconds(seq, sim)
+    check = Check(SCREEN_CHECK, value, float(limit_s), "s", value <= limit_s, mode="screen")
+    return VerificationReport(passed=check.passed, checks=[check],
+                              metrics={"screen": {"unsupported_s": value}},
+                              timestep=sim.timestep_s, sim_time_s=0.0,
+                              wall_time_s=time.perf_counter() - start, hand=hand)
