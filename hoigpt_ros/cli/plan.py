@@ -24,8 +24,10 @@ EXIT_OK, EXIT_REFUSED, EXIT_USAGE = 0, 1, 2
 def print_report(report: Any, title: str, out: Any = sys.stdout) -> None:
     """Print one ``VerificationReport`` message: verdict, then every check."""
     verdict = "PASSED" if report.passed else "REFUSED"
-    out.write(f"{title}: {verdict} ({report.hand}, {report.sim_time:.1f} s simulated in "
-              f"{report.wall_time:.1f} s)\n")
+    # a replay always simulates the settle time: 0 s is the planner's screen, no replay
+    where = (f"{report.sim_time:.1f} s simulated in {report.wall_time:.1f} s"
+             if report.sim_time > 0 else "screened before retargeting, no replay")
+    out.write(f"{title}: {verdict} ({report.hand}, {where})\n")
     for check in report.checks:
         side = f" [{check.side}]" if check.side else ""
         mark = "ok  " if check.passed else "FAIL"

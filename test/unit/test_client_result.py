@@ -33,3 +33,20 @@ def test_make_goal_takes_core_sequences_and_fields():
     message = goal.sequence
     assert HOIClient.make_goal(message).sequence is message
     assert not HOIClient.make_goal(text="lift the box").sequence.frames
+
+
+def test_a_screened_attempt_is_printed_as_screened():
+    import io
+    from types import SimpleNamespace as NS
+    from hoigpt_ros.cli.plan import print_report
+    check = NS(name="unsupported_object", side="", value=7.1, unit="s", threshold=1.0,
+               passed=False)
+    out = io.StringIO()
+    print_report(NS(passed=False, hand="allegro", sim_time=0.0, wall_time=0.001,
+                    checks=[check]), "sample 1 of 4", out)
+    assert out.getvalue().startswith("sample 1 of 4: REFUSED (allegro, screened before "
+                                     "retargeting, no replay)")
+    out = io.StringIO()
+    print_report(NS(passed=True, hand="allegro", sim_time=26.1, wall_time=2.3, checks=[]),
+                 "sample 2 of 4", out)
+    assert "26.1 s simulated in 2.3 s" in out.getvalue()
