@@ -48,7 +48,7 @@ def gate_pass_rate(runtime: Any, items: List[Dict[str, Any]], samples: int, hand
     screen_s = float(PARAMETERS["screen_unsupported_s"].default)
     firsts: List[Any] = []
     seconds: List[float] = []
-    reasons: List[str] = []
+    screened = 0
     for item in tqdm(items, desc="prompts", unit="prompt", disable=not progress):
         first = None
         for k in range(samples):
@@ -56,7 +56,7 @@ def gate_pass_rate(runtime: Any, items: List[Dict[str, Any]], samples: int, hand
             seq = runtime.generate(item["prompt"], object_id=item["object"], seed=k)[0]
             outcome = runtime.plan(seq, hand, _side(item["hands"]), screen_s=screen_s)
             seconds.append(time.perf_counter() - start)
-            reasons.append(outcome.error_message)
+            screened += bool(outcome.report is not None and "screen" in outcome.report.metrics)
             if outcome.released:
                 first = k
                 break
@@ -65,8 +65,7 @@ def gate_pass_rate(runtime: Any, items: List[Dict[str, Any]], samples: int, hand
     return dict(prompts=len(items), samples=samples, hand=hand,
                 single=sum(f == 0 for f in firsts) / n,
                 within=sum(f is not None for f in firsts) / n,
-                screened=sum("screened" in r for r in reasons), drawn=len(reasons),
-                firsts=firsts, reasons=reasons,
+                screened=screened, drawn=len(seconds), firsts=firsts,
                 seconds_per_sample=statistics.mean(seconds) if seconds else 0)
 
 

@@ -87,6 +87,21 @@ def longest_run(mask: np.ndarray) -> int:
     return best
 
 
+def needs_support(positions: np.ndarray, rotations: np.ndarray, hinge: np.ndarray,
+                  height: np.ndarray, dt: Any, sim: SimulationConfig) -> np.ndarray:
+    """(N,) bool: samples whose object is lifted or moves, turns or opens fast enough.
+
+    ``positions`` (N, 3) m, ``rotations`` (N, 3, 3), ``hinge`` (N,) rad, ``height`` (N,)
+    m above its rest, ``dt`` the (N - 1,) or scalar time between samples (s).
+    """
+    speed = np.r_[0.0, np.linalg.norm(np.diff(positions, axis=0), axis=1) / dt]
+    turn = np.r_[0.0, rot.geodesic_angle(rotations[1:], rotations[:-1]) / dt]
+    opening = np.r_[0.0, np.abs(np.diff(hinge)) / dt]
+    moving = (speed > sim.support_speed_mps) | (np.maximum(turn, opening)
+                                                > sim.support_angular_speed_rps)
+    return (height > sim.support_lift_m) | moving
+
+
 def support_metrics(rec: ReplayRecord, tl: Timeline, sim: SimulationConfig,
                     table_z: float = 0.0) -> Dict[str, float]:
     """Whether the object is ever off the table or moving with no hand touching it.
@@ -102,17 +117,12 @@ def support_metrics(rec: ReplayRecord, tl: Timeline, sim: SimulationConfig,
     if steps.size < 2 or not np.isfinite(rec.obj_low).any():
         return dict(unsupported_object=0.0, unsupported_fraction=0.0, needs_support_fraction=0.0)
     dt = np.diff(tl.step_time[steps]).clip(min=1e-9)
-    speed = np.r_[0.0, np.linalg.norm(np.diff(tl.obj_pos[steps], axis=0), axis=1) / dt]
     mats = rot.quaternion_to_matrix(tl.obj_quat[steps][:, [1, 2, 3, 0]])
-    turn = np.r_[0.0, rot.geodesic_angle(mats[1:], mats[:-1]) / dt]
-    hinge = np.r_[0.0, np.abs(np.diff(tl.obj_art[steps])) / dt]
-    lifted = rec.obj_low[m] - table_z > sim.support_lift_m
-    moving = (speed > sim.support_speed_mps) | (np.maximum(turn, hinge)
-                                                > sim.support_angular_speed_rps)
+    needs = needs_support(tl.obj_pos[steps], mats, tl.obj_art[steps],
+                          rec.obj_low[m] - table_z, dt, sim)
     touched = np.zeros(steps.size, dtype=bool)
     for dist in rec.object_dist.values():
         touched |= dist[m] < sim.contact_distance_m
-    needs = lifted | moving
     unsupported = needs & ~touched
     sample_dt = float(np.median(dt))
     return dict(unsupported_object=longest_run(unsupported) * sample_dt,

@@ -22,7 +22,7 @@ import numpy as np
 from ...core import rotations as rot
 from ...core.sequence import ARTICULATION
 from .config import SimulationConfig
-from .metrics import longest_run
+from .metrics import longest_run, needs_support
 from .report import Check, VerificationReport
 
 SCREEN_CHECK = "unsupported_object"
@@ -34,15 +34,10 @@ def unsupported_seconds(seq: Any, sim: SimulationConfig) -> float:
     if len(obj) < 2:
         return 0.0
     fps = float(seq.fps)
-    speed = np.r_[0.0, np.linalg.norm(np.diff(obj[:, :3], axis=0), axis=1) * fps]
-    mats = rot.rotation_6d_to_matrix(obj[:, 3:ARTICULATION])
-    turn = np.r_[0.0, rot.geodesic_angle(mats[1:], mats[:-1]) * fps]
-    hinge = np.r_[0.0, np.abs(np.diff(obj[:, ARTICULATION])) * fps]
-    lifted = obj[:, 2] - obj[:, 2].min() > sim.support_lift_m
-    moving = (speed > sim.support_speed_mps) | (np.maximum(turn, hinge)
-                                                > sim.support_angular_speed_rps)
+    needs = needs_support(obj[:, :3], rot.rotation_6d_to_matrix(obj[:, 3:ARTICULATION]),
+                          obj[:, ARTICULATION], obj[:, 2] - obj[:, 2].min(), 1.0 / fps, sim)
     touched = np.asarray(seq.contact, bool).reshape(len(obj), -1).any(axis=1)
-    return longest_run((lifted | moving) & ~touched) / fps
+    return longest_run(needs & ~touched) / fps
 
 
 def screen_sequence(seq: Any, sim: SimulationConfig, limit_s: float, hand: str = ""
