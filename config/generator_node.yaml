@@ -50,6 +50,10 @@ hoigpt_generator:
     warmup: true
     # Sampling temperature of a goal that gives 0 (0 = greedy). (dynamic, range [0, 10])
     default_temperature: 1.0
+    # Sequences drawn (in one batch) per returned one when a goal gives candidates 0; the
+    # one whose object spends the shortest stretch moving out of every hand's reach is
+    # returned (1 = plain samples). (dynamic, range [1, 16])
+    default_candidates: 4
     # Shortest time between two token feedback messages of generate_hoi (s). (dynamic,
     # range [0, 10])
     feedback_period_s: 0.1
@@ -68,6 +72,9 @@ hoigpt_generator:
     # Most sequences one generate_hoi goal may ask for (num_samples). (read-only, range
     # [1, 16])
     max_samples: 4
+    # Most candidates one generate_hoi goal may ask for per sample (num_samples x
+    # candidates are drawn in one batch, at most 64). (read-only, range [1, 16])
+    max_candidates: 8
     # Highest sampling temperature a goal may ask for. (read-only, range [0, 10])
     max_temperature: 2.0
     # Most vertices of an inline ObjectSpec mesh. (read-only, range [3, 1e+07])

@@ -29,6 +29,10 @@ hoigpt_plan:
     # Samples a text goal draws from the language model (seeds seed, seed + 1, ...) until
     # one passes the gate. (dynamic, range [1, 32])
     max_samples: 4
+    # Sequences the language model draws (in one batch) for each sample of a text goal;
+    # the one whose object spends the shortest stretch moving out of every hand's reach is
+    # tried (1 = plain samples). (dynamic, range [1, 16])
+    candidates: 4
     # A generated sample whose object moves for longer than this (s) with no hand labelled
     # in contact is refused before retargeting, and the next one drawn (the gate allows
     # 0.2 s on the robot; 0 turns the screen off). (dynamic, range [0, 60])

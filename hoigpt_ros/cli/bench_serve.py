@@ -6,7 +6,9 @@ Two figures, each printed beside its baseline in one run:
   (``config/lm/paraphrases.yaml``: wording unlike the training captions) the planner's
   search, in process — sample with seed ``k`` (k = 0 .. ``--samples`` - 1), retarget
   to ``--hand``, the MuJoCo gate — recording the first sample that passes. The baseline
-  is a single sample (k = 0); the goal is >= 98% within 4.
+  is a single sample (k = 0); the goal is >= 98% within 4. Each sample is the best of
+  ``--candidates`` drawn (the planner's ``candidates``); with more than 1 the same
+  search with plain samples (1 candidate) runs first and both rows are printed.
 * **latency through ROS** (``--stage latency``): ``hoigpt serve --sim`` on a private
   domain, then ``--goals`` text goals for a ~10 s plan ("... for 10 seconds") through
   ``execute_hoi`` (published, not dry), timed from sending to the result, with each
@@ -36,7 +38,7 @@ def _side(hands: List[str]) -> str:
 
 
 def gate_pass_rate(runtime: Any, items: List[Dict[str, Any]], samples: int, hand: str,
-                   progress: bool = True) -> Dict[str, Any]:
+                   progress: bool = True, candidates: int = 1) -> Dict[str, Any]:
     """Run the planner's sample search on each prompt: index of the first pass (or None).
 
     Samples are screened as the planner screens them (``screen_unsupported_s``'s default);
@@ -53,7 +55,8 @@ def gate_pass_rate(runtime: Any, items: List[Dict[str, Any]], samples: int, hand
         first = None
         for k in range(samples):
             start = time.perf_counter()
-            seq = runtime.generate(item["prompt"], object_id=item["object"], seed=k)[0]
+            seq = runtime.generate(item["prompt"], object_id=item["object"], seed=k,
+                                   candidates=candidates)[0]
             outcome = runtime.plan(seq, hand, _side(item["hands"]), screen_s=screen_s)
             seconds.append(time.perf_counter() - start)
             screened += bool(outcome.report is not None and "screen" in outcome.report.metrics)
@@ -62,7 +65,7 @@ def gate_pass_rate(runtime: Any, items: List[Dict[str, Any]], samples: int, hand
                 break
         firsts.append(first)
     n = max(1, len(items))
-    return dict(prompts=len(items), samples=samples, hand=hand,
+    return dict(prompts=len(items), samples=samples, hand=hand, candidates=candidates,
                 single=sum(f == 0 for f in firsts) / n,
                 within=sum(f is not None for f in firsts) / n,
                 screened=screened, drawn=len(seconds), firsts=firsts,
@@ -148,13 +151,16 @@ def _bench_serve(args: argparse.Namespace) -> int:
     runtime = Runtime(args.model)
     stages = args.stage.split(",")
     if "passrate" in stages:
-        r = gate_pass_rate(runtime, _items(args.paraphrases, args.prompts), args.samples,
-                           args.hand, not args.no_progress)
-        print(f"gate pass rate, {r['prompts']} paraphrase prompts, {r['hand']}: single "
-              f"sample {100 * r['single']:.1f}% | up to {r['samples']} samples "
-              f"{100 * r['within']:.1f}% (goal >= 98%); {r['seconds_per_sample']:.2f} s per "
-              f"sample (generate + retarget + gate); {r['screened']} of {r['drawn']} samples "
-              f"screened before retargeting")
+        items = _items(args.paraphrases, args.prompts)
+        for candidates in sorted({1, args.candidates}):
+            r = gate_pass_rate(runtime, items, args.samples, args.hand, not args.no_progress,
+                               candidates)
+            print(f"gate pass rate, {r['prompts']} paraphrase prompts, {r['hand']}, "
+                  f"{candidates} candidate(s) per sample: single sample "
+                  f"{100 * r['single']:.1f}% | up to {r['samples']} samples "
+                  f"{100 * r['within']:.1f}% (goal >= 98%); {r['seconds_per_sample']:.2f} s "
+                  f"per sample (generate + retarget + gate); {r['screened']} of {r['drawn']} "
+                  "samples screened before retargeting", flush=True)
     if "latency" in stages:
         text = args.text
         base = _in_process_latency(runtime, text, args.hand, args.goals)
@@ -172,6 +178,8 @@ def _bench_serve(args: argparse.Namespace) -> int:
 
 def register_bench(bench_subparsers: Any) -> None:
     """Add ``hoigpt bench serve``."""
+    from ..nodes.plan_params import PARAMETERS
+
     p = bench_subparsers.add_parser(
         "serve", help="gate pass rate single vs several samples; language -> trajectory "
         "latency through ROS", description=__doc__,
@@ -180,6 +188,8 @@ def register_bench(bench_subparsers: Any) -> None:
                    help="comma list of passrate, latency (default both)")
     p.add_argument("--prompts", type=int, default=100, help="paraphrase prompts (default 100)")
     p.add_argument("--samples", type=int, default=4, help="samples per prompt (default 4)")
+    p.add_argument("--candidates", type=int, default=int(PARAMETERS["candidates"].default),
+                   help="candidates drawn per sample (default the planner's candidates)")
     p.add_argument("--paraphrases", default="", help="paraphrase YAML (default the shipped)")
     p.add_argument("--hand", default="allegro", help="robot hand (default allegro)")
     p.add_argument("--goals", type=int, default=5, help="timed goals (default 5)")

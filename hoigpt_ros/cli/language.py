@@ -59,7 +59,7 @@ def _generate(args: argparse.Namespace) -> int:
     seqs = rt.generate(args.text, object_id=args.object, object_spec=_object_spec(args),
                        duration=args.duration, num_samples=args.samples, seed=args.seed,
                        temperature=args.temperature, top_k=args.top_k, top_p=args.top_p,
-                       callback=on_token)
+                       callback=on_token, candidates=args.candidates)
     bar.close()
     seconds = time.time() - t0
     for seq, path in zip(seqs, _out_paths(args.out, len(seqs))):
@@ -118,6 +118,9 @@ def _register_use(subparsers: Any) -> None:
     p.add_argument("--duration", type=float, default=None,
                    help="seconds (default: the model decides; up to 60 by sliding windows)")
     p.add_argument("--samples", type=int, default=1, help="samples to draw (1..16)")
+    p.add_argument("--candidates", type=int, default=4,
+                   help="draw this many per sample and keep the one whose object stays "
+                   "most within a hand's reach (1..16; default 4; 1: plain samples)")
     p.add_argument("--top-k", type=int, default=0, help="sample from the k likeliest (0: all)")
     p.add_argument("--top-p", type=float, default=1.0, help="nucleus sampling mass")
     p.add_argument("--out", required=True, help="output .npz (several: _0, _1 … suffixes)")
@@ -229,8 +232,10 @@ def _eval_paraphrases(args: argparse.Namespace) -> int:
     from ..models.lm.probe import paraphrase_content
     rt = _runtime(args)
     res = paraphrase_content(rt.language(), load_paraphrases(args.paraphrases), args.seed,
-                             args.limit, not args.quiet)
-    print(f"paraphrase prompts whose generated motion does what they say: {res['passed']} / "
+                             args.limit, not args.quiet, args.candidates)
+    shown = f" ({args.candidates} candidates per prompt)" if args.candidates > 1 else ""
+    print(f"paraphrase prompts whose generated motion does what they say{shown}: "
+          f"{res['passed']} / "
           f"{res['count']} ({100 * res['rate']:.1f}%); right hands touching: "
           f"{100 * res['hands_rate']:.1f}%")
     if args.json:
@@ -257,6 +262,8 @@ def _register_eval(subparsers: Any) -> None:
     p.add_argument("--paraphrases", default="", help="paraphrase YAML")
     p.add_argument("--limit", type=int, default=None, help="first N prompts only")
     p.add_argument("--json", default=None, help="write every prompt's verdict here")
+    p.add_argument("--candidates", type=int, default=1,
+                   help="judge the best of this many per prompt, as generate --candidates")
     _common(p)
     p.set_defaults(func=_eval_paraphrases)
 

@@ -32,6 +32,15 @@ HAND_SIDES = ("left", "right")
 FORMAT_VERSION = 1
 
 
+def longest_run(mask: np.ndarray) -> int:
+    """Length of the longest run of True in a 1-D bool array (e.g. a per-frame mask)."""
+    values = np.asarray(mask, bool).ravel()
+    if not values.any():
+        return 0
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], values.astype(np.int8), [0]])))
+    return int((edges[1::2] - edges[::2]).max())
+
+
 def hand_feature(wrist_translation: np.ndarray, joint_rotmats: np.ndarray) -> np.ndarray:
     """Pack (T, 3) translations and (T, 16, 3, 3) rotations into (T, 99) features."""
     t = np.asarray(wrist_translation, dtype=np.float64)

@@ -31,7 +31,8 @@ from ..core import geometry, hand
 from ..core import rotations as rot
 from ..core.config import section_from_mapping
 from ..core.errors import InvalidInput
-from ..core.sequence import ARTICULATION, HAND_SIDES, HOISequence, split_object_feature
+from ..core.sequence import (ARTICULATION, HAND_SIDES, HOISequence, longest_run,
+                             split_object_feature)
 from .refine import REACH_MARGIN, hand_reach
 
 
@@ -333,6 +334,21 @@ def _reachable(seq: HOISequence, obj: Any, side: str, margin: float) -> np.ndarr
         np.asarray(seq.hand(side), np.float64)[:, None, :3], feats)[:, 0]
     reach = REACH_MARGIN * hand_reach(side) * float(seq.hand_scale[k])
     return np.linalg.norm(wrist - centre, axis=1) < radius + reach + margin
+
+
+def unreachable_seconds(seq: HOISequence, obj: Any, config: AttachConfig = AttachConfig()
+                        ) -> float:
+    """Longest stretch (s) in which the object needs a hand and no hand can reach it.
+
+    A hand can reach the object in a frame when its wrist is within the hand's length
+    plus ``max_reach_m`` of the object's box (:func:`_reachable`: no forward kinematics,
+    so it costs milliseconds). Attachment cannot give such a stretch a grasp; a decoded
+    sample with a long one is a floating object, which the gate refuses.
+    """
+    reach = np.zeros(seq.num_frames, bool)
+    for side in HAND_SIDES:
+        reach |= _reachable(seq, obj, side, config.max_reach_m)
+    return longest_run(support_frames(seq, config) & ~reach) / max(float(seq.fps), 1e-6)
 
 
 def label_contacts(seq: HOISequence, obj: Any, threshold: float = 0.005,

@@ -31,6 +31,9 @@ from ..core.errors import InvalidInput
 from ..core.sequence import HAND_SIDES, HOISequence
 
 MIN_AGREEMENT = 0.3  # |mean normal| below this: inside samples face opposite ways
+# a point this far outside the cloud's bounding box cannot be voted inside (the nearest
+# samples' normals face it); elongated objects fill a small part of their bounding sphere
+BOX_MARGIN_M = 0.005
 
 
 @dataclass
@@ -80,6 +83,7 @@ class _Cloud:
         self.k = min(k, len(points))
         self.centre = points.mean(0)
         self.radius = float(np.linalg.norm(points - self.centre, axis=1).max())
+        self.lo, self.hi = points.min(0) - BOX_MARGIN_M, points.max(0) + BOX_MARGIN_M
 
     def depth(self, world: np.ndarray, obj: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Depth (T, P) of world points (T, P, 3) behind the cloud (0 outside).
@@ -91,10 +95,12 @@ class _Cloud:
         flat = local.reshape(-1, 3)
         depth = np.zeros(t * p)
         normals = np.zeros((t * p, 3))
-        # outside the cloud's bounding sphere nothing is inside; of the rest, only points
-        # behind their nearest sample's plane can be: the vote of the k nearest
+        # outside the cloud's bounding sphere and box nothing is inside; of the rest, only
+        # points behind their nearest sample's plane can be: the vote of the k nearest
         # (unanimous, as geometry.inside_by_vote) runs on those alone
-        cand = np.flatnonzero(np.linalg.norm(flat - self.centre, axis=1) < self.radius)
+        cand = np.flatnonzero(np.all((flat > self.lo) & (flat < self.hi), axis=1))
+        offset = flat[cand] - self.centre
+        cand = cand[np.einsum("ij,ij->i", offset, offset) < self.radius ** 2]
         behind = np.zeros(0)
         if len(cand):
             _, sign, near = geometry.point_cloud_distance(flat[cand], self.points,

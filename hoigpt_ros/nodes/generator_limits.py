@@ -8,7 +8,8 @@ calls these checks from its goal callbacks and its ``caption_hoi`` service:
   ``max_text_length``, the object a library id or an inline mesh of at most
   ``max_mesh_vertices`` / ``max_mesh_triangles`` (finite, indices in range), duration 0
   or in [:data:`MIN_DURATION_S`, ``max_duration_s``], ``num_samples`` at most
-  ``max_samples``, temperature finite in [0, ``max_temperature``];
+  ``max_samples``, ``candidates`` at most ``max_candidates``, temperature finite in
+  [0, ``max_temperature``];
 * :func:`check_complete` (``CompleteHOI``) and :func:`check_caption` (``CaptionHOI``):
   the sequence's strings, frames, rate, size and object (a mesh ``object_spec_json``
   only under the file roots), then its converted numbers (:func:`.limits.check_sequence`).
@@ -51,6 +52,10 @@ PARAMETERS: Dict[str, lim.ParamSpec] = {
                 "loading (the node is ready after it)."),
     "default_temperature": P(1.0, "Sampling temperature of a goal that gives 0 (0 = "
                              "greedy).", 0.0, 10.0, read_only=False),
+    "default_candidates": P(4, "Sequences drawn (in one batch) per returned one when a goal "
+                            "gives candidates 0; the one whose object spends the shortest "
+                            "stretch moving out of every hand's reach is returned (1 = plain "
+                            "samples).", 1, 16, read_only=False),
     "feedback_period_s": P(0.1, "Shortest time between two token feedback messages of "
                            "generate_hoi (s).", 0.0, 10.0, read_only=False),
     "marker_frames": P(5, "Frames of a result drawn in hoi_markers (evenly spread, first "
@@ -67,6 +72,9 @@ PARAMETERS: Dict[str, lim.ParamSpec] = {
                         "(frames - 1) / fps (s).", MIN_DURATION_S, 60.0),
     "max_samples": P(4, "Most sequences one generate_hoi goal may ask for (num_samples).",
                      1, 16),
+    "max_candidates": P(8, "Most candidates one generate_hoi goal may ask for per sample "
+                        "(num_samples x candidates are drawn in one batch, at most 64).", 1,
+                        16),
     "max_temperature": P(2.0, "Highest sampling temperature a goal may ask for.", 0.0,
                          10.0),
     "max_mesh_vertices": P(100000, "Most vertices of an inline ObjectSpec mesh.", 3,
@@ -83,6 +91,7 @@ class GeneratorLimits(lim.Limits):
     max_text_length: int = PARAMETERS["max_text_length"].default
     max_duration_s: float = PARAMETERS["max_duration_s"].default
     max_samples: int = PARAMETERS["max_samples"].default
+    max_candidates: int = PARAMETERS["max_candidates"].default
     max_temperature: float = PARAMETERS["max_temperature"].default
     max_mesh_vertices: int = PARAMETERS["max_mesh_vertices"].default
     max_mesh_triangles: int = PARAMETERS["max_mesh_triangles"].default
@@ -113,6 +122,7 @@ class GenerateRequest:
     num_samples: int
     seed: int
     temperature: float
+    candidates: int = 1  # drawn per returned sequence
 
 
 @dataclass(frozen=True)
@@ -154,6 +164,15 @@ def check_num_samples(value: Any, limits: GeneratorLimits) -> int:
     if count > limits.max_samples:
         raise InvalidInput(f"{count} samples, more than max_samples ({limits.max_samples})",
                            "num_samples")
+    return count
+
+
+def check_candidates(value: Any, limits: GeneratorLimits, default: int = 1) -> int:
+    """Return the candidates per sample (``default`` for 0)."""
+    count = int(value) or int(default)
+    if count > limits.max_candidates:
+        raise InvalidInput(f"{count} candidates, more than max_candidates "
+                           f"({limits.max_candidates})", "candidates")
     return count
 
 
@@ -221,13 +240,15 @@ def check_object(obj: Any, limits: GeneratorLimits, catalogue: lim.Catalogue
 
 
 def check_generate(goal: Any, limits: GeneratorLimits, catalogue: lim.Catalogue,
-                   default_temperature: float = 1.0) -> GenerateRequest:
+                   default_temperature: float = 1.0, default_candidates: int = 1
+                   ) -> GenerateRequest:
     """Check a ``GenerateHOI`` goal against every limit; return it in the facade's terms."""
     text = check_text(goal.text, limits)
     obj = check_object(goal.object, limits, catalogue)
     return GenerateRequest(text, obj, check_duration(goal.duration, limits),
                            check_num_samples(goal.num_samples, limits), int(goal.seed),
-                           check_temperature(goal.temperature, limits, default_temperature))
+                           check_temperature(goal.temperature, limits, default_temperature),
+                           check_candidates(goal.candidates, limits, default_candidates))
 
 
 # ---------------------------------------------------------------- sequences
@@ -338,5 +359,5 @@ __all__ = ["PARAMETERS", "GeneratorLimits", "GenerateRequest", "CompleteRequest"
            "ObjectRequest", "check_generate", "check_complete", "check_caption",
            "check_caption_options",
            "check_object", "check_sequence_msg", "mesh_arrays", "check_duration",
-           "check_temperature", "check_num_samples", "check_text", "COMPLETION_MODES",
-           "MIN_DURATION_S"]
+           "check_temperature", "check_num_samples", "check_candidates", "check_text",
+           "COMPLETION_MODES", "MIN_DURATION_S"]

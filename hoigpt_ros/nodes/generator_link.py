@@ -1,7 +1,8 @@
 """How the planner gets a sequence from text: in its own process, or over a generator's action.
 
-Both sources have one method, ``generate(text, object_msg, seed, check)``, returning a
-core :class:`~hoigpt_ros.core.sequence.HOISequence`; ``check()`` raises
+Both sources have one method, ``generate(text, object_msg, seed, check, candidates)``,
+returning a core :class:`~hoigpt_ros.core.sequence.HOISequence` (the best of
+``candidates`` drawn, see ``Runtime.generate``); ``check()`` raises
 :class:`~hoigpt_ros.core.errors.Canceled` when the planner's goal is canceled.
 
 :class:`ActionGenerator` lets the planner and a ``hoigpt_generator`` node run in separate
@@ -53,10 +54,11 @@ class InProcessGenerator:
             self._ready = True
 
     def generate(self, text: str, object_msg: Any, seed: int,
-                 check: Callable[[], None]) -> HOISequence:
+                 check: Callable[[], None], candidates: int = 1) -> HOISequence:
         """Return one sequence for ``text`` with the goal's object (library id)."""
         return self.runtime.generate(text, object_id=object_msg.object_id or None, seed=seed,
-                                     should_stop=lambda: cancel_requested(check))[0]
+                                     should_stop=lambda: cancel_requested(check),
+                                     candidates=int(candidates))[0]
 
 
 class ActionGenerator:
@@ -82,7 +84,7 @@ class ActionGenerator:
         """Do nothing: the generator node holds the model."""
 
     def generate(self, text: str, object_msg: Any, seed: int,
-                 check: Callable[[], None]) -> HOISequence:
+                 check: Callable[[], None], candidates: int = 1) -> HOISequence:
         """Send one GenerateHOI goal and return its first sequence (see the module)."""
         from .conversions import msg_to_sequence
 
@@ -90,7 +92,7 @@ class ActionGenerator:
         self._wait(self.client.server_is_ready, deadline, check,
                    f"no generator serves the action '{self.name}'")
         goal = self._action.Goal(text=text, object=object_msg, num_samples=1,
-                                 seed=int(seed) % (1 << 32))
+                                 seed=int(seed) % (1 << 32), candidates=int(candidates))
         handle = self._wait_future(self.client.send_goal_async(goal), deadline, check,
                                    "the generator did not answer the goal request")
         if not handle.accepted:

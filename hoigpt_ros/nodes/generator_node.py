@@ -325,7 +325,8 @@ class GeneratorNode(Node):
     # ------------------------------------------------------------ the goals
     def _check_generate(self, goal: Any) -> gl.GenerateRequest:
         return gl.check_generate(goal, self.limits, self.catalogue,
-                                 self.get_parameter("default_temperature").value)
+                                 self.get_parameter("default_temperature").value,
+                                 self.get_parameter("default_candidates").value)
 
     def _check_complete(self, goal: Any) -> gl.CompleteRequest:
         return gl.check_complete(goal, self.limits, self.catalogue, self.roots,
@@ -337,7 +338,7 @@ class GeneratorNode(Node):
         if steps is None:
             return 0
         windows = -(-steps // self.runtime.language().cfg.max_steps)
-        return req.num_samples * (3 * steps + 3 * windows)
+        return req.num_samples * req.candidates * (3 * steps + 3 * windows)
 
     def _object_spec(self, obj: gl.ObjectRequest) -> Optional[dict]:
         """Return the spec of the goal's object: a mesh written under ``mesh_dir``, or None."""
@@ -361,7 +362,8 @@ class GeneratorNode(Node):
                 req.text, object_id=req.obj.object_id or None,
                 object_spec=self._object_spec(req.obj), duration=req.duration,
                 num_samples=req.num_samples, seed=req.seed, temperature=req.temperature,
-                callback=feedback.token, should_stop=stop.stopped))
+                callback=feedback.token, should_stop=stop.stopped,
+                candidates=req.candidates))
         stop()  # a goal canceled while decoding still ends CANCELED
         feedback.publish("publishing", req.num_samples - 1)
         result.sequences = self._publish(seqs)

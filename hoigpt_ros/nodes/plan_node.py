@@ -400,7 +400,8 @@ class PlanNode(Node):
         for attempt in range(samples):
             stage = self._feedback(handle, check, attempt)
             stage("generating", attempt / samples)
-            seq = self.generator.generate(goal.text, goal.object, goal.seed + attempt, check)
+            seq = self.generator.generate(goal.text, goal.object, goal.seed + attempt, check,
+                                          self.get_parameter("candidates").value)
             try:
                 seq = self._prepare(goal, seq, summary)
             except ObjectMismatch as exc:  # refused like a gate refusal: draw again

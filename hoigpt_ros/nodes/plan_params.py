@@ -46,6 +46,10 @@ PARAMETERS: Dict[str, ParamSpec] = {
     "max_samples": ParamSpec(4, "Samples a text goal draws from the language model (seeds "
                              "seed, seed + 1, ...) until one passes the gate.", 1, 32,
                              read_only=False),
+    "candidates": ParamSpec(4, "Sequences the language model draws (in one batch) for each "
+                            "sample of a text goal; the one whose object spends the shortest "
+                            "stretch moving out of every hand's reach is tried (1 = plain "
+                            "samples).", 1, 16, read_only=False),
     "screen_unsupported_s": ParamSpec(1.0, "A generated sample whose object moves for "
                                       "longer than this (s) with no hand labelled in "
                                       "contact is refused before retargeting, and the next "

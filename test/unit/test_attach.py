@@ -7,7 +7,7 @@ from hoigpt_ros.core import objects
 from hoigpt_ros.core.errors import InvalidInput
 from hoigpt_ros.data import procedural
 from hoigpt_ros.models.attach import (AttachConfig, attach_hands, label_contacts,
-                                      support_frames)
+                                      support_frames, unreachable_seconds)
 
 pytestmark = pytest.mark.unit
 
@@ -69,6 +69,18 @@ def test_an_object_drifting_with_no_hand_near_is_held_still(corpus_case):
     steps = np.linalg.norm(np.diff(out.object[:, :2], axis=0), axis=1)
     # with no hand within reach the object stands still (steps of held runs are 0)
     assert np.median(steps[far[1:]]) < 1e-6
+
+
+def test_a_carried_object_is_within_reach_and_a_floating_one_is_not(corpus_case):
+    seq, obj = corpus_case
+    assert unreachable_seconds(seq, obj) == 0.0  # the corpus hand carries it throughout
+    away = seq.copy()
+    away.right[:, 0] += 1.0  # the right hand a metre off: nothing reaches the lifted can
+    away.left[:, 0] += 1.0
+    carried = support_frames(seq)
+    runs = np.diff(np.concatenate([[0], carried.astype(int), [0]]))
+    longest = (np.flatnonzero(runs < 0) - np.flatnonzero(runs > 0)).max()
+    assert unreachable_seconds(away, obj) == pytest.approx(longest / seq.fps)
 
 
 def test_bad_settings_name_the_field():

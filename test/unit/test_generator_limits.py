@@ -58,6 +58,9 @@ def test_a_valid_goal_becomes_a_request():
     assert req.duration == pytest.approx(2.0) and req.num_samples == 1
     assert req.temperature == 0.8 and req.seed == 7
     assert gl.check_generate(_goal(), LIMITS, CATALOGUE).duration is None  # model decides
+    assert req.candidates == 1  # 0: the node's default_candidates
+    assert gl.check_generate(_goal(), LIMITS, CATALOGUE, 1.0, 4).candidates == 4
+    assert gl.check_generate(_goal(candidates=3), LIMITS, CATALOGUE, 1.0, 4).candidates == 3
 
 
 @pytest.mark.parametrize("fields, code, field", [
@@ -76,6 +79,7 @@ def test_a_valid_goal_becomes_a_request():
     (dict(temperature=-0.5), INVALID_INPUT, "temperature"),
     (dict(temperature=5.0), INVALID_INPUT, "temperature"),
     (dict(num_samples=5), INVALID_INPUT, "num_samples"),
+    (dict(candidates=9), INVALID_INPUT, "candidates"),
     (dict(scale=math.nan), INVALID_INPUT, "object.scale"),
     (dict(scale=100.0), INVALID_INPUT, "object.scale"),
 ])

@@ -130,6 +130,55 @@ def test_random_logits_can_only_yield_decodable_hoi(rng):
         assert out[-1] == vocab.eos and out[0] == vocab.layout.hoi_start
 
 
+def test_a_hand_plan_comes_first_then_a_decodable_span(rng, tmp_path):
+    vocab = _vocab()
+    vocab.hand_plan = True
+    assert vocab.plan_id(["left", "left"]) == vocab.plan_start
+    assert vocab.plan_id(["right", "left"]) == vocab.plan_id(["both"]) == vocab.size - 1
+    assert vocab.plan_of(vocab.plan_id(["right"])) == "right" and vocab.plan_of(3) is None
+    with pytest.raises(InvalidInput):
+        vocab.plan_id(["third"])
+    for trial in range(50):
+        grammar = Grammar(vocab, "hoi", 1, 4, plan=True)
+        out = []
+        while not grammar.is_complete(out):
+            out.append(sample_next(rng.normal(size=vocab.size) * 5, grammar.mask(out), rng,
+                                   1.0, 0))
+            assert len(out) <= 3 * 4 + 4
+        assert vocab.plan_of(out[0]) in ("left", "right", "both")
+        assert out[1] == vocab.layout.hoi_start and out[-1] == vocab.eos
+        assert 1 <= len(vocab.layout.unflatten(hoi_span(vocab, out))["object"]) <= 4
+    vocab.save(str(tmp_path))
+    again = HOIVocab.load(str(tmp_path))
+    assert again.hand_plan and again.size == vocab.size
+    with pytest.raises(InvalidInput):
+        Grammar(_vocab(), "hoi", 1, 4, plan=True)  # no plan tokens in this vocabulary
+
+
+def test_hand_plan_fine_tuning_adds_the_tokens_and_generates(tiny_lm, token_corpus, tmp_path):
+    from hoigpt_ros.core import objects
+    from hoigpt_ros.models.lm.runtime import Sampling
+    doc = load_lm_config(TINY)
+    doc["train"].update(hand_plan=True)
+    doc["stages"] = [dict(doc["stages"][1], tasks={"t2hoi": 1.0})]
+    out = str(tmp_path / "plan")
+    train_lm(doc, out, token_corpus, progress=False, init_from=tiny_lm)
+    rt = _runtime(out, "torch")
+    assert rt.vocab.hand_plan and rt.vocab.size == _runtime(tiny_lm, "torch").vocab.size + 3
+    seq = rt.generate("Raise the mug with your left hand.", objects.get_object("mug"), 2.0,
+                      sampling=Sampling(seed=1))[0]
+    assert seq.num_frames == 60
+    rng = np.random.default_rng(0)
+    maker = ExampleMaker(rt.vocab)
+    tokens = load_token_corpus(token_corpus, "train")[0]
+    example = maker.make("t2hoi", tokens[0], 24, rng)
+    hands = {g["hands"] for g in tokens[0].segments}
+    assert rt.vocab.plan_of(example.target[0]) is not None
+    assert example.target[1] == rt.vocab.layout.hoi_start
+    if len(hands) == 1 and hands <= {"left", "right"} and len(tokens[0].codes) <= 24:
+        assert rt.vocab.plan_of(example.target[0]) in (hands.pop(), "both")
+
+
 def test_random_logits_text_mode_yields_text_only(rng):
     vocab = _vocab()
     for _ in range(50):
@@ -260,6 +309,29 @@ def test_runtime_generates_captions_and_completes(tiny_lm):
     assert np.array_equal(mid[:4], codes[:4]) and np.array_equal(mid[-4:], codes[-4:])
     hands = rt.complete_codes(codes, "hands", Sampling(seed=1))
     assert np.array_equal(hands[:, 2], codes[:, 2])
+
+
+def test_candidates_keep_the_sample_whose_object_stays_within_reach(tiny_lm):
+    from hoigpt_ros.core import objects
+    from hoigpt_ros.models.attach import unreachable_seconds
+    from hoigpt_ros.models.lm.runtime import Sampling
+    rt = _runtime(tiny_lm, "onnx")
+    mug, text = objects.get_object("mug"), "Raise the mug with your right hand."
+    sampling = Sampling(seed=3)
+    # the candidates are the samples of one batch of that size with the same seed
+    drawn = rt.text_to_codes(text, rt.steps_for(2.0), 4, sampling)
+    scores = [unreachable_seconds(rt.decode(c, mug, 60, refine=False, attach=False), mug,
+                                  rt.attach_config) for c in drawn]
+    kept = rt.generate(text, mug, 2.0, 2, sampling, candidates=2)
+    order = sorted(range(4), key=lambda k: (scores[k], k))[:2]
+    assert [s.meta["candidate"] for s in kept] == order
+    assert [s.meta["unreachable_s"] for s in kept] == [scores[k] for k in order]
+    best = rt.generate(text, mug, 2.0, 1, sampling, candidates=4)[0]
+    assert best.meta["unreachable_s"] == min(scores)
+    np.testing.assert_array_equal(best.object, rt.decode(drawn[order[0]], mug, 60).object)
+    with pytest.raises(InvalidInput) as err:
+        rt.generate(text, mug, 2.0, 16, sampling, candidates=16)  # 256 drawn
+    assert err.value.field == "candidates"
 
 
 @pytest.mark.parametrize("kwargs, field", [

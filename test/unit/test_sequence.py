@@ -108,3 +108,11 @@ def test_copy_and_slice_do_not_share_memory_with_the_original(rng):
     assert not np.any(seq.left == 7.0) and not np.any(seq.object == 7.0)
     assert not np.any(seq.object_points == 7.0)
     assert seq.meta["spec"]["radius"] == 0.03
+
+
+def test_longest_run_counts_the_longest_true_stretch():
+    from hoigpt_ros.core.sequence import longest_run
+    assert longest_run(np.array([], bool)) == 0
+    assert longest_run(np.array([0, 0, 0], bool)) == 0
+    assert longest_run(np.array([1, 1, 0, 1, 1, 1, 0, 1], bool)) == 3
+    assert longest_run(np.ones(5, bool)) == 5

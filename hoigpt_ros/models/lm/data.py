@@ -192,7 +192,7 @@ class ExampleMaker:
         if task == "t2hoi":
             secs = self.seconds(len(codes)) if rng.random() < 0.5 else None
             return Example(task, instruction("t2hoi", caption, secs, rng), [],
-                           self.hoi_ids(codes) + [eos])
+                           self.plan(clauses) + self.hoi_ids(codes) + [eos])
         if task == "hoi2t":
             return Example(task, instruction("hoi2t", rng=rng), self.hoi_ids(codes),
                            self.target_text(caption), clauses, seq.object_id)
@@ -220,6 +220,15 @@ class ExampleMaker:
         if task == "span":
             return self.span(codes, caption, rng)
         raise InvalidInput(f"unknown task {task!r}", "task")
+
+    def plan(self, clauses: Sequence[Tuple[str, str]]) -> List[int]:
+        """The hand-plan token of a caption's clauses ([] without plan tokens; see vocab).
+
+        A caption that names no hands (no clauses) plans both.
+        """
+        if not self.vocab.hand_plan:
+            return []
+        return [self.vocab.plan_id([hands for _, hands in clauses] or ["both"])]
 
     def hands_masked(self, codes: np.ndarray) -> List[int]:
         """Return the HOI span with every hand slot replaced by ``<HOI_MASK>``."""

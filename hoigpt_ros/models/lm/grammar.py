@@ -1,6 +1,7 @@
 """What the decoder may emit next, so that every generated output decodes.
 
-HOI outputs follow ``<HOI> (hand hand object)* </HOI> </s>``: hand slots take only
+HOI outputs follow ``<HOI> (hand hand object)* </HOI> </s>`` (after one hand-plan token
+when the grammar has ``plan``, see :mod:`.vocab`): hand slots take only
 hand codes, object slots only object codes, ``</HOI>`` only after a whole triplet and
 within ``[min_steps, max_steps]`` triplets, then only ``</s>``. Object slots can be
 pinned to given codes (hands from object motion). Text outputs take text ids only and
@@ -25,13 +26,16 @@ class Grammar:
 
     def __init__(self, vocab: HOIVocab, mode: str = "hoi", min_steps: int = 1,
                  max_steps: int = 96, object_codes: Optional[Sequence[int]] = None,
-                 max_text: int = 64) -> None:
+                 max_text: int = 64, plan: bool = False) -> None:
         if mode not in MODES:
             raise InvalidInput(f"must be one of {MODES}, got {mode!r}", "mode")
         if not 1 <= int(min_steps) <= int(max_steps):
             raise InvalidInput(f"need 1 <= min_steps <= max_steps, got {min_steps}, "
                                f"{max_steps}", "steps")
-        self.vocab, self.mode = vocab, mode
+        if plan and not (mode == "hoi" and vocab.hand_plan):
+            raise InvalidInput("a hand plan needs HOI mode and a vocabulary with plan tokens",
+                               "plan")
+        self.vocab, self.mode, self.plan = vocab, mode, bool(plan)
         self.min_steps, self.max_steps, self.max_text = int(min_steps), int(max_steps), max_text
         self.object_codes = None if object_codes is None else [int(c) for c in object_codes]
         if self.object_codes is not None and len(self.object_codes) < self.max_steps:
@@ -48,6 +52,7 @@ class Grammar:
         self.text_or_eos = self.text.copy()
         self.text[vocab.eos] = False
         self.text_or_eos[vocab.eos] = True
+        self.plans = self._range(vocab.plan_start, vocab.size) if plan else None
         self._n = n
 
     def _range(self, lo: int, hi: int) -> np.ndarray:
@@ -74,6 +79,10 @@ class Grammar:
                 return self.only(eos)
             return self.text_or_eos if ids else self.text
         lay = self.vocab.layout
+        if self.plan:
+            if not ids:
+                return self.plans
+            ids = ids[1:]  # the plan token, then the span as without one
         if not ids:
             return self.only(lay.hoi_start)
         if ids[-1] == lay.hoi_end:

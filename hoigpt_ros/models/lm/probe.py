@@ -178,9 +178,13 @@ def motion_content(seq: HOISequence, obj: Any, verbs: Sequence[str], hands: Sequ
 
 
 def paraphrase_content(runtime: Any, items: Sequence[Mapping[str, Any]], seed: int = 0,
-                       limit: Optional[int] = None, progress: bool = True
-                       ) -> Dict[str, Any]:
-    """Generate each paraphrase prompt once and judge the motion (:func:`motion_content`)."""
+                       limit: Optional[int] = None, progress: bool = True,
+                       candidates: int = 1) -> Dict[str, Any]:
+    """Generate each paraphrase prompt once and judge the motion (:func:`motion_content`).
+
+    ``candidates`` > 1 judges the sample the runtime keeps of that many
+    (``LanguageRuntime.generate``: the object best within a hand's reach).
+    """
     from tqdm import tqdm
     from ...core import objects
     from .runtime import Sampling
@@ -188,7 +192,8 @@ def paraphrase_content(runtime: Any, items: Sequence[Mapping[str, Any]], seed: i
     for k, item in enumerate(tqdm(list(items)[:limit], desc="paraphrases", unit="prompt",
                                   disable=not progress)):
         obj = objects.get_object(item["object"])
-        seq = runtime.generate(item["prompt"], obj, None, 1, Sampling(1.0, 0, 1.0, seed + k))[0]
+        seq = runtime.generate(item["prompt"], obj, None, 1, Sampling(1.0, 0, 1.0, seed + k),
+                               candidates=candidates)[0]
         rows.append(dict(prompt=item["prompt"], **motion_content(seq, obj, item["verbs"],
                                                                  item["hands"])))
     passed = sum(r["passed"] for r in rows)

@@ -19,7 +19,7 @@ import numpy as np
 
 from ...core.errors import MODEL_ERROR, HOIError, InvalidInput
 from ...core.sequence import HOISequence
-from ..attach import AttachConfig, attach_hands
+from ..attach import AttachConfig, attach_hands, unreachable_seconds
 from .checkpoint import is_lm_dir, read_lm_config
 from .data import INTERP_KEEP, PREDICT_GIVEN
 from .decode import OnnxLM, TorchLM
@@ -33,6 +33,8 @@ MAX_TEXT_CHARS = 1000
 MAX_SECONDS = 60.0  # longest request (sliding windows past model.max_steps)
 COMPLETION_MODES = ("predict", "interpolate", "hands")
 FPS = 30.0
+MAX_CANDIDATES = 16  # candidates per kept sample
+MAX_DRAWN = 64  # samples x candidates: the most sequences one batch draws
 
 
 @dataclass
@@ -65,6 +67,20 @@ def check_text(text: Any, field: str = "text", allow_empty: bool = False) -> str
     if len(text) > MAX_TEXT_CHARS:
         raise InvalidInput(f"has {len(text)} characters; the limit is {MAX_TEXT_CHARS}", field)
     return text
+
+
+def _count(value: Any, field: str, high: int) -> int:
+    """Return an integer in 1..high; InvalidInput naming ``field`` otherwise."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
+            or not 1 <= value <= high:
+        raise InvalidInput(f"must be an integer in 1..{high}, got {value!r}", field)
+    return int(value)
+
+
+def _per_sample(callback: Callable[[int, int], None], candidates: int
+                ) -> Callable[[int, int], None]:
+    """Wrap a token callback so that candidate ``k`` reports as sample ``k // candidates``."""
+    return lambda row, token: callback(row // candidates, token)
 
 
 class LanguageRuntime:
@@ -133,7 +149,7 @@ class LanguageRuntime:
     def _run(self, text: str, ids: Sequence[int], grammars: List[Grammar], sampling: Sampling,
              callback: Optional[Callable[[int, int], None]] = None,
              should_stop: Optional[Callable[[], bool]] = None) -> List[List[int]]:
-        longest = max(3 * g.max_steps + 3 if g.mode == "hoi" else g.max_text + 1
+        longest = max(3 * g.max_steps + 3 + g.plan if g.mode == "hoi" else g.max_text + 1
                       for g in grammars)
         return self.lm.generate(text, ids, grammars, sampling.seed, sampling.temperature,
                                 sampling.top_k, sampling.top_p, longest, callback,
@@ -145,8 +161,8 @@ class LanguageRuntime:
         window = self.cfg.max_steps
         first = min(steps, window) if steps else None
         seconds = first * self.frames_per_step / FPS if first else None
-        grammars = [Grammar(self.vocab, "hoi", first or 1, first or window)
-                    for _ in range(num_samples)]
+        grammars = [Grammar(self.vocab, "hoi", first or 1, first or window,
+                            plan=self.vocab.hand_plan) for _ in range(num_samples)]
         prompt = instruction("t2hoi", text, seconds)
         out = [self._codes(r) for r in self._run(prompt, [], grammars, sampling, callback,
                                                  should_stop)]
@@ -259,24 +275,52 @@ class LanguageRuntime:
 
     def generate(self, text: str, obj: Any, duration: Optional[float] = None,
                  num_samples: int = 1, sampling: Optional[Sampling] = None,
-                 callback=None, should_stop=None) -> List[HOISequence]:
-        """``num_samples`` HOI sequences for ``text`` with the object ``obj``."""
+                 callback=None, should_stop=None, candidates: int = 1) -> List[HOISequence]:
+        """``num_samples`` HOI sequences for ``text`` with the object ``obj``.
+
+        ``candidates`` > 1 draws that many sequences per kept one, all in one batch, and
+        keeps the ``num_samples`` whose object spends the shortest stretch moving out of
+        every hand's reach (:func:`~..attach.unreachable_seconds` of the plain decode; ties
+        keep the drawing order): the model's diversity used against its floating-object
+        samples, at the cost of one batched draw and a plain decode (~40 ms) per
+        candidate. ``callback(sample, token_id)`` counts candidate ``k``'s tokens for
+        sample ``k // candidates`` (every drawn token is reported once). Each
+        sequence's ``meta`` has ``sample``, ``seed`` and, with candidates, ``candidate``
+        (its index in the draw) and ``unreachable_s``.
+        """
         text = check_text(text)
         sampling = (sampling or Sampling()).check()
-        if not isinstance(num_samples, (int, np.integer)) or not 1 <= num_samples <= 16:
-            raise InvalidInput(f"must be an integer in 1..16, got {num_samples!r}",
-                               "num_samples")
+        num_samples = _count(num_samples, "num_samples", 16)
+        candidates = _count(candidates, "candidates", MAX_CANDIDATES)
+        if num_samples * candidates > MAX_DRAWN:
+            raise InvalidInput(f"num_samples x candidates is {num_samples * candidates}, more "
+                               f"than {MAX_DRAWN}", "candidates")
         steps = self.steps_for(duration)
         frames = int(round(float(duration) * FPS)) if duration is not None else None
-        codes = self.text_to_codes(text, steps, int(num_samples), sampling, callback,
+        per_sample = callback
+        if callback is not None and candidates > 1:
+            per_sample = _per_sample(callback, candidates)
+        codes = self.text_to_codes(text, steps, num_samples * candidates, sampling, per_sample,
                                    should_stop)
+        chosen = self._best_within_reach(codes, obj, frames, num_samples) \
+            if candidates > 1 else [(k, None) for k in range(num_samples)]
         out = []
-        for k, c in enumerate(codes):
-            seq = self.decode(c, obj, frames)
+        for k, (index, unreachable) in enumerate(chosen):
+            seq = self.decode(codes[index], obj, frames)
             seq.captions = [text]
             seq.meta.update(prompt=text, sample=k, seed=sampling.seed)
+            if unreachable is not None:
+                seq.meta.update(candidate=index, unreachable_s=unreachable)
             out.append(seq)
         return out
+
+    def _best_within_reach(self, codes: List[np.ndarray], obj: Any, frames: Optional[int],
+                           count: int) -> List[tuple]:
+        """``(index, unreachable_s)`` of the ``count`` candidates best within a hand's reach."""
+        scores = [unreachable_seconds(self.decode(c, obj, frames, refine=False, attach=False),
+                                      obj, self.attach_config) for c in codes]
+        order = sorted(range(len(codes)), key=lambda k: (scores[k], k))[:count]
+        return [(k, float(scores[k])) for k in order]
 
     def caption(self, seq: HOISequence) -> str:
         """Caption ``seq`` (greedy)."""

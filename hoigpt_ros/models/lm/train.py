@@ -59,6 +59,9 @@ class LMTrainConfig:
     # from the encoder's states of hoi2t examples (0: off)
     decoder_word_dropout: float = 0.0
     content_loss_weight: float = 0.0
+    # text-to-HOI targets start with a hand-plan token (models/lm/vocab.py); a model
+    # fine-tuned from one without them gets the three ids added (embeddings resized)
+    hand_plan: bool = False
 
     @classmethod
     def from_dict(cls, data: Optional[Mapping[str, Any]]) -> "LMTrainConfig":
@@ -74,6 +77,9 @@ class LMTrainConfig:
         if not float(cfg.content_loss_weight) >= 0.0:
             raise InvalidInput(f"must be >= 0, got {cfg.content_loss_weight}",
                                "train.content_loss_weight")
+        if not isinstance(cfg.hand_plan, bool):
+            raise InvalidInput(f"must be true or false, got {cfg.hand_plan!r}",
+                               "train.hand_plan")
         return cfg
 
 
@@ -212,6 +218,9 @@ class LMTrainer:
             self._check_layout(header)
         else:
             self.vocab, self.model = self._new_model(header)
+        if self.tcfg.hand_plan and not self.vocab.hand_plan:
+            self.vocab.hand_plan = True  # fine-tuning a model that has no plan tokens
+            self.model.t5.resize_token_embeddings(self.vocab.size)
         self.maker = ExampleMaker(self.vocab, int(header.get("downsample", 4)))
         reader = None
         if self.cfg.prompt_reader == "minilm":
@@ -255,6 +264,7 @@ class LMTrainer:
         layout = TokenLayout(int(header["hand_codes"]), int(header["object_codes"]))
         vocab = build_vocab(vocabulary_texts(self.train), layout, self.cfg.text_vocab_size,
                             self.cfg.pretrained or None)
+        vocab.hand_plan = self.tcfg.hand_plan
         return vocab, build_model(self.cfg, vocab)
 
     def _setup_logging(self) -> None:

@@ -6,7 +6,10 @@ unigram model trained on the corpus' captions and the instruction templates
 "LIFT the Mug" reads as "lift the mug"). With a user's Flan-T5 directory they are that
 tokenizer's own ids. The HOI tokens follow (:class:`~hoigpt_ros.models.tokens.TokenLayout`:
 hand codes shared by both hands, object codes, ``<HOI>``, ``</HOI>``, ``<HOI_MASK>``),
-then ``NUM_SENTINELS`` span-corruption sentinels for the pre-training stage.
+then ``NUM_SENTINELS`` span-corruption sentinels for the pre-training stage. A
+vocabulary with ``hand_plan`` ends with one plan token per hand set (:data:`PLAN_HANDS`):
+text-to-HOI targets start with the plan of the hands the caption names, so the model
+states which hands act before the motion it then conditions on.
 """
 
 from __future__ import annotations
@@ -25,17 +28,19 @@ VOCAB_FILE = "vocab.json"
 SPM_FILE = "text.model"
 HF_TOKENIZER_DIR = "text_tokenizer"
 KINDS = ("sentencepiece", "hf")
+PLAN_HANDS = ("left", "right", "both")  # the hand-plan tokens, in id order
 
 
 class HOIVocab:
     """Text ids + HOI layout + sentinels; ``encode_text`` / ``decode_text`` for the text part."""
 
     def __init__(self, kind: str, text_size: int, hand_codes: int, object_codes: int,
-                 processor: object) -> None:
+                 processor: object, hand_plan: bool = False) -> None:
         if kind not in KINDS:
             raise InvalidInput(f"must be one of {KINDS}, got {kind!r}", "vocab.kind")
         self.kind, self.text_size, self._proc = kind, int(text_size), processor
         self.layout = TokenLayout(int(hand_codes), int(object_codes), self.text_size)
+        self.hand_plan = bool(hand_plan)
 
     # ------------------------------------------------------------ ids
     @property
@@ -46,7 +51,30 @@ class HOIVocab:
     @property
     def size(self) -> int:
         """Number of ids (the model's vocabulary size)."""
+        return self.plan_start + (len(PLAN_HANDS) if self.hand_plan else 0)
+
+    @property
+    def plan_start(self) -> int:
+        """Id of the first hand-plan token (when ``hand_plan``)."""
         return self.sentinel_start + NUM_SENTINELS
+
+    def plan_id(self, hands: Iterable[str]) -> int:
+        """Id of the plan token of a set of acting hands ("left", "right" or "both" each)."""
+        if not self.hand_plan:
+            raise InvalidInput("this vocabulary has no hand-plan tokens", "hand_plan")
+        sides = set()
+        for h in hands:
+            sides |= {"left", "right"} if h == "both" else {str(h)}
+        if not sides or not sides <= {"left", "right"}:
+            raise InvalidInput(f"hands must be left, right or both, got {sorted(sides)}",
+                               "hands")
+        name = "both" if len(sides) == 2 else sides.pop()
+        return self.plan_start + PLAN_HANDS.index(name)
+
+    def plan_of(self, token: int) -> Optional[str]:
+        """The hand set of a plan token ("left", "right", "both"), None for any other id."""
+        k = int(token) - self.plan_start
+        return PLAN_HANDS[k] if self.hand_plan and 0 <= k < len(PLAN_HANDS) else None
 
     @property
     def pad(self) -> int:
@@ -97,7 +125,7 @@ class HOIVocab:
             self._proc.save_pretrained(os.path.join(directory, HF_TOKENIZER_DIR))
         doc = dict(kind=self.kind, text_size=self.text_size,
                    hand_codes=self.layout.hand_codes, object_codes=self.layout.object_codes,
-                   num_sentinels=NUM_SENTINELS, size=self.size)
+                   num_sentinels=NUM_SENTINELS, hand_plan=self.hand_plan, size=self.size)
         with open(os.path.join(directory, VOCAB_FILE), "w", encoding="utf-8") as fh:
             json.dump(doc, fh, indent=2)
 
@@ -113,7 +141,8 @@ class HOIVocab:
                 proc = _load_spm(os.path.join(directory, SPM_FILE))
             else:
                 proc = _load_hf(os.path.join(directory, HF_TOKENIZER_DIR))
-            vocab = cls(kind, doc["text_size"], doc["hand_codes"], doc["object_codes"], proc)
+            vocab = cls(kind, doc["text_size"], doc["hand_codes"], doc["object_codes"], proc,
+                        bool(doc.get("hand_plan", False)))
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise HOIError(f"cannot read the language model's vocabulary in {directory}: "
                            f"{exc}", VOCAB_FILE, MODEL_ERROR) from exc

@@ -7,6 +7,7 @@ from typing import Any, Dict, Optional
 import numpy as np
 
 from ...core import rotations as rot
+from ...core.sequence import longest_run
 from .. import mujoco_scene as ms
 from .config import SimulationConfig, VerificationConfig, check_spec
 from .report import Check
@@ -76,15 +77,6 @@ def scripted_metrics(rec: ReplayRecord, tl: Timeline, side: str, sim: Simulation
         sim_contact_fraction=float(sim_contact.mean()) if m.any() else 0.0,
         plan_contact_fraction=float(labels.mean()) if m.any() else 0.0,
         joint_tracking_error_max=float(rec.joint_error[side][m].max(initial=0.0)))
-
-
-def longest_run(mask: np.ndarray) -> int:
-    """Length of the longest run of True in a 1-D bool array."""
-    best = run = 0
-    for value in mask:
-        run = run + 1 if value else 0
-        best = max(best, run)
-    return best
 
 
 def needs_support(positions: np.ndarray, rotations: np.ndarray, hinge: np.ndarray,

@@ -20,9 +20,9 @@ from typing import Any
 import numpy as np
 
 from ...core import rotations as rot
-from ...core.sequence import ARTICULATION
+from ...core.sequence import ARTICULATION, longest_run
 from .config import SimulationConfig
-from .metrics import longest_run, needs_support
+from .metrics import needs_support
 from .report import Check, VerificationReport
 
 SCREEN_CHECK = "unsupported_object"
