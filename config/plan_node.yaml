@@ -37,6 +37,10 @@ hoigpt_plan:
     # in contact is refused before retargeting, and the next one drawn (the gate allows
     # 0.2 s on the robot; 0 turns the screen off). (dynamic, range [0, 60])
     screen_unsupported_s: 1.0
+    # Also run the replays whose checks are all report-only (the free replay: object
+    # tracking, drop), for their figures in the report; the verdict is the same without
+    # them, in about half the verifying time. (dynamic)
+    report_only_replays: false
     # Where text goals are generated: in_process (this node's runtime) or action (the
     # generate_hoi action of a hoigpt_generator node, possibly on another machine).
     # (read-only)

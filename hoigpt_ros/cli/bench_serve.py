@@ -48,6 +48,7 @@ def gate_pass_rate(runtime: Any, items: List[Dict[str, Any]], samples: int, hand
     from ..nodes.plan_params import PARAMETERS
 
     screen_s = float(PARAMETERS["screen_unsupported_s"].default)
+    report_only = bool(PARAMETERS["report_only_replays"].default)
     firsts: List[Any] = []
     seconds: List[float] = []
     screened = 0
@@ -57,7 +58,8 @@ def gate_pass_rate(runtime: Any, items: List[Dict[str, Any]], samples: int, hand
             start = time.perf_counter()
             seq = runtime.generate(item["prompt"], object_id=item["object"], seed=k,
                                    candidates=candidates)[0]
-            outcome = runtime.plan(seq, hand, _side(item["hands"]), screen_s=screen_s)
+            outcome = runtime.plan(seq, hand, _side(item["hands"]), screen_s=screen_s,
+                                   report_only=report_only)
             seconds.append(time.perf_counter() - start)
             screened += bool(outcome.report is not None and "screen" in outcome.report.metrics)
             if outcome.released:
@@ -73,11 +75,17 @@ def gate_pass_rate(runtime: Any, items: List[Dict[str, Any]], samples: int, hand
 
 
 def _in_process_latency(runtime: Any, text: str, hand: str, goals: int) -> List[float]:
+    """One sample per goal with the planner's defaults (candidates, screen, replays)."""
+    from ..nodes.plan_params import PARAMETERS
+
     times = []
     for k in range(goals):
         start = time.perf_counter()
-        seq = runtime.generate(text, object_id="mug", seed=k)[0]
-        runtime.plan(seq, hand, "right")
+        seq = runtime.generate(text, object_id="mug", seed=k,
+                               candidates=int(PARAMETERS["candidates"].default))[0]
+        runtime.plan(seq, hand, "right",
+                     screen_s=float(PARAMETERS["screen_unsupported_s"].default),
+                     report_only=bool(PARAMETERS["report_only_replays"].default))
         times.append(time.perf_counter() - start)
     return times
 

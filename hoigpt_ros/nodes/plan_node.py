@@ -387,7 +387,8 @@ class PlanNode(Node):
         return self.runtime.plan(seq, summary.hand_path or summary.hand, summary.side,
                                  rate_hz=rate, cancel=check, on_stage=stage,
                                  check_candidate=lambda results: lim.check_plan_steps(
-                                     results, self.limits, self.sim), screen_s=screen)
+                                     results, self.limits, self.sim), screen_s=screen,
+                                 report_only=self.get_parameter("report_only_replays").value)
 
     def _sample_until_released(self, handle, goal, summary: lim.GoalSummary, check, header,
                                result):

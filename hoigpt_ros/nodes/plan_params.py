@@ -55,6 +55,11 @@ PARAMETERS: Dict[str, ParamSpec] = {
                                       "contact is refused before retargeting, and the next "
                                       "one drawn (the gate allows 0.2 s on the robot; 0 "
                                       "turns the screen off).", 0.0, 60.0, read_only=False),
+    "report_only_replays": ParamSpec(False, "Also run the replays whose checks are all "
+                                     "report-only (the free replay: object tracking, drop), "
+                                     "for their figures in the report; the verdict is the "
+                                     "same without them, in about half the verifying time.",
+                                     read_only=False),
     "generator": ParamSpec("in_process", "Where text goals are generated: in_process (this "
                            "node's runtime) or action (the generate_hoi action of a "
                            "hoigpt_generator node, possibly on another machine)."),

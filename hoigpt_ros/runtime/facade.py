@@ -142,7 +142,7 @@ class Runtime:
              cancel: Optional[Callable[[], None]] = None,
              on_stage: Optional[Callable[[str], None]] = None,
              check_candidate: Optional[Callable[[Dict[str, Any]], Any]] = None,
-             screen_s: float = 0.0) -> PlanOutcome:
+             screen_s: float = 0.0, report_only: bool = True) -> PlanOutcome:
         """Retarget and verify; the trajectory is released only when the gate passes.
 
         ``PlanOutcome.results`` is then the gate's ``verification.ReleasedPlan`` (a
@@ -153,6 +153,7 @@ class Runtime:
         ``screen_s`` > 0 (for generated samples) refuses a sequence whose object moves
         longer than that with no hand labelled in contact before any retargeting
         (``robot.verification.screen``); its report has that one check.
+        ``report_only=False`` skips replays that only report (``verification.verify_plan``).
         """
         from ..robot import verification
         from ..robot.verification.screen import screen_sequence
@@ -172,7 +173,7 @@ class Runtime:
         if on_stage is not None:
             on_stage("verifying")
         report, released = verification.gate(candidate, seq, hand, self.verification_config,
-                                             cancel=cancel)
+                                             cancel=cancel, report_only=report_only)
         if released is None:
             return PlanOutcome(VERIFICATION_FAILED, "verification failed: " + report.reason(),
                                report, None, candidate)

@@ -232,6 +232,22 @@ def test_no_object_skips_free_checks(hand):
     assert report.metrics["skipped"]
 
 
+def test_report_only_replays_can_be_skipped_with_the_same_verdict(hand):
+    results, seq = touch_plan()
+    full = ver.verify_plan(results, seq, hand, obj=BOX)
+    fast = ver.verify_plan(results, seq, hand, obj=BOX, report_only=False)
+    assert any(c.mode == "free" for c in full.checks) and "free_wall_time_s" in full.metrics
+    assert not any(c.mode == "free" for c in fast.checks)
+    assert "free_wall_time_s" not in fast.metrics
+    assert any("report-only" in s for s in fast.metrics["skipped"])
+    assert fast.passed == full.passed
+    assert [c.name for c in fast.checks] == [c.name for c in full.checks if c.mode != "free"]
+    # a free check that gates still runs its replay
+    gating = {"checks": {"object_drop": 0.05}, "report_only": []}
+    assert any(c.mode == "free" for c in ver.verify_plan(
+        results, seq, hand, config=gating, obj=BOX, report_only=False).checks)
+
+
 def test_scene_handles_mimic_and_articulated_object(hand):
     lid = ms.ObjectGeometry(
         [dict(type="box", size=[0.05, 0.05, 0.02], pos=[0, 0, 0.02], part="base"),

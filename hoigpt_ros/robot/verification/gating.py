@@ -19,8 +19,10 @@ from .metrics import (free_metrics, plan_metrics, probe_depths, scripted_metrics
                       _make_check)
 
 
-def _needs(cfg: VerificationConfig, mode: str) -> bool:
-    return any(cfg.checks.get(n) is not None for n, (_, _, m) in CHECKS.items() if m == mode)
+def _needs(cfg: VerificationConfig, mode: str, report_only: bool = True) -> bool:
+    """Whether a replay of ``mode`` has a check to run (``report_only``: reported ones count)."""
+    return any(cfg.checks.get(n) is not None and (report_only or n not in cfg.report_only)
+               for n, (_, _, m) in CHECKS.items() if m == mode)
 
 
 def _validate_inputs(results: Mapping[str, Any], seq: Any) -> None:
@@ -46,12 +48,16 @@ def _object_geometry(seq: Any, obj: Any, cfg: VerificationConfig) -> \
 
 def verify_plan(results: Mapping[str, Any], seq: Any, hand_name: Any,
                 config: Any = None, obj: Any = None,
-                cancel: Optional[Callable[[], None]] = None) -> VerificationReport:
+                cancel: Optional[Callable[[], None]] = None,
+                report_only: bool = True) -> VerificationReport:
     """Replay ``results`` (side -> RetargetResult) with ``seq``'s object; check every metric.
 
     ``hand_name`` is a hand name (``allegro``), a URDF path or a hand description;
     ``obj`` overrides the object of ``seq`` (an ``ObjectModel`` or ``ObjectGeometry``);
     ``cancel`` is called before each replay and during it (:func:`replay`).
+    ``report_only=False`` skips a replay whose checks are all report-only (the free
+    replay with the shipped config: the verdict is the same, the report lacks its
+    figures and lists it under ``skipped``).
     """
     cfg = load_config(config)
     _validate_inputs(results, seq)
@@ -67,6 +73,9 @@ def verify_plan(results: Mapping[str, Any], seq: Any, hand_name: Any,
             metrics["skipped"].append("free replay: the sequence has no object")
             continue
         if mode == "free" and not _needs(cfg, "free"):
+            continue
+        if mode == "free" and not _needs(cfg, "free", report_only):
+            metrics["skipped"].append("free replay: its checks are report-only (not asked for)")
             continue
         if cancel is not None:
             cancel()
@@ -205,13 +214,14 @@ class ReleasedPlan(Mapping):
 
 
 def gate(results: Mapping[str, Any], seq: Any, hand_name: Any, config: Any = None,
-         obj: Any = None, cancel: Optional[Callable[[], None]] = None
-         ) -> Tuple[VerificationReport, Optional[ReleasedPlan]]:
+         obj: Any = None, cancel: Optional[Callable[[], None]] = None,
+         report_only: bool = True) -> Tuple[VerificationReport, Optional[ReleasedPlan]]:
     """Verify and release: ``(report, ReleasedPlan)`` when the plan passed, ``(report, None)``.
 
     This is the only path by which a trajectory is released to a robot. The plan is copied
     (read-only) before the replay, and the copy that was replayed is the one released.
+    ``report_only``: as :func:`verify_plan`.
     """
     frozen = _read_only_copy(results) if isinstance(results, Mapping) else results
-    report = verify_plan(frozen, seq, hand_name, config, obj, cancel)
+    report = verify_plan(frozen, seq, hand_name, config, obj, cancel, report_only)
     return report, (ReleasedPlan(_RELEASE_KEY, frozen, report) if report.passed else None)
