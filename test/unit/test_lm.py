@@ -167,7 +167,7 @@ def test_hand_plan_fine_tuning_adds_the_tokens_and_generates(tiny_lm, token_corp
     assert rt.vocab.hand_plan and rt.vocab.size == _runtime(tiny_lm, "torch").vocab.size + 3
     seq = rt.generate("Raise the mug with your left hand.", objects.get_object("mug"), 2.0,
                       sampling=Sampling(seed=1))[0]
-    assert seq.num_frames == 60
+    assert seq.num_frames == 60 and seq.meta["hand_plan"] in ("left", "right", "both")
     rng = np.random.default_rng(0)
     maker = ExampleMaker(rt.vocab)
     tokens = load_token_corpus(token_corpus, "train")[0]

@@ -194,8 +194,8 @@ def paraphrase_content(runtime: Any, items: Sequence[Mapping[str, Any]], seed: i
         obj = objects.get_object(item["object"])
         seq = runtime.generate(item["prompt"], obj, None, 1, Sampling(1.0, 0, 1.0, seed + k),
                                candidates=candidates)[0]
-        rows.append(dict(prompt=item["prompt"], **motion_content(seq, obj, item["verbs"],
-                                                                 item["hands"])))
+        rows.append(dict(prompt=item["prompt"], hand_plan=seq.meta.get("hand_plan"),
+                         **motion_content(seq, obj, item["verbs"], item["hands"])))
     passed = sum(r["passed"] for r in rows)
     return dict(count=len(rows), passed=passed, rate=passed / max(1, len(rows)),
                 hands_rate=sum(r["hands_ok"] for r in rows) / max(1, len(rows)), rows=rows)

@@ -117,6 +117,7 @@ class LanguageRuntime:
         self.frames_per_step = self.tokenizer.config.downsample
         self.attach_config = AttachConfig.from_dict(self.doc.get("attach"))
         self.last_attach_report: Optional[dict] = None
+        self.last_hand_plans: List[Optional[str]] = []  # per sample of text_to_codes
 
     @property
     def backend(self) -> str:
@@ -164,8 +165,10 @@ class LanguageRuntime:
         grammars = [Grammar(self.vocab, "hoi", first or 1, first or window,
                             plan=self.vocab.hand_plan) for _ in range(num_samples)]
         prompt = instruction("t2hoi", text, seconds)
-        out = [self._codes(r) for r in self._run(prompt, [], grammars, sampling, callback,
-                                                 should_stop)]
+        runs = self._run(prompt, [], grammars, sampling, callback, should_stop)
+        # the hand plan each sample stated (a vocabulary with plan tokens), else None
+        self.last_hand_plans = [self.vocab.plan_of(r[0]) if r else None for r in runs]
+        out = [self._codes(r) for r in runs]
         while steps and len(out[0]) < steps:
             if should_stop is not None and should_stop():
                 break
@@ -311,6 +314,8 @@ class LanguageRuntime:
             seq.meta.update(prompt=text, sample=k, seed=sampling.seed)
             if unreachable is not None:
                 seq.meta.update(candidate=index, unreachable_s=unreachable)
+            if self.last_hand_plans[index] is not None:
+                seq.meta["hand_plan"] = self.last_hand_plans[index]
             out.append(seq)
         return out
 
