@@ -165,6 +165,11 @@ def test_hand_plan_fine_tuning_adds_the_tokens_and_generates(tiny_lm, token_corp
     train_lm(doc, out, token_corpus, progress=False, init_from=tiny_lm)
     rt = _runtime(out, "torch")
     assert rt.vocab.hand_plan and rt.vocab.size == _runtime(tiny_lm, "torch").vocab.size + 3
+    # the added rows start at the scale of the trained ones (not at their mean)
+    from hoigpt_ros.models.lm.checkpoint import load_lm_dir
+    rows = load_lm_dir(out)[0].t5.get_input_embeddings().weight.detach()
+    norms = rows.norm(dim=1)
+    assert norms[-3:].min() > 0.5 * norms[:-3].median()
     seq = rt.generate("Raise the mug with your left hand.", objects.get_object("mug"), 2.0,
                       sampling=Sampling(seed=1))[0]
     assert seq.num_frames == 60 and seq.meta["hand_plan"] in ("left", "right", "both")

@@ -183,6 +183,26 @@ class Batcher:
         return out
 
 
+def add_rows(t5: Any, size: int, seed: int = 0) -> None:
+    """Grow ``t5``'s (tied) embedding to ``size`` rows, the new ones at the old rows' scale.
+
+    ``resize_token_embeddings`` starts new rows at (almost exactly) the old rows' mean,
+    whose norm is a few percent of a trained row's: their logits then stay near 0 for
+    hundreds of steps (a hand-plan run: 950 steps left the plan tokens at chance). Rows
+    drawn from the per-dimension mean and spread of the old ones start as any other.
+    """
+    import torch
+    old = t5.get_input_embeddings().weight.detach().clone()
+    t5.resize_token_embeddings(size, mean_resizing=False)
+    new = t5.get_input_embeddings().weight
+    count = size - len(old)
+    if count > 0:
+        gen = torch.Generator().manual_seed(int(seed))
+        noise = torch.randn((count, old.shape[1]), generator=gen, dtype=old.dtype)
+        with torch.no_grad():
+            new[len(old):] = old.mean(0) + noise * old.std(0)
+
+
 class LMTrainer:
     """One training run (see the module docstring)."""
 
@@ -220,7 +240,7 @@ class LMTrainer:
             self.vocab, self.model = self._new_model(header)
         if self.tcfg.hand_plan and not self.vocab.hand_plan:
             self.vocab.hand_plan = True  # fine-tuning a model that has no plan tokens
-            self.model.t5.resize_token_embeddings(self.vocab.size)
+            add_rows(self.model.t5, self.vocab.size, self.tcfg.seed)
         self.maker = ExampleMaker(self.vocab, int(header.get("downsample", 4)))
         reader = None
         if self.cfg.prompt_reader == "minilm":
