@@ -222,7 +222,7 @@ class ExampleMaker:
         raise InvalidInput(f"unknown task {task!r}", "task")
 
     def plan(self, clauses: Sequence[Tuple[str, str]]) -> List[int]:
-        """The hand-plan token of a caption's clauses ([] without plan tokens; see vocab).
+        """Return the hand-plan token of a caption's clauses ([] without plan tokens).
 
         A caption that names no hands (no clauses) plans both.
         """

@@ -72,7 +72,7 @@ class HOIVocab:
         return self.plan_start + PLAN_HANDS.index(name)
 
     def plan_of(self, token: int) -> Optional[str]:
-        """The hand set of a plan token ("left", "right", "both"), None for any other id."""
+        """Return the hand set of a plan token ("left", "right", "both"), None for other ids."""
         k = int(token) - self.plan_start
         return PLAN_HANDS[k] if self.hand_plan and 0 <= k < len(PLAN_HANDS) else None
 
