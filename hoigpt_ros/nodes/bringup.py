@@ -35,6 +35,8 @@ ARGUMENTS: Tuple[Argument, ...] = (
     Argument("generator", "action", "how the planner turns text into a sequence: action (the "
              "generator node's generate_hoi) or in_process (its own copy of the model)",
              ("action", "in_process")),
+    Argument("max_samples", "4", "samples the planner draws for a text goal until one "
+             "passes the gate (its max_samples)"),
     Argument("use_sim_time", "false", "nodes follow /clock", ("true", "false")),
     Argument("rate_factor", "1.0", "simulated hand: simulated seconds per wall second"),
     Argument("namespace", "", "ROS namespace of every node ('' = none)"),
@@ -74,6 +76,7 @@ def bringup_nodes(sim: bool = False) -> List[NodeSpec]:
         NodeSpec("hoigpt_plan", "hoigpt_planner", "hoigpt_ros.nodes.plan_node",
                  "plan_node.yaml", {"model_dir": "model_dir", "default_hand": "hand",
                                     "default_side": "side", "generator": "generator",
+                                    "max_samples": "max_samples",
                                     "use_sim_time": "use_sim_time"}),
         NodeSpec("hoigpt_captioner", "hoigpt_captioner", "hoigpt_ros.nodes.captioner_node",
                  "captioner_node.yaml", {"model_dir": "model_dir",
