@@ -33,6 +33,10 @@ hoigpt_plan:
     # the one whose object spends the shortest stretch moving out of every hand's reach is
     # tried (1 = plain samples). (dynamic, range [1, 16])
     candidates: 4
+    # Which human hands a text goal's motion is generated with: prompt (read from the text
+    # by the language model's hand-plan reader), robot_side (only the goal's side, the
+    # hand the robot replaces), left, right or both. (dynamic)
+    hands: prompt
     # A generated sample whose object moves for longer than this (s) with no hand labelled
     # in contact is refused before retargeting, and the next one drawn (the gate allows
     # 0.2 s on the robot; 0 turns the screen off). (dynamic, range [0, 60])

@@ -59,13 +59,15 @@ def _generate(args: argparse.Namespace) -> int:
     seqs = rt.generate(args.text, object_id=args.object, object_spec=_object_spec(args),
                        duration=args.duration, num_samples=args.samples, seed=args.seed,
                        temperature=args.temperature, top_k=args.top_k, top_p=args.top_p,
-                       callback=on_token, candidates=args.candidates)
+                       callback=on_token, candidates=args.candidates, hands=args.hands)
     bar.close()
     seconds = time.time() - t0
     for seq, path in zip(seqs, _out_paths(args.out, len(seqs))):
         seq.save(path)
+        plan = seq.meta.get("hand_plan")
+        shown = f", hands {plan} ({seq.meta.get('hand_plan_source')})" if plan else ""
         print(f"{path}: {seq.num_frames} frames ({seq.duration:.1f} s), object "
-              f"{seq.object_id}")
+              f"{seq.object_id}{shown}")
     print(f"{len(seqs)} sample(s), {steps['n']} tokens in {seconds:.2f} s "
           f"[{rt.language().backend}]")
     if args.render:
@@ -121,6 +123,9 @@ def _register_use(subparsers: Any) -> None:
     p.add_argument("--candidates", type=int, default=4,
                    help="draw this many per sample and keep the one whose object stays "
                    "most within a hand's reach (1..16; default 4; 1: plain samples)")
+    p.add_argument("--hands", choices=("left", "right", "both"), default=None,
+                   help="which hands act (default: read from the text by the model's "
+                   "hand-plan reader)")
     p.add_argument("--top-k", type=int, default=0, help="sample from the k likeliest (0: all)")
     p.add_argument("--top-p", type=float, default=1.0, help="nucleus sampling mass")
     p.add_argument("--out", required=True, help="output .npz (several: _0, _1 … suffixes)")
@@ -174,6 +179,28 @@ def _train(args: argparse.Namespace) -> int:
         from ..models.lm.checkpoint import load_lm_dir
         from ..models.lm.export import export_lm
         print("exported:", ", ".join(export_lm(load_lm_dir(out)[0], out)))
+    if summary["status"] == "complete" and not args.no_hand_plan:
+        _print_hand_plan(tokens, out, not args.no_progress)
+    return 0
+
+
+def _print_hand_plan(tokens: str, model: str, progress: bool,
+                     captions_per_sequence: int = 0) -> None:
+    from ..models.lm.hand_plan import train_hand_plan
+    r = train_hand_plan(tokens, model, progress, captions_per_sequence=captions_per_sequence)
+    val = "n/a" if r["val_accuracy"] is None else f"{r['val_accuracy']:.3f}"
+    print(f"hand plan: reader accuracy train {r['train_accuracy']:.3f} ({r['train_captions']} "
+          f"captions), val {val} ({r['val_captions']}); {r['resting_codes']} of "
+          f"{r['hand_codes']} hand codes rest -> {r['path']}")
+
+
+def _train_hand_plan(args: argparse.Namespace) -> int:
+    from ..models.lm.data import TOKENS_JSON
+    if not os.path.isfile(os.path.join(args.data, TOKENS_JSON)):
+        raise InvalidInput(f"{args.data} is not a token corpus (no {TOKENS_JSON})", "data")
+    if not os.path.isdir(args.model):
+        raise InvalidInput(f"no such language-model directory: {args.model}", "model")
+    _print_hand_plan(args.data, args.model, not args.no_progress, args.captions_per_sequence)
     return 0
 
 
@@ -284,8 +311,21 @@ def _register_train(subparsers: Any) -> None:
     p.add_argument("--max-minutes", type=float, help="stop (resumably) after this long")
     p.add_argument("--stop-at", type=int, help="stop (resumably) at this global step")
     p.add_argument("--no-export", action="store_true", help="skip the ONNX export at the end")
+    p.add_argument("--no-hand-plan", action="store_true",
+                   help="skip fitting the hand-plan reader at the end (train hand-plan)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_train)
+    p = group(subparsers, "train", "train a model").add_parser(
+        "hand-plan", help="fit a language model's hand-plan reader (which hands act) and "
+        "its resting hand codes on a token corpus (models/lm/hand_plan.py)")
+    p.add_argument("--data", required=True, help="token corpus (tokens.json + tokens.npz) "
+                   "of the model's tokenizer")
+    p.add_argument("--model", required=True, help="language-model directory to write "
+                   "hand_plan.npz into")
+    p.add_argument("--captions-per-sequence", type=int, default=0,
+                   help="training captions read per sequence (default 0: all)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_train_hand_plan)
     p = group(subparsers, "export", "export models").add_parser(
         "lm", help="ONNX graphs of a language model (encoder + decoder with KV cache)")
     p.add_argument("--model", required=True, help="language-model directory")

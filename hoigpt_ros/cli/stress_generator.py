@@ -55,7 +55,8 @@ def malformed_generate_goals(count: int, huge_triangles: int, seed: int = 0
     rng = random.Random(seed)
     numbers = [math.nan, math.inf, -math.inf, -1.0, -1e-9, 1e9, 3.4e38]  # bad for each
     fields = {"duration": numbers, "temperature": numbers, "scale": numbers,
-              "num_samples": [17, 1000, 2 ** 32 - 1], "candidates": [9, 1000, 2 ** 32 - 1]}
+              "num_samples": [17, 1000, 2 ** 32 - 1], "candidates": [9, 1000, 2 ** 32 - 1],
+              "hands": ["third", "LEFT", "left,right", "x" * 100000]}
     out = list(fixed)
     while len(out) < count:
         name = rng.choice(sorted(fields))

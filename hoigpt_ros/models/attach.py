@@ -22,7 +22,7 @@ corpus does (some hand surface sample within ``contact_distance_m`` of the surfa
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Any, Dict, Mapping, Optional, Tuple
+from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
@@ -185,9 +185,12 @@ def _eased(weights: np.ndarray, ramp: int) -> np.ndarray:
     return np.clip(np.maximum(weights, np.minimum(spread, 1.0)), 0.0, 1.0)
 
 
-def _moves(hands: _HandSurfaces, obj: Any, needs: np.ndarray, config: AttachConfig
-           ) -> Tuple[Dict[str, np.ndarray], int]:
-    """World translation (T, 3) of each hand's wrist, and the frames that needed one."""
+def _moves(hands: _HandSurfaces, obj: Any, needs: np.ndarray, config: AttachConfig,
+           sides: Sequence[str] = HAND_SIDES) -> Tuple[Dict[str, np.ndarray], int]:
+    """World translation (T, 3) of each hand's wrist, and the frames that needed one.
+
+    Only the hands in ``sides`` are moved (the others keep a zero move).
+    """
     seq = hands.seq
     rows = np.flatnonzero(needs)
     n = seq.num_frames
@@ -195,6 +198,8 @@ def _moves(hands: _HandSurfaces, obj: Any, needs: np.ndarray, config: AttachConf
     if not len(rows):
         return moves, 0
     gaps, steps = zip(*(_nearest_gap(obj, hands, side, rows, config.max_reach_m)
+                        if side in sides else (np.full(len(rows), np.inf),
+                                               np.zeros((len(rows), 3)))
                         for side in HAND_SIDES))
     gap = np.stack(gaps, axis=1)                      # (R, 2)
     near = gap < config.attach_radius_m
@@ -263,10 +268,12 @@ def _blend_back(track: np.ndarray, stop: int, frames: int) -> None:
 
 def hold_unreachable(seq: HOISequence, obj: Any, reach: float, blend: int = 8,
                      hands: Optional[_HandSurfaces] = None,
-                     needs: Optional[np.ndarray] = None) -> int:
+                     needs: Optional[np.ndarray] = None,
+                     sides: Sequence[str] = HAND_SIDES) -> int:
     """Keep the object still (in place) in the frames where no hand is within ``reach``.
 
-    ``needs`` (T,) bool limits this to the frames where the object moves (default all).
+    ``needs`` (T,) bool limits this to the frames where the object moves (default all);
+    only the hands in ``sides`` count.
 
     Each run of such frames takes the pose of the frame before it (after it, for a run
     at the start): a decoded object that drifts, slides or spins on its own stands
@@ -278,8 +285,7 @@ def hold_unreachable(seq: HOISequence, obj: Any, reach: float, blend: int = 8,
     rows = np.arange(seq.num_frames) if needs is None else np.flatnonzero(needs)
     if not len(rows):
         return 0
-    gap = np.min([_nearest_gap(obj, hands, side, rows, reach)[0] for side in HAND_SIDES],
-                 axis=0)
+    gap = np.min([_nearest_gap(obj, hands, side, rows, reach)[0] for side in sides], axis=0)
     if gap.min() > reach or len(rows) == seq.num_frames and (gap > reach).all():
         return 0  # the object moves and no hand is ever near: a plan to refuse, not fix
     rows = rows[gap > reach]
@@ -336,17 +342,18 @@ def _reachable(seq: HOISequence, obj: Any, side: str, margin: float) -> np.ndarr
     return np.linalg.norm(wrist - centre, axis=1) < radius + reach + margin
 
 
-def unreachable_seconds(seq: HOISequence, obj: Any, config: AttachConfig = AttachConfig()
-                        ) -> float:
+def unreachable_seconds(seq: HOISequence, obj: Any, config: AttachConfig = AttachConfig(),
+                        sides: Sequence[str] = HAND_SIDES) -> float:
     """Longest stretch (s) in which the object needs a hand and no hand can reach it.
 
     A hand can reach the object in a frame when its wrist is within the hand's length
     plus ``max_reach_m`` of the object's box (:func:`_reachable`: no forward kinematics,
     so it costs milliseconds). Attachment cannot give such a stretch a grasp; a decoded
-    sample with a long one is a floating object, which the gate refuses.
+    sample with a long one is a floating object, which the gate refuses. Only the hands
+    in ``sides`` count.
     """
     reach = np.zeros(seq.num_frames, bool)
-    for side in HAND_SIDES:
+    for side in sides:
         reach |= _reachable(seq, obj, side, config.max_reach_m)
     return longest_run(support_frames(seq, config) & ~reach) / max(float(seq.fps), 1e-6)
 
@@ -369,11 +376,12 @@ def label_contacts(seq: HOISequence, obj: Any, threshold: float = 0.005,
     return out
 
 
-def attach_hands(seq: HOISequence, obj: Any, config: AttachConfig = AttachConfig()
-                 ) -> Tuple[HOISequence, Dict[str, float]]:
+def attach_hands(seq: HOISequence, obj: Any, config: AttachConfig = AttachConfig(),
+                 sides: Sequence[str] = HAND_SIDES) -> Tuple[HOISequence, Dict[str, float]]:
     """Return a copy of ``seq`` whose hands touch the object wherever it moves, labelled.
 
     ``obj`` is the exact object model (``core.objects``) the sequence was decoded on.
+    Only the hands in ``sides`` are attached (a one-hand plan leaves the other alone).
     The object's pose is smoothed first (:func:`smooth_object`) and held still where no
     hand can reach it (:func:`hold_unreachable`). The report: ``support_frames`` (frames
     where the object needs a hand), ``held_frames``, ``unsupported_before`` /
@@ -389,12 +397,16 @@ def attach_hands(seq: HOISequence, obj: Any, config: AttachConfig = AttachConfig
     before = label_contacts(out, obj, config.contact_distance_m, hands, GAP_STRIDE)  # report
     unsupported = support_frames(out, config) & ~before.any(axis=1)
     smooth_object(out, config.smooth_object_frames)
+    acting = [s for s in HAND_SIDES if s in sides]
+    if not acting:
+        raise InvalidInput(f"must name left and/or right, got {list(sides)}", "sides")
+    sides = acting
     held = hold_unreachable(out, obj, config.max_reach_m, int(config.ramp_frames), hands,
-                            support_frames(out, config))
+                            support_frames(out, config), sides)
     needs = support_frames(out, config)
     total = {side: np.zeros((out.num_frames, 3)) for side in HAND_SIDES}
     for _ in range(PASSES):  # smoothing leaves short bursts short of the surface: again
-        moves, _ = _moves(hands, obj, needs, config)
+        moves, _ = _moves(hands, obj, needs, config, sides)
         for side in HAND_SIDES:
             feats = getattr(out, side)
             feats[:, :3] = (feats[:, :3].astype(np.float64) + moves[side]).astype(feats.dtype)

@@ -28,6 +28,7 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 import numpy as np
 
 from ..core.errors import UNKNOWN_OBJECT, HOIError, InvalidInput
+from ..models.lm.hand_plan import PLANS as HAND_PLANS
 from . import limits as lim
 from .file_roots import FileRoots
 
@@ -123,6 +124,7 @@ class GenerateRequest:
     seed: int
     temperature: float
     candidates: int = 1  # drawn per returned sequence
+    hands: Optional[str] = None  # left / right / both; None: read from the text
 
 
 @dataclass(frozen=True)
@@ -174,6 +176,18 @@ def check_candidates(value: Any, limits: GeneratorLimits, default: int = 1) -> i
         raise InvalidInput(f"{count} candidates, more than max_candidates "
                            f"({limits.max_candidates})", "candidates")
     return count
+
+
+def check_hands(value: Any) -> Optional[str]:
+    """Return the stated acting hands ("left", "right", "both"), None for ""."""
+    if not isinstance(value, str):
+        raise InvalidInput(f"must be a string, got {type(value).__name__}", "hands")
+    if not value:
+        return None
+    if value not in HAND_PLANS:
+        raise InvalidInput(f"must be one of {', '.join(HAND_PLANS)} or empty, got "
+                           f"{lim.shown(value)}", "hands")
+    return value
 
 
 def check_text(value: Any, limits: GeneratorLimits, field: str = "text",
@@ -248,7 +262,8 @@ def check_generate(goal: Any, limits: GeneratorLimits, catalogue: lim.Catalogue,
     return GenerateRequest(text, obj, check_duration(goal.duration, limits),
                            check_num_samples(goal.num_samples, limits), int(goal.seed),
                            check_temperature(goal.temperature, limits, default_temperature),
-                           check_candidates(goal.candidates, limits, default_candidates))
+                           check_candidates(goal.candidates, limits, default_candidates),
+                           check_hands(goal.hands))
 
 
 # ---------------------------------------------------------------- sequences
@@ -359,5 +374,6 @@ __all__ = ["PARAMETERS", "GeneratorLimits", "GenerateRequest", "CompleteRequest"
            "ObjectRequest", "check_generate", "check_complete", "check_caption",
            "check_caption_options",
            "check_object", "check_sequence_msg", "mesh_arrays", "check_duration",
-           "check_temperature", "check_num_samples", "check_candidates", "check_text",
+           "check_temperature", "check_num_samples", "check_candidates", "check_hands",
+           "check_text", "HAND_PLANS",
            "COMPLETION_MODES", "MIN_DURATION_S"]

@@ -1,6 +1,6 @@
 """How the planner gets a sequence from text: in its own process, or over a generator's action.
 
-Both sources have one method, ``generate(text, object_msg, seed, check, candidates)``,
+Both sources have one method, ``generate(text, object_msg, seed, check, candidates, hands)``,
 returning a core :class:`~hoigpt_ros.core.sequence.HOISequence` (the best of
 ``candidates`` drawn, see ``Runtime.generate``); ``check()`` raises
 :class:`~hoigpt_ros.core.errors.Canceled` when the planner's goal is canceled.
@@ -16,13 +16,14 @@ from __future__ import annotations
 
 import threading
 import time
-from typing import Any, Callable
+from typing import Any, Callable, Optional
 
-from ..core.errors import MODEL_ERROR, SUCCESS, Canceled, HOIError
+from ..core.errors import MODEL_ERROR, SUCCESS, Canceled, HOIError, InvalidInput
 from ..core.sequence import HOISequence
 
 POLL_S = 0.05  # how often a wait looks at the goal's cancel flag and the deadline
 GENERATORS = ("in_process", "action")
+HAND_SOURCES = ("prompt", "robot_side", "left", "right", "both")  # the planner's hands
 
 
 def cancel_requested(check: Callable[[], None]) -> bool:
@@ -54,11 +55,12 @@ class InProcessGenerator:
             self._ready = True
 
     def generate(self, text: str, object_msg: Any, seed: int,
-                 check: Callable[[], None], candidates: int = 1) -> HOISequence:
+                 check: Callable[[], None], candidates: int = 1,
+                 hands: Optional[str] = None) -> HOISequence:
         """Return one sequence for ``text`` with the goal's object (library id)."""
         return self.runtime.generate(text, object_id=object_msg.object_id or None, seed=seed,
                                      should_stop=lambda: cancel_requested(check),
-                                     candidates=int(candidates))[0]
+                                     candidates=int(candidates), hands=hands)[0]
 
 
 class ActionGenerator:
@@ -84,7 +86,8 @@ class ActionGenerator:
         """Do nothing: the generator node holds the model."""
 
     def generate(self, text: str, object_msg: Any, seed: int,
-                 check: Callable[[], None], candidates: int = 1) -> HOISequence:
+                 check: Callable[[], None], candidates: int = 1,
+                 hands: Optional[str] = None) -> HOISequence:
         """Send one GenerateHOI goal and return its first sequence (see the module)."""
         from .conversions import msg_to_sequence
 
@@ -92,7 +95,8 @@ class ActionGenerator:
         self._wait(self.client.server_is_ready, deadline, check,
                    f"no generator serves the action '{self.name}'")
         goal = self._action.Goal(text=text, object=object_msg, num_samples=1,
-                                 seed=int(seed) % (1 << 32), candidates=int(candidates))
+                                 seed=int(seed) % (1 << 32), candidates=int(candidates),
+                                 hands=hands or "")
         handle = self._wait_future(self.client.send_goal_async(goal), deadline, check,
                                    "the generator did not answer the goal request")
         if not handle.accepted:
@@ -132,6 +136,22 @@ class ActionGenerator:
         self.client.destroy()
 
 
+def check_hand_source(value: str) -> str:
+    """Validate the planner's ``hands`` parameter (one of :data:`HAND_SOURCES`)."""
+    if value not in HAND_SOURCES:
+        raise InvalidInput(f"must be one of {', '.join(HAND_SOURCES)}, got {value!r}",
+                           "hands")
+    return value
+
+
+def generation_hands(source: str, side: str) -> Optional[str]:
+    """Return the ``hands`` a text goal is generated with (None: read from the prompt)."""
+    source = check_hand_source(source)
+    if source == "prompt":
+        return None
+    return side if source == "robot_side" else source
+
+
 def make_generator(kind: str, node: Any, runtime: Any, action_name: str,
                    timeout_s: float) -> Any:
     """Build the generation source the ``generator`` parameter names."""
@@ -143,4 +163,5 @@ def make_generator(kind: str, node: Any, runtime: Any, action_name: str,
 
 
 __all__ = ["ActionGenerator", "cancel_requested", "InProcessGenerator", "make_generator",
+           "check_hand_source", "generation_hands", "HAND_SOURCES",
            "GENERATORS", "POLL_S"]

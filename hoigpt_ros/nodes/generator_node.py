@@ -363,7 +363,7 @@ class GeneratorNode(Node):
                 object_spec=self._object_spec(req.obj), duration=req.duration,
                 num_samples=req.num_samples, seed=req.seed, temperature=req.temperature,
                 callback=feedback.token, should_stop=stop.stopped,
-                candidates=req.candidates))
+                candidates=req.candidates, hands=req.hands))
         stop()  # a goal canceled while decoding still ends CANCELED
         feedback.publish("publishing", req.num_samples - 1)
         result.sequences = self._publish(seqs)

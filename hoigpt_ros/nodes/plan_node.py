@@ -60,7 +60,7 @@ from . import limits as lim
 from .action_server import (CANCEL_WAIT_S, RESULT_TIMEOUT_S, GoalIdActionServer, goal_id,
                             rss_mb, share_dirs, trim_memory)
 from .file_roots import FileRoots, check_hand_file, make_mesh_dir, write_mesh_file
-from .generator_link import make_generator
+from .generator_link import check_hand_source, generation_hands, make_generator
 from .goal_queue import GoalQueue
 from .release import TrajectoryRelease
 from .spin import SERVICE_QOS, StatusPublisher, exit_process, latched_qos, run_node
@@ -105,6 +105,7 @@ class PlanNode(Node):
         self.sim = self._load_robot_path()
         self.catalogue = self._catalogue()
         self._check_defaults(values["default_hand"], values["default_side"])
+        check_hand_source(values["hands"])
         self.queue = GoalQueue(int(values["queue_length"]))
         self._stopping = threading.Event()
         self._canceled_waiting: set = set()
@@ -167,6 +168,7 @@ class PlanNode(Node):
         try:
             self._check_defaults(values.get("default_hand", self.catalogue.default_hand),
                                  values.get("default_side", self.catalogue.default_side))
+            check_hand_source(values.get("hands", "prompt"))
         except HOIError as exc:
             return SetParametersResult(successful=False, reason=exc.message)
         if "default_hand" in values or "default_side" in values:
@@ -402,7 +404,9 @@ class PlanNode(Node):
             stage = self._feedback(handle, check, attempt)
             stage("generating", attempt / samples)
             seq = self.generator.generate(goal.text, goal.object, goal.seed + attempt, check,
-                                          self.get_parameter("candidates").value)
+                                          self.get_parameter("candidates").value,
+                                          generation_hands(self.get_parameter("hands").value,
+                                                           summary.side))
             try:
                 seq = self._prepare(goal, seq, summary)
             except ObjectMismatch as exc:  # refused like a gate refusal: draw again

@@ -50,6 +50,10 @@ PARAMETERS: Dict[str, ParamSpec] = {
                             "sample of a text goal; the one whose object spends the shortest "
                             "stretch moving out of every hand's reach is tried (1 = plain "
                             "samples).", 1, 16, read_only=False),
+    "hands": ParamSpec("prompt", "Which human hands a text goal's motion is generated with: "
+                       "prompt (read from the text by the language model's hand-plan "
+                       "reader), robot_side (only the goal's side, the hand the robot "
+                       "replaces), left, right or both.", read_only=False),
     "screen_unsupported_s": ParamSpec(1.0, "A generated sample whose object moves for "
                                       "longer than this (s) with no hand labelled in "
                                       "contact is refused before retargeting, and the next "

@@ -206,14 +206,16 @@ class Runtime:
                  object_spec: Optional[dict] = None, duration: Optional[float] = None,
                  num_samples: int = 1, seed: int = 0, temperature: float = 1.0,
                  top_k: int = 0, top_p: float = 1.0, callback: Any = None,
-                 should_stop: Any = None, candidates: int = 1) -> List[HOISequence]:
+                 should_stop: Any = None, candidates: int = 1,
+                 hands: Optional[str] = None) -> List[HOISequence]:
         """Text to HOI: ``num_samples`` sequences with the object (library id or spec).
 
         ``duration`` (s) fixes the length; None lets the model end the motion.
         ``callback(sample, token_id)`` streams every generated token; ``should_stop()``
         returning True cancels between tokens. ``candidates`` > 1 draws that many per
         sequence and keeps the ones whose object is best within a hand's reach
-        (``LanguageRuntime.generate``).
+        (``LanguageRuntime.generate``). ``hands`` ("left", "right", "both") states which
+        hands act; None reads it from the prompt (the model's hand-plan reader).
         """
         from ..models.lm.runtime import Sampling
         if not object_id and not object_spec:
@@ -222,7 +224,7 @@ class Runtime:
         obj = self.object_for(object_id or "", object_spec)
         return self.language().generate(text, obj, duration, num_samples,
                                         Sampling(temperature, top_k, top_p, seed),
-                                        callback, should_stop, candidates)
+                                        callback, should_stop, candidates, hands)
 
     def completion_known_frames(self, num_frames: int, mode: str) -> np.ndarray:
         """(T,) bool: the frames ``complete`` keeps for ``mode`` (the rest it makes)."""

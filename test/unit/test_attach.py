@@ -99,3 +99,20 @@ def test_a_sequence_shorter_than_the_ramps_is_attached(corpus_case):
     out, report = attach_hands(short, obj)
     assert out.num_frames == 6 and report["support_frames"] >= 0
     assert out.contact.shape == (6, 2)
+
+
+def test_a_one_hand_plan_attaches_only_its_hand(corpus_case):
+    seq, obj = corpus_case
+    off = seq.copy()
+    off.right[:, 1] += 0.015  # the carrying hand 1.5 cm off the can
+    # the left hand as near as the right one: attached too unless the plan leaves it out
+    off.left[:, :3] = off.right[:, :3] + np.array([0.0, -0.005, 0.0])
+    both, _ = attach_hands(off, obj)
+    right, _ = attach_hands(off, obj, sides=("right",))
+    assert not np.array_equal(both.left, off.left)
+    assert np.array_equal(right.left, off.left)
+    assert right.contact[support_frames(seq), 1].mean() > 0.9
+    assert unreachable_seconds(off, obj, sides=("left",)) == unreachable_seconds(off, obj)
+    with pytest.raises(InvalidInput) as err:
+        attach_hands(off, obj, sides=("third",))
+    assert err.value.field == "sides"

@@ -61,6 +61,8 @@ def test_a_valid_goal_becomes_a_request():
     assert req.candidates == 1  # 0: the node's default_candidates
     assert gl.check_generate(_goal(), LIMITS, CATALOGUE, 1.0, 4).candidates == 4
     assert gl.check_generate(_goal(candidates=3), LIMITS, CATALOGUE, 1.0, 4).candidates == 3
+    assert req.hands is None  # "": read from the text
+    assert gl.check_generate(_goal(hands="left"), LIMITS, CATALOGUE).hands == "left"
 
 
 @pytest.mark.parametrize("fields, code, field", [
@@ -80,6 +82,8 @@ def test_a_valid_goal_becomes_a_request():
     (dict(temperature=5.0), INVALID_INPUT, "temperature"),
     (dict(num_samples=5), INVALID_INPUT, "num_samples"),
     (dict(candidates=9), INVALID_INPUT, "candidates"),
+    (dict(hands="third"), INVALID_INPUT, "hands"),
+    (dict(hands="x" * 100000), INVALID_INPUT, "hands"),
     (dict(scale=math.nan), INVALID_INPUT, "object.scale"),
     (dict(scale=100.0), INVALID_INPUT, "object.scale"),
 ])

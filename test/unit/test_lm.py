@@ -339,6 +339,30 @@ def test_candidates_keep_the_sample_whose_object_stays_within_reach(tiny_lm):
     assert err.value.field == "candidates"
 
 
+def test_a_hand_plan_keeps_the_other_hand_on_resting_codes(tiny_lm, token_corpus, tmp_path):
+    import shutil
+    from hoigpt_ros.core import objects
+    from hoigpt_ros.models.lm.hand_plan import HandPlanReader, train_hand_plan
+    from hoigpt_ros.models.lm.runtime import Sampling
+    model = str(tmp_path / "language_model")
+    shutil.copytree(tiny_lm, model)
+    summary = train_hand_plan(token_corpus, model, progress=False)
+    assert summary["train_captions"] > 0 and summary["resting_codes"] > 0
+    rt = _runtime(model, "onnx")
+    reader = rt.hand_reader
+    assert isinstance(reader, HandPlanReader)
+    mug, text = objects.get_object("mug"), "Raise the mug with your right hand."
+    seq = rt.generate(text, mug, 2.0, 1, Sampling(seed=2), hand_plan="right")[0]
+    assert seq.meta["hand_plan"] == "right" and seq.meta["hand_plan_source"] == "request"
+    left = rt.text_to_codes(text, rt.steps_for(2.0), 3, Sampling(seed=2), hand_plan="right")
+    assert all(reader.resting[c[:, 0]].all() for c in left)
+    plan, source, p = rt.read_hand_plan(text)
+    assert source in ("reader", "model") and 0 < p <= 1
+    with pytest.raises(InvalidInput) as err:
+        rt.generate(text, mug, 2.0, 1, hand_plan="third")
+    assert err.value.field == "hand_plan"
+
+
 @pytest.mark.parametrize("kwargs, field", [
     (dict(text=""), "text"), (dict(text="x" * 5000), "text"), (dict(text=5), "text"),
     (dict(duration=float("nan")), "duration"), (dict(duration=-1), "duration"),

@@ -18,3 +18,15 @@ def test_the_parameter_file_matches_the_declared_defaults():
     assert params == expected
     for name, value in params.items():
         assert type(value) is type(lim.PARAMETERS[name].default), name
+
+
+def test_the_hands_parameter_picks_what_text_goals_are_generated_with():
+    from hoigpt_ros.core.errors import InvalidInput
+    from hoigpt_ros.nodes.generator_link import HAND_SOURCES, generation_hands
+    assert lim.PARAMETERS["hands"].default == "prompt" and "prompt" in HAND_SOURCES
+    assert generation_hands("prompt", "left") is None  # the generator reads the text
+    assert generation_hands("robot_side", "left") == "left"
+    assert generation_hands("both", "right") == "both"
+    with pytest.raises(InvalidInput) as err:
+        generation_hands("third", "right")
+    assert err.value.field == "hands"

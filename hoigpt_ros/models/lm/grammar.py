@@ -1,10 +1,12 @@
 """What the decoder may emit next, so that every generated output decodes.
 
 HOI outputs follow ``<HOI> (hand hand object)* </HOI> </s>`` (after one hand-plan token
-when the grammar has ``plan``, see :mod:`.vocab`): hand slots take only
-hand codes, object slots only object codes, ``</HOI>`` only after a whole triplet and
-within ``[min_steps, max_steps]`` triplets, then only ``</s>``. Object slots can be
-pinned to given codes (hands from object motion). Text outputs take text ids only and
+when the grammar has ``plan``, see :mod:`.vocab`; ``plan_hands`` pins it): hand slots
+take only hand codes, object slots only object codes, ``</HOI>`` only after a whole
+triplet and within ``[min_steps, max_steps]`` triplets, then only ``</s>``. Object slots
+can be pinned to given codes (hands from object motion), and one hand's slots limited to
+a subset of the hand codes (``resting``: a hand held out of a one-hand plan, see
+:mod:`.hand_plan`). Text outputs take text ids only and
 end within ``max_text`` ids. :meth:`Grammar.mask` is the one rule; the torch
 ``generate`` path wraps it as a logits processor, the onnxruntime loop calls it directly.
 """
@@ -26,7 +28,9 @@ class Grammar:
 
     def __init__(self, vocab: HOIVocab, mode: str = "hoi", min_steps: int = 1,
                  max_steps: int = 96, object_codes: Optional[Sequence[int]] = None,
-                 max_text: int = 64, plan: bool = False) -> None:
+                 max_text: int = 64, plan: bool = False,
+                 plan_hands: Optional[str] = None,
+                 resting: Optional[Sequence[Optional[np.ndarray]]] = None) -> None:
         if mode not in MODES:
             raise InvalidInput(f"must be one of {MODES}, got {mode!r}", "mode")
         if not 1 <= int(min_steps) <= int(max_steps):
@@ -45,15 +49,32 @@ class Grammar:
         self._only = {}
         self.hand = self._range(lay.offset, lay.offset + lay.hand_codes)
         self.object = self._range(lay.offset + lay.hand_codes, lay.hoi_start)
-        self.hand_or_end = self.hand.copy()
-        self.hand_or_end[lay.hoi_end] = True
         self.text = self._range(0, vocab.text_size)
         self.text[vocab.pad] = False
         self.text_or_eos = self.text.copy()
         self.text[vocab.eos] = False
         self.text_or_eos[vocab.eos] = True
         self.plans = self._range(vocab.plan_start, vocab.size) if plan else None
+        if plan_hands is not None:
+            if not plan:
+                raise InvalidInput("a stated hand plan needs plan=True", "plan_hands")
+            self.plans = self.only(vocab.plan_id([plan_hands]))
         self._n = n
+        self.slot_hands = [self.hand, self.hand]  # what hand slot 0 (left) / 1 (right) takes
+        for slot, codes in enumerate(resting or ()):
+            if codes is not None:
+                self.slot_hands[slot] = self._hand_subset(codes)
+        self.left_or_end = self.slot_hands[0].copy()
+        self.left_or_end[lay.hoi_end] = True
+
+    def _hand_subset(self, codes: np.ndarray) -> np.ndarray:
+        codes = np.asarray(codes, dtype=bool)
+        lay = self.vocab.layout
+        if codes.shape != (lay.hand_codes,) or not codes.any():
+            raise InvalidInput(f"must be {lay.hand_codes} booleans, some true", "resting")
+        m = np.zeros(self.vocab.size, dtype=bool)
+        m[lay.offset:lay.offset + lay.hand_codes] = codes
+        return m
 
     def _range(self, lo: int, hi: int) -> np.ndarray:
         m = np.zeros(self.vocab.size, dtype=bool)
@@ -92,9 +113,9 @@ class Grammar:
         if slot == 0:
             if steps >= self.max_steps:
                 return self.only(lay.hoi_end)
-            return self.hand_or_end if steps >= self.min_steps else self.hand
+            return self.left_or_end if steps >= self.min_steps else self.slot_hands[0]
         if slot == 1:
-            return self.hand
+            return self.slot_hands[1]
         if self.object_codes is not None:
             return self.only(lay.offset + lay.hand_codes + self.object_codes[steps])
         return self.object

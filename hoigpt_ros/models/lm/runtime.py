@@ -18,13 +18,14 @@ from typing import Any, Callable, List, Optional, Sequence
 import numpy as np
 
 from ...core.errors import MODEL_ERROR, HOIError, InvalidInput
-from ...core.sequence import HOISequence
+from ...core.sequence import HAND_SIDES, HOISequence
 from ..attach import AttachConfig, attach_hands, unreachable_seconds
 from .checkpoint import is_lm_dir, read_lm_config
 from .data import INTERP_KEEP, PREDICT_GIVEN
 from .decode import OnnxLM, TorchLM
 from .export import LM_ONNX_FILES
 from .grammar import Grammar, hoi_span
+from .hand_plan import PLANS, HandPlanReader
 from .model import LMConfig
 from .prompts import instruction
 from .vocab import HOIVocab
@@ -77,6 +78,11 @@ def _count(value: Any, field: str, high: int) -> int:
     return int(value)
 
 
+def acting_sides(hands: Optional[str]) -> tuple:
+    """Return the hand sides a plan acts with ("left", "right"; None and "both": both)."""
+    return (hands,) if hands in HAND_SIDES else HAND_SIDES
+
+
 def _per_sample(callback: Callable[[int, int], None], candidates: int
                 ) -> Callable[[int, int], None]:
     """Wrap a token callback so that candidate ``k`` reports as sample ``k // candidates``."""
@@ -118,6 +124,8 @@ class LanguageRuntime:
         self.attach_config = AttachConfig.from_dict(self.doc.get("attach"))
         self.last_attach_report: Optional[dict] = None
         self.last_hand_plans: List[Optional[str]] = []  # per sample of text_to_codes
+        self.hand_reader = HandPlanReader.load(lm_dir, self.vocab.layout.hand_codes)
+        self._encoder: Any = None
 
     @property
     def backend(self) -> str:
@@ -157,13 +165,22 @@ class LanguageRuntime:
                                 should_stop)
 
     def text_to_codes(self, text: str, steps: Optional[int], num_samples: int,
-                      sampling: Sampling, callback=None, should_stop=None) -> List[np.ndarray]:
-        """(W, 3) code arrays of ``num_samples`` generations from ``text``."""
+                      sampling: Sampling, callback=None, should_stop=None,
+                      hand_plan: Optional[str] = None) -> List[np.ndarray]:
+        """(W, 3) code arrays of ``num_samples`` generations from ``text``.
+
+        ``hand_plan`` ("left", "right", "both", see :meth:`read_hand_plan`) pins the plan
+        token of a vocabulary with plan tokens, and with the model's hand-plan reader
+        keeps the hand a one-hand plan leaves out on its resting codes.
+        """
         window = self.cfg.max_steps
         first = min(steps, window) if steps else None
         seconds = first * self.frames_per_step / FPS if first else None
+        resting = self.hand_reader.resting_slots(hand_plan) if self.hand_reader else None
+        pinned = hand_plan if self.vocab.hand_plan else None
         grammars = [Grammar(self.vocab, "hoi", first or 1, first or window,
-                            plan=self.vocab.hand_plan) for _ in range(num_samples)]
+                            plan=self.vocab.hand_plan, plan_hands=pinned, resting=resting)
+                    for _ in range(num_samples)]
         prompt = instruction("t2hoi", text, seconds)
         runs = self._run(prompt, [], grammars, sampling, callback, should_stop)
         # the hand plan each sample stated (a vocabulary with plan tokens), else None
@@ -245,12 +262,13 @@ class LanguageRuntime:
     # --------------------------------------------------------- sequences
     def decode(self, codes: np.ndarray, obj: Any, num_frames: Optional[int] = None,
                seed: int = 0, refine: Optional[bool] = None,
-               attach: Optional[bool] = None) -> HOISequence:
+               attach: Optional[bool] = None, hands: Optional[str] = None) -> HOISequence:
         """Codes -> HOISequence on ``obj``'s point cloud (an ``ObjectModel``).
 
         ``refine``: the tokenizer's penetration refinement (None: the tokenizer's
         default); ``attach``: hands onto the moving object and contact labels
-        (:mod:`..attach`; None: ``attach.enabled`` of the model's config, default on).
+        (:mod:`..attach`; None: ``attach.enabled`` of the model's config, default on);
+        ``hands`` ("left", "right"; None or "both": both) the hands attached.
         """
         points, normals = obj.sample_surface(self.tokenizer.config.num_points, seed=seed)
         tokens = {k: codes[:, i] for i, k in enumerate(self.tokenizer.token_keys)}
@@ -258,17 +276,18 @@ class LanguageRuntime:
         seq = self.tokenizer.decode(tokens, points, normals,
                                     min(num_frames or total, total), FPS,
                                     obj.id, refine=refine)
-        seq = self.attached(seq, obj, attach)
+        seq = self.attached(seq, obj, attach, hands)
         seq.meta["object_spec"] = obj.spec()
         return seq
 
-    def attached(self, seq: HOISequence, obj: Any, attach: Optional[bool] = None
-                 ) -> HOISequence:
-        """``seq`` with its hands attached to ``obj`` where it moves, contact labelled."""
+    def attached(self, seq: HOISequence, obj: Any, attach: Optional[bool] = None,
+                 hands: Optional[str] = None) -> HOISequence:
+        """``seq`` with its hands (``hands``, see :meth:`decode`) attached to ``obj``."""
         self.last_attach_report = None
         if not (self.attach_config.enabled if attach is None else attach):
             return seq
-        seq, self.last_attach_report = attach_hands(seq, obj, self.attach_config)
+        seq, self.last_attach_report = attach_hands(seq, obj, self.attach_config,
+                                                    acting_sides(hands))
         return seq
 
     def sequence_codes(self, seq: HOISequence) -> np.ndarray:
@@ -278,7 +297,8 @@ class LanguageRuntime:
 
     def generate(self, text: str, obj: Any, duration: Optional[float] = None,
                  num_samples: int = 1, sampling: Optional[Sampling] = None,
-                 callback=None, should_stop=None, candidates: int = 1) -> List[HOISequence]:
+                 callback=None, should_stop=None, candidates: int = 1,
+                 hand_plan: Optional[str] = None) -> List[HOISequence]:
         """``num_samples`` HOI sequences for ``text`` with the object ``obj``.
 
         ``candidates`` > 1 draws that many sequences per kept one, all in one batch, and
@@ -300,30 +320,59 @@ class LanguageRuntime:
                                f"than {MAX_DRAWN}", "candidates")
         steps = self.steps_for(duration)
         frames = int(round(float(duration) * FPS)) if duration is not None else None
+        plan, source, confidence = self.read_hand_plan(text, hand_plan)
         per_sample = callback
         if callback is not None and candidates > 1:
             per_sample = _per_sample(callback, candidates)
         codes = self.text_to_codes(text, steps, num_samples * candidates, sampling, per_sample,
-                                   should_stop)
-        chosen = self._best_within_reach(codes, obj, frames, num_samples) \
+                                   should_stop, plan)
+        chosen = self._best_within_reach(codes, obj, frames, num_samples, plan) \
             if candidates > 1 else [(k, None) for k in range(num_samples)]
         out = []
         for k, (index, unreachable) in enumerate(chosen):
-            seq = self.decode(codes[index], obj, frames)
+            seq = self.decode(codes[index], obj, frames, hands=plan)
             seq.captions = [text]
             seq.meta.update(prompt=text, sample=k, seed=sampling.seed)
             if unreachable is not None:
                 seq.meta.update(candidate=index, unreachable_s=unreachable)
-            if self.last_hand_plans[index] is not None:
-                seq.meta["hand_plan"] = self.last_hand_plans[index]
+            stated = plan or self.last_hand_plans[index]
+            if stated is not None:
+                seq.meta.update(hand_plan=stated, hand_plan_source=source)
+                if confidence is not None:
+                    seq.meta["hand_plan_p"] = confidence
             out.append(seq)
         return out
 
+    def read_hand_plan(self, text: str, given: Optional[str] = None
+                       ) -> tuple:
+        """``(plan, source, probability)`` of the hands that act for ``text``.
+
+        ``given`` ("left", "right", "both") is used as it is (source "request"); else the
+        model's hand-plan reader reads the prompt (source "reader", with its probability;
+        ``(None, "model", p)`` when it is unsure); without a reader the model decides
+        (``(None, "model", None)``).
+        """
+        if given is not None:
+            if given not in PLANS:
+                raise InvalidInput(f"must be one of {PLANS}, got {given!r}", "hand_plan")
+            return given, "request", None
+        if self.hand_reader is None:
+            return None, "model", None
+        if self._encoder is None:
+            from ..pretrained_text import shared_encoder
+            self._encoder = shared_encoder()
+        plan, p = self.hand_reader.read(text, self._encoder)
+        return plan, ("reader" if plan else "model"), p
+
     def _best_within_reach(self, codes: List[np.ndarray], obj: Any, frames: Optional[int],
-                           count: int) -> List[tuple]:
-        """``(index, unreachable_s)`` of the ``count`` candidates best within a hand's reach."""
+                           count: int, hands: Optional[str] = None) -> List[tuple]:
+        """``(index, unreachable_s)`` of the ``count`` candidates best within a hand's reach.
+
+        Only the acting ``hands`` (see :meth:`decode`) count as reaching.
+        """
         scores = [unreachable_seconds(self.decode(c, obj, frames, refine=False, attach=False),
-                                      obj, self.attach_config) for c in codes]
+                                      obj, self.attach_config, acting_sides(hands))
+                  for c in codes]
         order = sorted(range(len(codes)), key=lambda k: (scores[k], k))[:count]
         return [(k, float(scores[k])) for k in order]
 
