@@ -66,7 +66,8 @@ def _generate(args: argparse.Namespace) -> int:
         seq.save(path)
         plan = seq.meta.get("hand_plan")
         shown = f", hands {plan} ({seq.meta.get('hand_plan_source')})" if plan else ""
-        print(f"{path}: {seq.num_frames} frames ({seq.duration:.1f} s), object "
+        timed = " from the text" if seq.meta.get("duration_source") == "text" else ""
+        print(f"{path}: {seq.num_frames} frames ({seq.duration:.1f} s{timed}), object "
               f"{seq.object_id}{shown}")
     print(f"{len(seqs)} sample(s), {steps['n']} tokens in {seconds:.2f} s "
           f"[{rt.language().backend}]")

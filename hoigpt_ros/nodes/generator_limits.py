@@ -7,7 +7,8 @@ calls these checks from its goal callbacks and its ``caption_hoi`` service:
 * :func:`check_generate` (``GenerateHOI``): text non-empty and at most
   ``max_text_length``, the object a library id or an inline mesh of at most
   ``max_mesh_vertices`` / ``max_mesh_triangles`` (finite, indices in range), duration 0
-  or in [:data:`MIN_DURATION_S`, ``max_duration_s``], ``num_samples`` at most
+  or in [:data:`MIN_DURATION_S`, ``max_duration_s``] (with 0, the same for a duration
+  the text states: field ``text``), ``num_samples`` at most
   ``max_samples``, ``candidates`` at most ``max_candidates``, temperature finite in
   [0, ``max_temperature``];
 * :func:`check_complete` (``CompleteHOI``) and :func:`check_caption` (``CaptionHOI``):
@@ -28,6 +29,7 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 import numpy as np
 
 from ..core.errors import UNKNOWN_OBJECT, HOIError, InvalidInput
+from ..models.lm.durations import duration_in_text
 from ..models.lm.hand_plan import PLANS as HAND_PLANS
 from . import limits as lim
 from .file_roots import FileRoots
@@ -259,7 +261,12 @@ def check_generate(goal: Any, limits: GeneratorLimits, catalogue: lim.Catalogue,
     """Check a ``GenerateHOI`` goal against every limit; return it in the facade's terms."""
     text = check_text(goal.text, limits)
     obj = check_object(goal.object, limits, catalogue)
-    return GenerateRequest(text, obj, check_duration(goal.duration, limits),
+    duration = check_duration(goal.duration, limits)
+    if duration is None:  # the runtime reads a duration the text states: bound it here
+        stated = duration_in_text(text)
+        if stated is not None:
+            _number(stated, "text", MIN_DURATION_S, limits.max_duration_s, "max_duration_s")
+    return GenerateRequest(text, obj, duration,
                            check_num_samples(goal.num_samples, limits), int(goal.seed),
                            check_temperature(goal.temperature, limits, default_temperature),
                            check_candidates(goal.candidates, limits, default_candidates),

@@ -58,6 +58,8 @@ def test_a_valid_goal_becomes_a_request():
     assert req.duration == pytest.approx(2.0) and req.num_samples == 1
     assert req.temperature == 0.8 and req.seed == 7
     assert gl.check_generate(_goal(), LIMITS, CATALOGUE).duration is None  # model decides
+    stated = gl.check_generate(_goal(text="lift the mug for 10 seconds"), LIMITS, CATALOGUE)
+    assert stated.duration is None  # the runtime reads the text's 10 s (bounded here)
     assert req.candidates == 1  # 0: the node's default_candidates
     assert gl.check_generate(_goal(), LIMITS, CATALOGUE, 1.0, 4).candidates == 4
     assert gl.check_generate(_goal(candidates=3), LIMITS, CATALOGUE, 1.0, 4).candidates == 3
@@ -77,6 +79,7 @@ def test_a_valid_goal_becomes_a_request():
     (dict(duration=-1.0), INVALID_INPUT, "duration"),
     (dict(duration=0.01), INVALID_INPUT, "duration"),
     (dict(duration=21.0), INVALID_INPUT, "duration"),
+    (dict(text="lift the mug for 30 seconds"), INVALID_INPUT, "text"),  # over max_duration_s
     (dict(temperature=math.nan), INVALID_INPUT, "temperature"),
     (dict(temperature=-0.5), INVALID_INPUT, "temperature"),
     (dict(temperature=5.0), INVALID_INPUT, "temperature"),

@@ -6,7 +6,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hoigpt_ros.robot.retarget.jacobians import link_jacobians
+from hoigpt_ros.robot.retarget.jacobians import (jacobian_columns, jacobian_rows, joint_axes,
+                                                 link_ancestry, link_jacobians)
 from hoigpt_ros.robot.retarget_kinematics import Kinematics, parse_urdf
 
 pytestmark = pytest.mark.unit
@@ -71,3 +72,19 @@ def test_link_jacobians_match_finite_differences(chain):
         numeric = (kin.link_positions(q + step, links)
                    - kin.link_positions(q - step, links)) / (2 * eps)
         np.testing.assert_allclose(jac[..., j], numeric, atol=1e-8)
+
+
+def test_projected_rows_equal_columns_along_the_direction(chain):
+    _, kin = chain
+    hand = types.SimpleNamespace(kinematics=kin)
+    rng = np.random.default_rng(2)
+    q = rng.uniform([-2, -0.1], [2, 0.1], (7, 2))
+    _, axes, origins = joint_axes(hand, q)
+    links = ["tip", "c", "b", "a", "b", "tip", "a"]
+    ancestry = link_ancestry(hand, links)
+    points = rng.normal(size=(7, 3)) * 0.05
+    direction = rng.normal(size=(7, 3))
+    cols = jacobian_columns(hand, axes, origins, points, ancestry)
+    rows = jacobian_rows(hand, axes, origins, points, ancestry, direction)
+    assert rows.shape == (7, 2) and np.abs(rows).max() > 1e-3
+    np.testing.assert_allclose(rows, np.einsum("ki,kij->kj", direction, cols), atol=1e-12)

@@ -316,6 +316,19 @@ def test_runtime_generates_captions_and_completes(tiny_lm):
     assert np.array_equal(hands[:, 2], codes[:, 2])
 
 
+def test_a_duration_in_the_prompt_sets_the_length_unless_one_is_given(tiny_lm):
+    from hoigpt_ros.core import objects
+    rt = _runtime(tiny_lm, "onnx")
+    mug = objects.get_object("mug")
+    stated = rt.generate("Raise the mug with your right hand, for 2 seconds.", mug)[0]
+    assert stated.num_frames == 60 and stated.meta["duration_source"] == "text"
+    given = rt.generate("Raise the mug with your right hand, for 2 seconds.", mug, 1.0)[0]
+    assert given.num_frames == 30 and given.meta["duration_source"] == "request"
+    with pytest.raises(InvalidInput) as err:
+        rt.generate("Raise the mug for 5 minutes.", mug)
+    assert err.value.field == "text" and "300 s" in str(err.value)
+
+
 def test_candidates_keep_the_sample_whose_object_stays_within_reach(tiny_lm):
     from hoigpt_ros.core import objects
     from hoigpt_ros.models.attach import unreachable_seconds

@@ -23,6 +23,7 @@ from ..attach import AttachConfig, attach_hands, unreachable_seconds
 from .checkpoint import is_lm_dir, read_lm_config
 from .data import INTERP_KEEP, PREDICT_GIVEN
 from .decode import OnnxLM, TorchLM
+from .durations import duration_in_text
 from .export import LM_ONNX_FILES
 from .grammar import Grammar, hoi_span
 from .hand_plan import PLANS, HandPlanReader
@@ -301,14 +302,17 @@ class LanguageRuntime:
                  hand_plan: Optional[str] = None) -> List[HOISequence]:
         """``num_samples`` HOI sequences for ``text`` with the object ``obj``.
 
-        ``candidates`` > 1 draws that many sequences per kept one, all in one batch, and
+        ``duration`` (s) None takes the one duration ``text`` states, if any
+        (:meth:`read_duration`; the sequences are then exactly that long), else the model
+        decides. ``candidates`` > 1 draws that many sequences per kept one, all in one batch, and
         keeps the ``num_samples`` whose object spends the shortest stretch moving out of
         every hand's reach (:func:`~..attach.unreachable_seconds` of the plain decode; ties
         keep the drawing order): the model's diversity used against its floating-object
         samples, at the cost of one batched draw and a plain decode (~40 ms) per
         candidate. ``callback(sample, token_id)`` counts candidate ``k``'s tokens for
         sample ``k // candidates`` (every drawn token is reported once). Each
-        sequence's ``meta`` has ``sample``, ``seed`` and, with candidates, ``candidate``
+        sequence's ``meta`` has ``sample``, ``seed``, ``duration_source`` ("request",
+        "text" or "model") and, with candidates, ``candidate``
         (its index in the draw) and ``unreachable_s``.
         """
         text = check_text(text)
@@ -318,6 +322,7 @@ class LanguageRuntime:
         if num_samples * candidates > MAX_DRAWN:
             raise InvalidInput(f"num_samples x candidates is {num_samples * candidates}, more "
                                f"than {MAX_DRAWN}", "candidates")
+        duration, duration_source = self.read_duration(text, duration)
         steps = self.steps_for(duration)
         frames = int(round(float(duration) * FPS)) if duration is not None else None
         plan, source, confidence = self.read_hand_plan(text, hand_plan)
@@ -332,7 +337,8 @@ class LanguageRuntime:
         for k, (index, unreachable) in enumerate(chosen):
             seq = self.decode(codes[index], obj, frames, hands=plan)
             seq.captions = [text]
-            seq.meta.update(prompt=text, sample=k, seed=sampling.seed)
+            seq.meta.update(prompt=text, sample=k, seed=sampling.seed,
+                            duration_source=duration_source)
             if unreachable is not None:
                 seq.meta.update(candidate=index, unreachable_s=unreachable)
             stated = plan or self.last_hand_plans[index]
@@ -342,6 +348,22 @@ class LanguageRuntime:
                     seq.meta["hand_plan_p"] = confidence
             out.append(seq)
         return out
+
+    def read_duration(self, text: str, given: Optional[float] = None) -> tuple:
+        """``(seconds, source)``: the request's ``given`` duration, else the one in ``text``.
+
+        Source "request", "text" (:func:`.durations.duration_in_text`: one stated
+        duration, such as "for 10 seconds") or "model" (None: the model decides).
+        """
+        if given is not None:
+            return given, "request"
+        stated = duration_in_text(text)
+        if stated is None:
+            return None, "model"
+        if stated > MAX_SECONDS:
+            raise InvalidInput(f"asks for {stated:g} s; a sequence lasts at most "
+                               f"{MAX_SECONDS:g} s", "text")
+        return stated, "text"
 
     def read_hand_plan(self, text: str, given: Optional[str] = None
                        ) -> tuple:

@@ -14,7 +14,8 @@ from ...core.geometry import object_transform, signed_distance_world, to_object_
 from ..hands import RobotHand, load_hand
 from .options import WorldFitOptions
 from .mesh_proxy import box_surface_points, mesh_spheres
-from .jacobians import frame_normal_equations, jacobian_columns, joint_axes, link_ancestry
+from .jacobians import (frame_normal_equations, jacobian_columns, jacobian_rows, joint_axes,
+                        link_ancestry)
 
 
 @dataclass
@@ -403,8 +404,8 @@ def _resolution_step(hand: RobotHand, q: np.ndarray, d: np.ndarray, rot_w: np.nd
 
     def rows_of(t: np.ndarray, p: np.ndarray, direction: np.ndarray,
                 with_offset: bool) -> np.ndarray:
-        jac = point_jacobian(hand, axes[t], origins[t], centers[t, p], p) * free
-        rows = np.einsum("ki,kij->kj", direction, jac)
+        rows = jacobian_rows(hand, axes[t], origins[t], centers[t, p],
+                             layout.ancestry[p], direction) * free
         return np.concatenate([rows, direction * float(with_offset)], axis=1)
 
     up = np.einsum("tji,j->ti", rot_w, np.array([0.0, 0.0, 1.0]))

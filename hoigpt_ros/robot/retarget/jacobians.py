@@ -82,6 +82,27 @@ def jacobian_columns(hand: RobotHand, axes: np.ndarray, origins: np.ndarray,
     return (cols * ancestry[..., None, :]) @ kin.coupling
 
 
+def jacobian_rows(hand: RobotHand, axes: np.ndarray, origins: np.ndarray,
+                  points: np.ndarray, ancestry: np.ndarray, direction: np.ndarray
+                  ) -> np.ndarray:
+    """Rows (K, J) ``direction_k . J_k`` of the Jacobians of points (K, 3).
+
+    The same as projecting :func:`jacobian_columns` onto ``direction`` (K, 3), without
+    building the (K, 3, n_all) columns: ``d . (axis x lever)`` per joint, the axis' own
+    ``d . axis`` for a prismatic one.
+    """
+    kin = hand.kinematics
+    prismatic = _table(hand, ())[2]
+    lever = points[:, None, :] - origins  # (K, n_all, 3)
+    a, r = [axes[..., i] for i in range(3)], [lever[..., i] for i in range(3)]
+    d = [direction[:, i:i + 1] for i in range(3)]
+    rows = (d[0] * (a[1] * r[2] - a[2] * r[1]) + d[1] * (a[2] * r[0] - a[0] * r[2])
+            + d[2] * (a[0] * r[1] - a[1] * r[0]))  # (K, n_all)
+    if prismatic.any():
+        rows[:, prismatic] = np.einsum("knj,kj->kn", axes[:, prismatic], direction)
+    return (rows * ancestry) @ kin.coupling
+
+
 def link_jacobians(hand: RobotHand, q: np.ndarray, links: Sequence[str]
                    ) -> Tuple[np.ndarray, np.ndarray]:
     """Positions (T, K, 3) of ``links``' origins and their Jacobians (T, K, 3, J) at ``q``.
