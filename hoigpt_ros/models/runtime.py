@@ -296,10 +296,18 @@ class TokenizerRuntime:
                                         object_normals=object_normals)
         if hand_scale is not None:
             seq.hand_scale = _check_hand_scale(hand_scale)
+        return self.refined(seq, refine)
+
+    def refined(self, seq: HOISequence, refine: Optional[bool] = None) -> HOISequence:
+        """``seq`` (a plain decode) with its hands moved out of the object (:mod:`.refine`).
+
+        ``refine`` None uses the model's ``refine.enabled``; False returns ``seq``. The
+        report is kept in :attr:`last_refine_report`.
+        """
         self.last_refine_report = None
         if not (self.refine_config.enabled if refine is None else refine):
             return seq
-        if object_normals is not None:
+        if seq.object_normals is not None:
             seq, self.last_refine_report = refine_penetration(seq, self.refine_config)
         elif refine:
             raise InvalidInput("refining needs the object's normals", "object_normals")

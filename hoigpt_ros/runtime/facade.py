@@ -210,7 +210,8 @@ class Runtime:
                  hands: Optional[str] = None) -> List[HOISequence]:
         """Text to HOI: ``num_samples`` sequences with the object (library id or spec).
 
-        ``duration`` (s) fixes the length; None lets the model end the motion.
+        ``duration`` (s) fixes the length; None takes one the text states ("for 10
+        seconds"), else lets the model end the motion.
         ``callback(sample, token_id)`` streams every generated token; ``should_stop()``
         returning True cancels between tokens. ``candidates`` > 1 draws that many per
         sequence and keeps the ones whose object is best within a hand's reach

@@ -271,13 +271,22 @@ class LanguageRuntime:
         (:mod:`..attach`; None: ``attach.enabled`` of the model's config, default on);
         ``hands`` ("left", "right"; None or "both": both) the hands attached.
         """
+        return self.finished(self._plain_decode(codes, obj, num_frames, seed), obj, refine,
+                             attach, hands)
+
+    def _plain_decode(self, codes: np.ndarray, obj: Any, num_frames: Optional[int] = None,
+                      seed: int = 0) -> HOISequence:
+        """Codes -> HOISequence as the tokenizer decodes it (no refinement, no attachment)."""
         points, normals = obj.sample_surface(self.tokenizer.config.num_points, seed=seed)
         tokens = {k: codes[:, i] for i, k in enumerate(self.tokenizer.token_keys)}
         total = len(codes) * self.frames_per_step
-        seq = self.tokenizer.decode(tokens, points, normals,
-                                    min(num_frames or total, total), FPS,
-                                    obj.id, refine=refine)
-        seq = self.attached(seq, obj, attach, hands)
+        return self.tokenizer.decode(tokens, points, normals, min(num_frames or total, total),
+                                     FPS, obj.id, refine=False)
+
+    def finished(self, seq: HOISequence, obj: Any, refine: Optional[bool] = None,
+                 attach: Optional[bool] = None, hands: Optional[str] = None) -> HOISequence:
+        """Refine and attach a plain decode as :meth:`decode` does; ``obj``'s spec in meta."""
+        seq = self.attached(self.tokenizer.refined(seq, refine), obj, attach, hands)
         seq.meta["object_spec"] = obj.spec()
         return seq
 
@@ -332,10 +341,11 @@ class LanguageRuntime:
         codes = self.text_to_codes(text, steps, num_samples * candidates, sampling, per_sample,
                                    should_stop, plan)
         chosen = self._best_within_reach(codes, obj, frames, num_samples, plan) \
-            if candidates > 1 else [(k, None) for k in range(num_samples)]
+            if candidates > 1 else [(k, None, None) for k in range(num_samples)]
         out = []
-        for k, (index, unreachable) in enumerate(chosen):
-            seq = self.decode(codes[index], obj, frames, hands=plan)
+        for k, (index, unreachable, plain) in enumerate(chosen):
+            seq = self.decode(codes[index], obj, frames, hands=plan) if plain is None \
+                else self.finished(plain, obj, hands=plan)
             seq.captions = [text]
             seq.meta.update(prompt=text, sample=k, seed=sampling.seed,
                             duration_source=duration_source)
@@ -388,15 +398,15 @@ class LanguageRuntime:
 
     def _best_within_reach(self, codes: List[np.ndarray], obj: Any, frames: Optional[int],
                            count: int, hands: Optional[str] = None) -> List[tuple]:
-        """``(index, unreachable_s)`` of the ``count`` candidates best within a hand's reach.
+        """``(index, unreachable_s, plain decode)`` of the ``count`` candidates best within reach.
 
         Only the acting ``hands`` (see :meth:`decode`) count as reaching.
         """
-        scores = [unreachable_seconds(self.decode(c, obj, frames, refine=False, attach=False),
-                                      obj, self.attach_config, acting_sides(hands))
-                  for c in codes]
+        plain = [self._plain_decode(c, obj, frames) for c in codes]
+        scores = [unreachable_seconds(seq, obj, self.attach_config, acting_sides(hands))
+                  for seq in plain]
         order = sorted(range(len(codes)), key=lambda k: (scores[k], k))[:count]
-        return [(k, float(scores[k])) for k in order]
+        return [(k, float(scores[k]), plain[k]) for k in order]
 
     def caption(self, seq: HOISequence) -> str:
         """Caption ``seq`` (greedy)."""
