@@ -51,8 +51,8 @@ hoigpt_generator:
     # Sampling temperature of a goal that gives 0 (0 = greedy). (dynamic, range [0, 10])
     default_temperature: 1.0
     # Sequences drawn (in one batch) per returned one when a goal gives candidates 0; the
-    # one whose object spends the shortest stretch moving out of every hand's reach is
-    # returned (1 = plain samples). (dynamic, range [1, 16])
+    # one the robot gate is likeliest to pass (its object held while it moves, then
+    # within a hand's reach) is returned (1 = plain samples). (dynamic, range [1, 16])
     default_candidates: 4
     # Shortest time between two token feedback messages of generate_hoi (s). (dynamic,
     # range [0, 10])

@@ -30,8 +30,8 @@ hoigpt_plan:
     # one passes the gate. (dynamic, range [1, 32])
     max_samples: 4
     # Sequences the language model draws (in one batch) for each sample of a text goal;
-    # the one whose object spends the shortest stretch moving out of every hand's reach is
-    # tried (1 = plain samples). (dynamic, range [1, 16])
+    # the one the gate is likeliest to pass (its object held while it moves, then within
+    # a hand's reach) is tried (1 = plain samples). (dynamic, range [1, 16])
     candidates: 4
     # Which human hands a text goal's motion is generated with: prompt (read from the text
     # by the language model's hand-plan reader), robot_side (only the goal's side, the

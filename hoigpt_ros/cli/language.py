@@ -122,8 +122,9 @@ def _register_use(subparsers: Any) -> None:
                    help="seconds (default: the model decides; up to 60 by sliding windows)")
     p.add_argument("--samples", type=int, default=1, help="samples to draw (1..16)")
     p.add_argument("--candidates", type=int, default=4,
-                   help="draw this many per sample and keep the one whose object stays "
-                   "most within a hand's reach (1..16; default 4; 1: plain samples)")
+                   help="draw this many per sample and keep the one the robot gate is "
+                   "likeliest to pass: its object held while it moves, then within a hand's "
+                   "reach (1..16; default 4; 1: plain samples)")
     p.add_argument("--hands", choices=("left", "right", "both"), default=None,
                    help="which hands act (default: read from the text by the model's "
                    "hand-plan reader)")

@@ -358,6 +358,17 @@ def unreachable_seconds(seq: HOISequence, obj: Any, config: AttachConfig = Attac
     return longest_run(support_frames(seq, config) & ~reach) / max(float(seq.fps), 1e-6)
 
 
+def unheld_seconds(seq: HOISequence, config: AttachConfig = AttachConfig()) -> float:
+    """Longest stretch (s) in which the object needs a hand and none is labelled in contact.
+
+    Read on an attached sequence (its labels are :func:`label_contacts`'): what the
+    robot gate's ``unsupported_object`` check will find if the robot hand follows the
+    labels.
+    """
+    touched = np.asarray(seq.contact, bool).reshape(seq.num_frames, -1).any(axis=1)
+    return longest_run(support_frames(seq, config) & ~touched) / max(float(seq.fps), 1e-6)
+
+
 def label_contacts(seq: HOISequence, obj: Any, threshold: float = 0.005,
                    hands: Optional[_HandSurfaces] = None, stride: int = 1) -> np.ndarray:
     """(T, 2) bool contact (left, right): some hand surface sample within ``threshold``.

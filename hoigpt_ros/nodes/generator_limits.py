@@ -56,9 +56,9 @@ PARAMETERS: Dict[str, lim.ParamSpec] = {
     "default_temperature": P(1.0, "Sampling temperature of a goal that gives 0 (0 = "
                              "greedy).", 0.0, 10.0, read_only=False),
     "default_candidates": P(4, "Sequences drawn (in one batch) per returned one when a goal "
-                            "gives candidates 0; the one whose object spends the shortest "
-                            "stretch moving out of every hand's reach is returned (1 = plain "
-                            "samples).", 1, 16, read_only=False),
+                            "gives candidates 0; the one the robot gate is likeliest to pass "
+                            "(its object held while it moves, then within a hand's reach) is "
+                            "returned (1 = plain samples).", 1, 16, read_only=False),
     "feedback_period_s": P(0.1, "Shortest time between two token feedback messages of "
                            "generate_hoi (s).", 0.0, 10.0, read_only=False),
     "marker_frames": P(5, "Frames of a result drawn in hoi_markers (evenly spread, first "

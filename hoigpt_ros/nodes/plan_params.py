@@ -47,9 +47,9 @@ PARAMETERS: Dict[str, ParamSpec] = {
                              "seed, seed + 1, ...) until one passes the gate.", 1, 32,
                              read_only=False),
     "candidates": ParamSpec(4, "Sequences the language model draws (in one batch) for each "
-                            "sample of a text goal; the one whose object spends the shortest "
-                            "stretch moving out of every hand's reach is tried (1 = plain "
-                            "samples).", 1, 16, read_only=False),
+                            "sample of a text goal; the one the gate is likeliest to pass (its "
+                            "object held while it moves, then within a hand's reach) is "
+                            "tried (1 = plain samples).", 1, 16, read_only=False),
     "hands": ParamSpec("prompt", "Which human hands a text goal's motion is generated with: "
                        "prompt (read from the text by the language model's hand-plan "
                        "reader), robot_side (only the goal's side, the hand the robot "

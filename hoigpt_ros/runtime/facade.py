@@ -214,7 +214,7 @@ class Runtime:
         seconds"), else lets the model end the motion.
         ``callback(sample, token_id)`` streams every generated token; ``should_stop()``
         returning True cancels between tokens. ``candidates`` > 1 draws that many per
-        sequence and keeps the ones whose object is best within a hand's reach
+        sequence and keeps the ones the robot gate is likeliest to pass
         (``LanguageRuntime.generate``). ``hands`` ("left", "right", "both") states which
         hands act; None reads it from the prompt (the model's hand-plan reader).
         """

@@ -7,7 +7,7 @@ from hoigpt_ros.core import objects
 from hoigpt_ros.core.errors import InvalidInput
 from hoigpt_ros.data import procedural
 from hoigpt_ros.models.attach import (AttachConfig, attach_hands, label_contacts,
-                                      support_frames, unreachable_seconds)
+                                      support_frames, unheld_seconds, unreachable_seconds)
 
 pytestmark = pytest.mark.unit
 
@@ -116,3 +116,14 @@ def test_a_one_hand_plan_attaches_only_its_hand(corpus_case):
     with pytest.raises(InvalidInput) as err:
         attach_hands(off, obj, sides=("third",))
     assert err.value.field == "sides"
+
+
+def test_unheld_seconds_read_the_stretch_the_gate_calls_unsupported(corpus_case):
+    seq, obj = corpus_case
+    assert unheld_seconds(seq) <= 0.2  # the corpus hand holds the can while it moves
+    dropped = seq.copy()
+    dropped.contact[:] = False  # no hand labelled in contact: the carry is unheld
+    carried = support_frames(seq)
+    runs = np.diff(np.concatenate([[0], carried.astype(int), [0]]))
+    longest = (np.flatnonzero(runs < 0) - np.flatnonzero(runs > 0)).max()
+    assert unheld_seconds(dropped) == pytest.approx(longest / seq.fps)

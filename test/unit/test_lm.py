@@ -329,24 +329,29 @@ def test_a_duration_in_the_prompt_sets_the_length_unless_one_is_given(tiny_lm):
     assert err.value.field == "text" and "300 s" in str(err.value)
 
 
-def test_candidates_keep_the_sample_whose_object_stays_within_reach(tiny_lm):
+def test_candidates_keep_the_samples_the_gate_is_likeliest_to_pass(tiny_lm):
     from hoigpt_ros.core import objects
-    from hoigpt_ros.models.attach import unreachable_seconds
-    from hoigpt_ros.models.lm.runtime import Sampling
+    from hoigpt_ros.models.attach import unheld_seconds, unreachable_seconds
+    from hoigpt_ros.models.lm.runtime import UNHELD_SLACK_S, Sampling
     rt = _runtime(tiny_lm, "onnx")
     mug, text = objects.get_object("mug"), "Raise the mug with your right hand."
     sampling = Sampling(seed=3)
     # the candidates are the samples of one batch of that size with the same seed
     drawn = rt.text_to_codes(text, rt.steps_for(2.0), 4, sampling)
-    scores = [unreachable_seconds(rt.decode(c, mug, 60, refine=False, attach=False), mug,
-                                  rt.attach_config) for c in drawn]
+    done = [rt.decode(c, mug, 60) for c in drawn]
+    plain = [rt.decode(c, mug, 60, refine=False, attach=False) for c in drawn]
+    keys = [(unheld_seconds(d, rt.attach_config) > UNHELD_SLACK_S,
+             unreachable_seconds(p, mug, rt.attach_config), k)
+            for k, (p, d) in enumerate(zip(plain, done))]
+    assert len({key[:2] for key in keys}) > 1  # the candidates differ in what is ranked
     kept = rt.generate(text, mug, 2.0, 2, sampling, candidates=2)
-    order = sorted(range(4), key=lambda k: (scores[k], k))[:2]
+    order = [k[2] for k in sorted(keys)][:2]
     assert [s.meta["candidate"] for s in kept] == order
-    assert [s.meta["unreachable_s"] for s in kept] == [scores[k] for k in order]
+    assert [s.meta["unreachable_s"] for s in kept] == [keys[k][1] for k in order]
     best = rt.generate(text, mug, 2.0, 1, sampling, candidates=4)[0]
-    assert best.meta["unreachable_s"] == min(scores)
-    np.testing.assert_array_equal(best.object, rt.decode(drawn[order[0]], mug, 60).object)
+    assert (best.meta["unheld_s"] > UNHELD_SLACK_S, best.meta["unreachable_s"]) \
+        == min(keys)[:2]
+    np.testing.assert_array_equal(best.object, done[min(keys)[2]].object)
     with pytest.raises(InvalidInput) as err:
         rt.generate(text, mug, 2.0, 16, sampling, candidates=16)  # 256 drawn
     assert err.value.field == "candidates"

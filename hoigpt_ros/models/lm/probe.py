@@ -183,7 +183,7 @@ def paraphrase_content(runtime: Any, items: Sequence[Mapping[str, Any]], seed: i
     """Generate each paraphrase prompt once and judge the motion (:func:`motion_content`).
 
     ``candidates`` > 1 judges the sample the runtime keeps of that many
-    (``LanguageRuntime.generate``: the object best within a hand's reach).
+    (``LanguageRuntime.generate``: the one the robot gate is likeliest to pass).
     """
     from tqdm import tqdm
     from ...core import objects

@@ -19,7 +19,7 @@ import numpy as np
 
 from ...core.errors import MODEL_ERROR, HOIError, InvalidInput
 from ...core.sequence import HAND_SIDES, HOISequence
-from ..attach import AttachConfig, attach_hands, unreachable_seconds
+from ..attach import AttachConfig, attach_hands, unheld_seconds, unreachable_seconds
 from .checkpoint import is_lm_dir, read_lm_config
 from .data import INTERP_KEEP, PREDICT_GIVEN
 from .decode import OnnxLM, TorchLM
@@ -32,6 +32,9 @@ from .prompts import instruction
 from .vocab import HOIVocab
 
 MAX_TEXT_CHARS = 1000
+# Candidates whose object goes unheld longer than this (s; the robot gate's
+# unsupported_object limit) rank after those that do not (``_ranked_candidates``).
+UNHELD_SLACK_S = 0.2
 MAX_SECONDS = 60.0  # longest request (sliding windows past model.max_steps)
 COMPLETION_MODES = ("predict", "interpolate", "hands")
 FPS = 30.0
@@ -313,16 +316,15 @@ class LanguageRuntime:
 
         ``duration`` (s) None takes the one duration ``text`` states, if any
         (:meth:`read_duration`; the sequences are then exactly that long), else the model
-        decides. ``candidates`` > 1 draws that many sequences per kept one, all in one batch, and
-        keeps the ``num_samples`` whose object spends the shortest stretch moving out of
-        every hand's reach (:func:`~..attach.unreachable_seconds` of the plain decode; ties
-        keep the drawing order): the model's diversity used against its floating-object
-        samples, at the cost of one batched draw and a plain decode (~40 ms) per
-        candidate. ``callback(sample, token_id)`` counts candidate ``k``'s tokens for
-        sample ``k // candidates`` (every drawn token is reported once). Each
-        sequence's ``meta`` has ``sample``, ``seed``, ``duration_source`` ("request",
-        "text" or "model") and, with candidates, ``candidate``
-        (its index in the draw) and ``unreachable_s``.
+        decides. ``candidates`` > 1 draws that many sequences per kept one, all in one
+        batch, and keeps the ``num_samples`` the robot gate is likeliest to pass
+        (:meth:`_ranked_candidates`): the model's diversity used against its samples
+        whose object floats, at the cost of one batched draw and a decode with
+        refinement and attachment per candidate. ``callback(sample,
+        token_id)`` counts candidate ``k``'s tokens for sample ``k // candidates`` (every
+        drawn token is reported once). Each sequence's ``meta`` has ``sample``, ``seed``,
+        ``duration_source`` ("request", "text" or "model") and, with candidates,
+        ``candidate`` (its index in the draw), ``unheld_s`` and ``unreachable_s``.
         """
         text = check_text(text)
         sampling = (sampling or Sampling()).check()
@@ -340,17 +342,16 @@ class LanguageRuntime:
             per_sample = _per_sample(callback, candidates)
         codes = self.text_to_codes(text, steps, num_samples * candidates, sampling, per_sample,
                                    should_stop, plan)
-        chosen = self._best_within_reach(codes, obj, frames, num_samples, plan) \
+        chosen = self._ranked_candidates(codes, obj, frames, num_samples, plan) \
             if candidates > 1 else [(k, None, None) for k in range(num_samples)]
         out = []
-        for k, (index, unreachable, plain) in enumerate(chosen):
-            seq = self.decode(codes[index], obj, frames, hands=plan) if plain is None \
-                else self.finished(plain, obj, hands=plan)
+        for k, (index, ranking, done) in enumerate(chosen):
+            seq = self.decode(codes[index], obj, frames, hands=plan) if done is None else done
             seq.captions = [text]
             seq.meta.update(prompt=text, sample=k, seed=sampling.seed,
                             duration_source=duration_source)
-            if unreachable is not None:
-                seq.meta.update(candidate=index, unreachable_s=unreachable)
+            if ranking is not None:
+                seq.meta.update(candidate=index, **ranking)
             stated = plan or self.last_hand_plans[index]
             if stated is not None:
                 seq.meta.update(hand_plan=stated, hand_plan_source=source)
@@ -396,17 +397,27 @@ class LanguageRuntime:
         plan, p = self.hand_reader.read(text, self._encoder)
         return plan, ("reader" if plan else "model"), p
 
-    def _best_within_reach(self, codes: List[np.ndarray], obj: Any, frames: Optional[int],
+    def _ranked_candidates(self, codes: List[np.ndarray], obj: Any, frames: Optional[int],
                            count: int, hands: Optional[str] = None) -> List[tuple]:
-        """``(index, unreachable_s, plain decode)`` of the ``count`` candidates best within reach.
+        """``(index, ranking, sequence)`` of the ``count`` candidates the gate likes best.
 
-        Only the acting ``hands`` (see :meth:`decode`) count as reaching.
+        Each candidate is decoded as :meth:`decode` does (refined, the acting ``hands``
+        attached). First come those whose object goes unheld (moving with no hand
+        labelled in contact) for at most :data:`UNHELD_SLACK_S`, the robot gate's
+        ``unsupported_object`` limit (:func:`~..attach.unheld_seconds`); among them, the
+        shortest stretch with the object moving out of every acting hand's reach on the
+        plain decode (:func:`~..attach.unreachable_seconds`: a floating object), then the
+        drawing order. ``ranking`` holds ``unheld_s`` and ``unreachable_s``.
         """
+        sides = acting_sides(hands)
         plain = [self._plain_decode(c, obj, frames) for c in codes]
-        scores = [unreachable_seconds(seq, obj, self.attach_config, acting_sides(hands))
-                  for seq in plain]
-        order = sorted(range(len(codes)), key=lambda k: (scores[k], k))[:count]
-        return [(k, float(scores[k]), plain[k]) for k in order]
+        unreachable = [unreachable_seconds(seq, obj, self.attach_config, sides) for seq in plain]
+        done = [self.finished(seq, obj, hands=hands) for seq in plain]
+        unheld = [unheld_seconds(seq, self.attach_config) for seq in done]
+        order = sorted(range(len(codes)), key=lambda k: (unheld[k] > UNHELD_SLACK_S,
+                                                         unreachable[k], k))[:count]
+        return [(k, dict(unheld_s=float(unheld[k]), unreachable_s=float(unreachable[k])),
+                 done[k]) for k in order]
 
     def caption(self, seq: HOISequence) -> str:
         """Caption ``seq`` (greedy)."""
