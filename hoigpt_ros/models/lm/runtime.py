@@ -401,21 +401,33 @@ class LanguageRuntime:
                            count: int, hands: Optional[str] = None) -> List[tuple]:
         """``(index, ranking, sequence)`` of the ``count`` candidates the gate likes best.
 
-        Each candidate is decoded as :meth:`decode` does (refined, the acting ``hands``
-        attached). First come those whose object goes unheld (moving with no hand
-        labelled in contact) for at most :data:`UNHELD_SLACK_S`, the robot gate's
-        ``unsupported_object`` limit (:func:`~..attach.unheld_seconds`); among them, the
-        shortest stretch with the object moving out of every acting hand's reach on the
-        plain decode (:func:`~..attach.unreachable_seconds`: a floating object), then the
-        drawing order. ``ranking`` holds ``unheld_s`` and ``unreachable_s``.
+        Candidates are decoded as :meth:`decode` does (refined, the acting ``hands``
+        attached) as far as the ranking needs. First come those whose object goes unheld
+        (moving with no hand labelled in contact) for at most :data:`UNHELD_SLACK_S`, the
+        robot gate's ``unsupported_object`` limit (:func:`~..attach.unheld_seconds`);
+        among them, the shortest stretch with the object moving out of every acting
+        hand's reach on the plain decode (:func:`~..attach.unreachable_seconds`: a
+        floating object), then the drawing order. ``ranking`` holds ``unheld_s`` and
+        ``unreachable_s``.
         """
         sides = acting_sides(hands)
         plain = [self._plain_decode(c, obj, frames) for c in codes]
         unreachable = [unreachable_seconds(seq, obj, self.attach_config, sides) for seq in plain]
-        done = [self.finished(seq, obj, hands=hands) for seq in plain]
-        unheld = [unheld_seconds(seq, self.attach_config) for seq in done]
-        order = sorted(range(len(codes)), key=lambda k: (unheld[k] > UNHELD_SLACK_S,
-                                                         unreachable[k], k))[:count]
+        by_reach = sorted(range(len(codes)), key=lambda k: (unreachable[k], k))
+        done: dict = {}
+        unheld: dict = {}
+        held: List[int] = []
+        # Finished in reach order: the first ``count`` held ones head the ranking (nothing
+        # later in reach order comes before them), so the rest need no refinement or
+        # attachment; with fewer held ones every candidate has been finished.
+        for k in by_reach:
+            done[k] = self.finished(plain[k], obj, hands=hands)
+            unheld[k] = unheld_seconds(done[k], self.attach_config)
+            if unheld[k] <= UNHELD_SLACK_S:
+                held.append(k)
+                if len(held) == count:
+                    break
+        order = (held + [k for k in by_reach if k not in held])[:count]
         return [(k, dict(unheld_s=float(unheld[k]), unreachable_s=float(unreachable[k])),
                  done[k]) for k in order]
 
