@@ -40,7 +40,7 @@ hoigpt_plan:
     # A generated sample whose object moves for longer than this (s) with no hand labelled
     # in contact is refused before retargeting, and the next one drawn (the gate allows
     # 0.2 s on the robot; 0 turns the screen off). (dynamic, range [0, 60])
-    screen_unsupported_s: 1.0
+    screen_unsupported_s: 0.5
     # Also run the replays whose checks are all report-only (the free replay: object
     # tracking, drop), for their figures in the report; the verdict is the same without
     # them, in about half the verifying time. (dynamic)

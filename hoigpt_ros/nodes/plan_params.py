@@ -54,7 +54,7 @@ PARAMETERS: Dict[str, ParamSpec] = {
                        "prompt (read from the text by the language model's hand-plan "
                        "reader), robot_side (only the goal's side, the hand the robot "
                        "replaces), left, right or both.", read_only=False),
-    "screen_unsupported_s": ParamSpec(1.0, "A generated sample whose object moves for "
+    "screen_unsupported_s": ParamSpec(0.5, "A generated sample whose object moves for "
                                       "longer than this (s) with no hand labelled in "
                                       "contact is refused before retargeting, and the next "
                                       "one drawn (the gate allows 0.2 s on the robot; 0 "
