@@ -299,10 +299,10 @@ class TokenizerRuntime:
         return self.refined(seq, refine)
 
     def refined(self, seq: HOISequence, refine: Optional[bool] = None) -> HOISequence:
-        """``seq`` (a plain decode) with its hands moved out of the object (:mod:`.refine`).
+        """Return ``seq``, a plain decode, with its hands moved out of the object.
 
-        ``refine`` None uses the model's ``refine.enabled``; False returns ``seq``. The
-        report is kept in :attr:`last_refine_report`.
+        ``refine`` (:mod:`.refine`) None uses the model's ``refine.enabled``; False returns
+        ``seq``. The report is kept in :attr:`last_refine_report`.
         """
         self.last_refine_report = None
         if not (self.refine_config.enabled if refine is None else refine):
