@@ -319,12 +319,13 @@ class LanguageRuntime:
         decides. ``candidates`` > 1 draws that many sequences per kept one, all in one
         batch, and keeps the ``num_samples`` the robot gate is likeliest to pass
         (:meth:`_ranked_candidates`): the model's diversity used against its samples
-        whose object floats, at the cost of one batched draw and a decode with
-        refinement and attachment per candidate. ``callback(sample,
-        token_id)`` counts candidate ``k``'s tokens for sample ``k // candidates`` (every
-        drawn token is reported once). Each sequence's ``meta`` has ``sample``, ``seed``,
-        ``duration_source`` ("request", "text" or "model") and, with candidates,
-        ``candidate`` (its index in the draw), ``unheld_s`` and ``unreachable_s``.
+        whose object floats, at the cost of one batched draw, a plain decode per
+        candidate and the refinement and attachment of as many as the ranking needs.
+        ``callback(sample, token_id)`` counts candidate ``k``'s tokens for sample
+        ``k // candidates`` (every drawn token is reported once). Each sequence's ``meta``
+        has ``sample``, ``seed``, ``duration_source`` ("request", "text" or "model")
+        and, with candidates, ``candidate`` (its index in the draw), ``unheld_s`` and
+        ``unreachable_s``.
         """
         text = check_text(text)
         sampling = (sampling or Sampling()).check()
