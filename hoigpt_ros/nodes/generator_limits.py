@@ -264,8 +264,9 @@ def check_generate(goal: Any, limits: GeneratorLimits, catalogue: lim.Catalogue,
     duration = check_duration(goal.duration, limits)
     if duration is None:  # the runtime reads a duration the text states: bound it here
         stated = duration_in_text(text)
-        if stated is not None:
-            _number(stated, "text", MIN_DURATION_S, limits.max_duration_s, "max_duration_s")
+        if stated is not None and not MIN_DURATION_S <= stated <= limits.max_duration_s:
+            raise InvalidInput(f"asks for {stated:g} s; a duration is in [{MIN_DURATION_S:g}, "
+                               f"{limits.max_duration_s:g}] s (max_duration_s)", "text")
     return GenerateRequest(text, obj, duration,
                            check_num_samples(goal.num_samples, limits), int(goal.seed),
                            check_temperature(goal.temperature, limits, default_temperature),

@@ -336,7 +336,7 @@ class LanguageRuntime:
                                f"than {MAX_DRAWN}", "candidates")
         duration, duration_source = self.read_duration(text, duration)
         steps = self.steps_for(duration)
-        frames = int(round(float(duration) * FPS)) if duration is not None else None
+        frames = max(1, int(round(float(duration) * FPS))) if duration is not None else None
         plan, source, confidence = self.read_hand_plan(text, hand_plan)
         per_sample = callback
         if callback is not None and candidates > 1:
