@@ -403,21 +403,20 @@ def attach_hands(seq: HOISequence, obj: Any, config: AttachConfig = AttachConfig
     (frames labelled in contact).
     """
     config.validate()
+    acting = [s for s in HAND_SIDES if s in sides]
+    if not acting:
+        raise InvalidInput(f"must name left and/or right, got {list(sides)}", "sides")
     out = seq.copy()
     hands = _HandSurfaces(out)
     before = label_contacts(out, obj, config.contact_distance_m, hands, GAP_STRIDE)  # report
     unsupported = support_frames(out, config) & ~before.any(axis=1)
     smooth_object(out, config.smooth_object_frames)
-    acting = [s for s in HAND_SIDES if s in sides]
-    if not acting:
-        raise InvalidInput(f"must name left and/or right, got {list(sides)}", "sides")
-    sides = acting
     held = hold_unreachable(out, obj, config.max_reach_m, int(config.ramp_frames), hands,
-                            support_frames(out, config), sides)
+                            support_frames(out, config), acting)
     needs = support_frames(out, config)
     total = {side: np.zeros((out.num_frames, 3)) for side in HAND_SIDES}
     for _ in range(PASSES):  # smoothing leaves short bursts short of the surface: again
-        moves, _ = _moves(hands, obj, needs, config, sides)
+        moves, _ = _moves(hands, obj, needs, config, acting)
         for side in HAND_SIDES:
             feats = getattr(out, side)
             feats[:, :3] = (feats[:, :3].astype(np.float64) + moves[side]).astype(feats.dtype)

@@ -183,6 +183,9 @@ def train_hand_plan(tokens_dir: str, lm_dir: str, progress: bool = True,
     from tqdm import tqdm
     from .data import load_token_corpus
     from .vocab import HOIVocab
+    if int(captions_per_sequence) < 0:
+        raise InvalidInput(f"must be 0 (all) or more, got {captions_per_sequence}",
+                           "captions_per_sequence")
     hand_codes = HOIVocab.load(lm_dir).layout.hand_codes
     split = {name: load_token_corpus(tokens_dir, name)[0] for name in ("train", "val")}
     if not split["train"]:
@@ -203,9 +206,6 @@ def train_hand_plan(tokens_dir: str, lm_dir: str, progress: bool = True,
             rows += [(c, plan_label([g["hands"] for g in s.segments])) for c in picked]
         return [t for t, _ in rows], [p for _, p in rows]
 
-    if int(captions_per_sequence) < 0:
-        raise InvalidInput(f"must be 0 (all) or more, got {captions_per_sequence}",
-                           "captions_per_sequence")
     feats = {}
     for name, seqs in split.items():
         texts, plans = texts_and_plans(seqs, None if name == "val"

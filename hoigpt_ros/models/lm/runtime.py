@@ -129,7 +129,6 @@ class LanguageRuntime:
         self.last_attach_report: Optional[dict] = None
         self.last_hand_plans: List[Optional[str]] = []  # per sample of text_to_codes
         self.hand_reader = HandPlanReader.load(lm_dir, self.vocab.layout.hand_codes)
-        self._encoder: Any = None
 
     @property
     def backend(self) -> str:
@@ -392,10 +391,7 @@ class LanguageRuntime:
             return given, "request", None
         if self.hand_reader is None:
             return None, "model", None
-        if self._encoder is None:
-            from ..pretrained_text import shared_encoder
-            self._encoder = shared_encoder()
-        plan, p = self.hand_reader.read(text, self._encoder)
+        plan, p = self.hand_reader.read(text)  # the process-wide MiniLM
         return plan, ("reader" if plan else "model"), p
 
     def _ranked_candidates(self, codes: List[np.ndarray], obj: Any, frames: Optional[int],
