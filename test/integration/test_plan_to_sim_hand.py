@@ -60,7 +60,9 @@ def ready(system):
     # wait until discovery has matched the plan node's publisher and the hand's subscriber.
     assert client.spin_until(lambda: node.count_publishers("joint_trajectory") >= 1
                              and node.count_subscribers("joint_trajectory") >= 1, 30.0)
-    client.spin_until(lambda: False, 1.0)
+    # This node seeing both ends does not mean the two have matched each other yet; on a
+    # loaded machine 1 s was once not enough (the hand never got the plan).
+    client.spin_until(lambda: False, 3.0)
 
 
 def test_verified_plan_drives_the_simulated_hand(system):
