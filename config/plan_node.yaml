@@ -41,6 +41,11 @@ hoigpt_plan:
     # in contact is refused before retargeting, and the next one drawn (the gate allows
     # 0.2 s on the robot; 0 turns the screen off). (dynamic, range [0, 60])
     screen_unsupported_s: 0.5
+    # Before publishing a released plan on joint_trajectory, wait up to this long (s) for
+    # a first subscriber to match (the topic is volatile: a controller that has not
+    # matched yet never receives the plan); 0 publishes at once. The result's subscribers
+    # says how many had matched. (dynamic, range [0, 10])
+    publish_wait_s: 0.0
     # Also run the replays whose checks are all report-only (the free replay: object
     # tracking, drop), for their figures in the report; the verdict is the same without
     # them, in about half the verifying time. (dynamic)

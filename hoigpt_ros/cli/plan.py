@@ -77,7 +77,9 @@ def print_answer(answer: Any, out: Any = sys.stdout) -> None:
     for index, report in enumerate(attempts):
         print_report(report, f"sample {index + 1} of {len(attempts)}", out)
     if answer.ok:
-        where = "published on joint_trajectory" if answer.published else "dry run, not published"
+        where = (f"published on joint_trajectory to "
+                 f"{getattr(result, 'subscribers', 0)} subscriber(s)" if answer.published
+                 else "dry run, not published")
         out.write(f"plan: {describe_trajectory(result.trajectory)}, {where} "
                   f"({answer.answer_s:.2f} s)\n")
     else:

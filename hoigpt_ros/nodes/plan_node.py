@@ -62,7 +62,7 @@ from .action_server import (CANCEL_WAIT_S, RESULT_TIMEOUT_S, GoalIdActionServer,
 from .file_roots import FileRoots, check_hand_file, make_mesh_dir, write_mesh_file
 from .generator_link import check_hand_source, generation_hands, make_generator
 from .goal_queue import GoalQueue
-from .release import TrajectoryRelease
+from .release import TrajectoryRelease, wait_for_subscribers
 from .spin import SERVICE_QOS, StatusPublisher, exit_process, latched_qos, run_node
 
 
@@ -113,9 +113,10 @@ class PlanNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         latched = latched_qos()
-        self._release = TrajectoryRelease(
-            self.create_publisher(JointTrajectory, "joint_trajectory", 10).publish,
-            conv.trajectory_to_msg)
+        trajectory_pub = self.create_publisher(JointTrajectory, "joint_trajectory", 10)
+        self._release = TrajectoryRelease(trajectory_pub.publish, conv.trajectory_to_msg,
+                                          trajectory_pub.get_subscription_count)
+        del trajectory_pub  # published through self._release only
         self.report_pub = self.create_publisher(VerificationReport, "verification_report",
                                                 latched)
         self.plan_pub = self.create_publisher(HOISequenceMsg, "plan", latched)
@@ -379,6 +380,12 @@ class PlanNode(Node):
             result.trajectory = conv.trajectory_to_msg(released, header)
         else:
             stage("publishing", 1.0)
+            result.subscribers = wait_for_subscribers(
+                self._release.subscribers, self.get_parameter("publish_wait_s").value,
+                self._stopping.is_set)
+            if result.subscribers == 0:
+                self.get_logger().warning("publishing a released plan on joint_trajectory "
+                                          "with no subscriber matched")
             result.trajectory = self._release.publish(released, header)
             result.published = True
         result.error_code = SUCCESS

@@ -59,6 +59,12 @@ PARAMETERS: Dict[str, ParamSpec] = {
                                       "contact is refused before retargeting, and the next "
                                       "one drawn (the gate allows 0.2 s on the robot; 0 "
                                       "turns the screen off).", 0.0, 60.0, read_only=False),
+    "publish_wait_s": ParamSpec(0.0, "Before publishing a released plan on "
+                                "joint_trajectory, wait up to this long (s) for a first "
+                                "subscriber to match (the topic is volatile: a controller "
+                                "that has not matched yet never receives the plan); 0 "
+                                "publishes at once. The result's subscribers says how many "
+                                "had matched.", 0.0, 10.0, read_only=False),
     "report_only_replays": ParamSpec(False, "Also run the replays whose checks are all "
                                      "report-only (the free replay: object tracking, drop), "
                                      "for their figures in the report; the verdict is the "

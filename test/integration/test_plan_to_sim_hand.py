@@ -38,8 +38,10 @@ def curling_plan(frames: int = 45):
 def system(tmp_path_factory):
     ros = RosClient("e2e_client")
     logs = tmp_path_factory.mktemp("e2e")
-    plan = start_process(["-m", "hoigpt_ros.nodes.plan_node"], ros.domain,
-                         str(logs / "plan.log"))
+    # publish_wait_s: the plan waits for the hand's subscription to match the volatile
+    # topic (this node seeing both ends does not mean the two have matched each other)
+    plan = start_process(["-m", "hoigpt_ros.nodes.plan_node", "--ros-args", "-p",
+                          "publish_wait_s:=10.0"], ros.domain, str(logs / "plan.log"))
     state = {"ros": ros, "client": ros.hoi_client(), "states": [], "logs": logs,
              "plan": plan}
     state["sim"] = start_process(SIM_ARGS, ros.domain, str(logs / "sim.log"))
@@ -60,9 +62,6 @@ def ready(system):
     # wait until discovery has matched the plan node's publisher and the hand's subscriber.
     assert client.spin_until(lambda: node.count_publishers("joint_trajectory") >= 1
                              and node.count_subscribers("joint_trajectory") >= 1, 30.0)
-    # This node seeing both ends does not mean the two have matched each other yet; on a
-    # loaded machine 1 s was once not enough (the hand never got the plan).
-    client.spin_until(lambda: False, 3.0)
 
 
 def test_verified_plan_drives_the_simulated_hand(system):
@@ -71,7 +70,7 @@ def test_verified_plan_drives_the_simulated_hand(system):
     answer = client.execute(client.make_goal(curling_plan(), robot_hand="allegro",
                                              side="right"))
     assert answer.ok, answer.error_message
-    assert answer.published
+    assert answer.published and answer.result.subscribers >= 1
     trajectory = answer.result.trajectory
     final = dict(zip(trajectory.joint_names, trajectory.points[-1].positions))
     moved = max(abs(v) for v in final.values())
@@ -114,3 +113,4 @@ def test_killing_the_hand_mid_trajectory_leaves_the_planner_unaffected(system):
     assert system["plan"].poll() is None
     again = client.execute(client.make_goal(curling_plan(), robot_hand="allegro"))
     assert again.ok and again.published, again.error_message
+    assert again.result.subscribers >= 1  # waited for the restarted hand to match
