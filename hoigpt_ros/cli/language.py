@@ -183,6 +183,8 @@ def _train(args: argparse.Namespace) -> int:
         print("exported:", ", ".join(export_lm(load_lm_dir(out)[0], out)))
     if summary["status"] == "complete" and not args.no_hand_plan:
         _print_hand_plan(tokens, out, not args.no_progress)
+    if summary["status"] == "complete" and not args.no_clause_reader:
+        _print_clause_reader(tokens, out, not args.no_progress)
     return 0
 
 
@@ -196,13 +198,55 @@ def _print_hand_plan(tokens: str, model: str, progress: bool,
           f"{r['hand_codes']} hand codes rest -> {r['path']}")
 
 
-def _train_hand_plan(args: argparse.Namespace) -> int:
+def _print_clause_reader(tokens: Any, model: str, progress: bool, epochs: int = 0,
+                         seed: int = 0) -> None:
+    from ..models.lm.clause_reader import ReaderTrainConfig, train_clause_reader
+    cfg = ReaderTrainConfig(seed=seed)
+    if epochs:
+        cfg.epochs = epochs
+    r = train_clause_reader(tokens, model, cfg, progress)
+    val = "n/a" if r["val_chain_accuracy"] is None else f"{r['val_chain_accuracy']:.3f}"
+    print(f"clause reader: val clause chains read exactly {val} ({r['val']} sequences; "
+          f"epoch {r['epoch']}, switch cost {r['switch_cost']:g}) -> {r['path']}")
+
+
+def _check_reader_args(args: argparse.Namespace) -> None:
     from ..models.lm.data import TOKENS_JSON
     if not os.path.isfile(os.path.join(args.data, TOKENS_JSON)):
         raise InvalidInput(f"{args.data} is not a token corpus (no {TOKENS_JSON})", "data")
     if not os.path.isdir(args.model):
         raise InvalidInput(f"no such language-model directory: {args.model}", "model")
+
+
+def _train_hand_plan(args: argparse.Namespace) -> int:
+    _check_reader_args(args)
     _print_hand_plan(args.data, args.model, not args.no_progress, args.captions_per_sequence)
+    return 0
+
+
+def _token_corpus_of(data: str, tokenizer: str, progress: bool) -> str:
+    """Return ``data`` if it is a token corpus; tokenize a corpus once into ``<data>_tokens``."""
+    from ..models.lm.data import TOKENS_JSON, build_token_corpus
+    if os.path.isfile(os.path.join(data, TOKENS_JSON)):
+        return data
+    if not os.path.isfile(os.path.join(data, "manifest.json")):
+        raise InvalidInput(f"{data} is neither a corpus nor a token corpus", "data")
+    out = os.path.normpath(data) + "_tokens"
+    if not os.path.isfile(os.path.join(out, TOKENS_JSON)):
+        print(f"tokenizing {data} with {tokenizer} -> {out}")
+        build_token_corpus(data, tokenizer, out, progress=progress)
+    return out
+
+
+def _train_clause_reader(args: argparse.Namespace) -> int:
+    from ..resources import share_path
+    if not os.path.isdir(args.model):
+        raise InvalidInput(f"no such language-model directory: {args.model}", "model")
+    if args.epochs < 1:
+        raise InvalidInput(f"must be at least 1, got {args.epochs}", "epochs")
+    tokenizer = args.tokenizer or str(share_path("models", "default", "tokenizer"))
+    tokens = [_token_corpus_of(d, tokenizer, not args.no_progress) for d in args.data]
+    _print_clause_reader(tokens, args.model, not args.no_progress, args.epochs, args.seed)
     return 0
 
 
@@ -315,6 +359,8 @@ def _register_train(subparsers: Any) -> None:
     p.add_argument("--no-export", action="store_true", help="skip the ONNX export at the end")
     p.add_argument("--no-hand-plan", action="store_true",
                    help="skip fitting the hand-plan reader at the end (train hand-plan)")
+    p.add_argument("--no-clause-reader", action="store_true",
+                   help="skip fitting the clause reader at the end (train clause-reader)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_train)
     p = group(subparsers, "train", "train a model").add_parser(
@@ -328,6 +374,21 @@ def _register_train(subparsers: Any) -> None:
                    help="training captions read per sequence (default 0: all)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_train_hand_plan)
+    p = group(subparsers, "train", "train a model").add_parser(
+        "clause-reader", help="fit a language model's clause reader (the verbs and hands a "
+        "caption names, read from the HOI codes) on a token corpus "
+        "(models/lm/clause_reader.py)")
+    p.add_argument("--data", required=True, nargs="+", help="corpora (tokenized once into "
+                   "<corpus>_tokens) or token corpora of the model's tokenizer: their "
+                   "training splits are joined, the first one's validation split measures")
+    p.add_argument("--tokenizer", help="tokenizer model directory for a corpus "
+                   "(default models/default/tokenizer)")
+    p.add_argument("--model", required=True, help="language-model directory to write "
+                   "clause_reader.npz into")
+    p.add_argument("--epochs", type=int, default=24, help="training epochs (default 24)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_train_clause_reader)
     p = group(subparsers, "export", "export models").add_parser(
         "lm", help="ONNX graphs of a language model (encoder + decoder with KV cache)")
     p.add_argument("--model", required=True, help="language-model directory")

@@ -263,22 +263,27 @@ def object_names(object_id: str) -> Tuple[str, ...]:
     return tuple(sorted(names))
 
 
-def caption_content(caption: str, seq: HOISequence) -> Optional[bool]:
-    """Tell whether ``caption`` names every verb, the object and every hand of ``seq``.
-
-    None when ``seq`` has no ``meta['segments']`` to check against.
-    """
+def clauses_named(caption: str, clauses: Sequence[Tuple[str, str]], object_id: str) -> bool:
+    """Tell whether ``caption`` names the object and every (verb, hands) clause's words."""
     from ..data.captions import hand_phrase
-    segments = seq.meta.get("segments") or []
-    if not segments:
-        return None
     text = str(caption).lower()
-    if not any(re.search(rf"\b{re.escape(n)}\b", text) for n in object_names(seq.object_id)):
+    if not any(re.search(rf"\b{re.escape(n)}\b", text) for n in object_names(object_id)):
         return False
-    for seg in segments:
-        verb, hands = str(seg.get("verb", "")), str(seg.get("hands", ""))
+    for verb, hands in clauses:
         if verb and not verb_named(verb, text):
             return False
         if hands and hand_phrase(hands) not in text:
             return False
     return True
+
+
+def caption_content(caption: str, seq: HOISequence) -> Optional[bool]:
+    """Tell whether ``caption`` names every verb, the object and every hand of ``seq``.
+
+    None when ``seq`` has no ``meta['segments']`` to check against.
+    """
+    segments = seq.meta.get("segments") or []
+    if not segments:
+        return None
+    return clauses_named(caption, [(str(g.get("verb", "")), str(g.get("hands", "")))
+                                   for g in segments], seq.object_id)

@@ -458,3 +458,38 @@ def test_lm_prompts_reports_whether_the_captioner_reads_its_input(tiny_lm, token
     line = next(ln for ln in out.stdout.splitlines() if "hoi2t caption NLL" in ln)
     figures = [float(x.split()[0]) for x in line.split("caption ")[2:]]
     assert len(figures) == 2 and all(f > 0 for f in figures), line
+
+
+def test_with_a_clause_reader_the_caption_names_what_it_reads(tiny_lm, token_corpus, tmp_path):
+    import shutil
+
+    from hoigpt_ros.core import objects
+    from hoigpt_ros.data.procedural.motion import VERBS
+    from hoigpt_ros.models.lm.clause_reader import (ReaderTrainConfig, template_of,
+                                                    train_clause_reader)
+    plain = _runtime(tiny_lm, "onnx")
+    seq = plain.generate("Lift the mug with right hand.", objects.get_object("mug"),
+                         duration=3.0)[0]
+    codes = plain.sequence_codes(seq)
+    assert plain.clause_reader is None
+    assert plain.caption(seq) == plain.codes_to_text(codes)  # no reader: the T5's words
+    lm = str(tmp_path / "language_model")
+    shutil.copytree(tiny_lm, lm)
+    train_clause_reader(token_corpus, lm, ReaderTrainConfig(embed=8, width=16, epochs=2),
+                        progress=False)
+    rt = _runtime(lm, "onnx")
+    assert rt.clause_reader is not None
+    reader = rt.clause_reader
+    # pin what it reads (a 2-epoch reader reads anything): "lift" with the right hand
+    verb_w, verb_b = reader.verb_head
+    verb_b = np.full_like(verb_b, -10.0)
+    verb_b[VERBS.index("lift")] = 10.0
+    reader.verb_head = (np.zeros_like(verb_w), verb_b)
+    reader.hand_head = (np.zeros_like(reader.hand_head[0]), np.array([-5.0, 5.0, -5.0]))
+    assert reader.read(codes) == [("lift", "right")]
+    written = template_of(rt.codes_to_text(codes))([("lift", "right")], "mug")
+    assert rt.caption(seq) == written and ("lifts" in written or "Lift" in written)
+    verb_b = np.full_like(verb_b, -10.0)
+    verb_b[-1] = 10.0  # the last class: no action
+    reader.verb_head = (np.zeros_like(verb_w), verb_b)
+    assert reader.read(codes) == [] and rt.caption(seq) == rt.codes_to_text(codes)

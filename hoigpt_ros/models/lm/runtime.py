@@ -19,12 +19,14 @@ import numpy as np
 
 from ...core.errors import MODEL_ERROR, HOIError, InvalidInput
 from ...core.sequence import HAND_SIDES, HOISequence
+from ...data.captions import object_display_name
 from ..attach import AttachConfig, attach_hands, unheld_seconds, unreachable_seconds
 from .checkpoint import is_lm_dir, read_lm_config
 from .data import INTERP_KEEP, PREDICT_GIVEN
 from .decode import OnnxLM, TorchLM
 from .durations import duration_in_text
 from .export import LM_ONNX_FILES
+from .clause_reader import ClauseReader, template_of
 from .grammar import Grammar, hoi_span
 from .hand_plan import PLANS, HandPlanReader
 from .model import LMConfig
@@ -129,6 +131,8 @@ class LanguageRuntime:
         self.last_attach_report: Optional[dict] = None
         self.last_hand_plans: List[Optional[str]] = []  # per sample of text_to_codes
         self.hand_reader = HandPlanReader.load(lm_dir, self.vocab.layout.hand_codes)
+        self.clause_reader = ClauseReader.load(lm_dir, self.vocab.layout.hand_codes,
+                                               self.vocab.layout.object_codes)
 
     @property
     def backend(self) -> str:
@@ -429,8 +433,19 @@ class LanguageRuntime:
                  done[k]) for k in order]
 
     def caption(self, seq: HOISequence) -> str:
-        """Caption ``seq`` (greedy)."""
-        return self.codes_to_text(self.sequence_codes(seq))
+        """Caption ``seq``: the clause reader's content in the words of the greedy caption.
+
+        With a clause reader (:mod:`.clause_reader`, ``clause_reader.npz``) the caption names
+        the (verb, hands) clauses it reads from the HOI codes and the sequence's object
+        noun, in the training template the language model's greedy caption follows; without
+        one, or when it reads no action, the greedy caption itself.
+        """
+        codes = self.sequence_codes(seq)
+        written = self.codes_to_text(codes)
+        clauses = self.clause_reader.read(codes) if self.clause_reader is not None else []
+        if not clauses:
+            return written
+        return template_of(written)(clauses, object_display_name(seq.object_id))
 
     def complete(self, seq: HOISequence, mode: str, sampling: Optional[Sampling] = None,
                  text: str = "", obj: Any = None) -> HOISequence:

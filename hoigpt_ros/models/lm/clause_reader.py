@@ -1,0 +1,408 @@
+"""What a caption must name, read from the HOI tokens: the clause reader.
+
+The language model at the embedded scale does not read its HOI input when it captions:
+its greedy caption is one frequent sentence for every sequence, and teacher-forced
+caption NLL is the same given the sequence's own caption or another's (model card).
+The content of a caption, its chain of (verb, hands) clauses, is therefore read by a
+small temporal network over the same HOI codes, stored beside the model as
+``clause_reader.npz``:
+
+* per token step, a verb (one of the corpus' :data:`VERBS`, or none) and the acting
+  hands (left, right, both) from the codes of the step and its neighbours: embeddings of
+  the hand codes (one table for both hands) and of the object code, then a stack of
+  dilated 1-D convolutions with residual connections (:class:`ClauseReader`);
+* the steps' most probable labelling with a cost for every change of (verb, hands)
+  (Viterbi) gives the runs, each run a clause (:func:`clauses_from_steps`).
+
+The caption is the clause chain in the sentence form of the language model's own greedy
+caption (:func:`template_of`: which training template it follows) with the sequence's
+object noun (:meth:`~.runtime.LanguageRuntime.caption`). Inference is numpy only; torch
+is needed to fit the reader (:func:`train_clause_reader`).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from ...core.errors import MODEL_ERROR, HOIError, InvalidInput
+from ...data.captions import HANDS, TRAIN_TEMPLATES, Clause, Template
+from ...data.procedural.motion import VERBS
+
+READER_FILE = "clause_reader.npz"
+NO_VERB = len(VERBS)  # the per-step class of a step outside every action
+SWITCH_COST = 4.0
+SWITCH_COSTS = (0.0, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0)  # tried on the val split
+KERNEL = 5
+
+
+def _conv(x: np.ndarray, weight: np.ndarray, bias: np.ndarray, dilation: int) -> np.ndarray:
+    """Convolve (W, Cin) by (Cout, Cin, K) in 1-D, output as long as the input.
+
+    Zeros stand beyond both ends (torch's ``padding`` of a ``Conv1d``).
+    """
+    k = weight.shape[2]
+    pad = dilation * (k - 1) // 2
+    xp = np.pad(x, ((pad, pad), (0, 0)))
+    n = x.shape[0]
+    out = np.zeros((n, weight.shape[0]), np.float32) + bias
+    for j in range(k):
+        out += xp[j * dilation:j * dilation + n] @ weight[:, :, j].T
+    return out
+
+
+@dataclass
+class ClauseReader:
+    """Per-step verb and hands tagger over (W, 3) HOI codes (see the module docstring)."""
+
+    hand_embed: np.ndarray              # (hand_codes, E), both hands
+    object_embed: np.ndarray            # (object_codes, E)
+    convs: List[Tuple[np.ndarray, np.ndarray]]  # (Cout, Cin, K), (Cout,) per layer
+    dilations: List[int]
+    verb_head: Tuple[np.ndarray, np.ndarray]    # (len(VERBS) + 1, C), bias
+    hand_head: Tuple[np.ndarray, np.ndarray]    # (3, C), bias
+    switch_cost: float = SWITCH_COST
+    meta: Dict[str, Any] = field(default_factory=dict)
+
+    def step_probabilities(self, codes: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Return (W, len(VERBS) + 1) verb and (W, 3) hands probabilities of (W, 3) codes."""
+        codes = np.asarray(codes)
+        if codes.ndim != 2 or codes.shape[1] != 3 or len(codes) == 0:
+            raise InvalidInput(f"must have shape (W, 3) with W > 0, got {codes.shape}",
+                               "codes")
+        if (codes.min() < 0 or codes[:, :2].max() >= len(self.hand_embed)
+                or codes[:, 2].max() >= len(self.object_embed)):
+            raise InvalidInput("has codes outside the reader's codebooks", "codes")
+        h = np.concatenate([self.hand_embed[codes[:, 0]], self.hand_embed[codes[:, 1]],
+                            self.object_embed[codes[:, 2]]], 1).astype(np.float32)
+        for i, ((w, b), d) in enumerate(zip(self.convs, self.dilations)):
+            y = np.maximum(_conv(h, w, b, d), 0.0)
+            h = y if i == 0 else h + y
+        return _softmax(h @ self.verb_head[0].T + self.verb_head[1]), \
+            _softmax(h @ self.hand_head[0].T + self.hand_head[1])
+
+    def read(self, codes: np.ndarray) -> List[Clause]:
+        """Return the (verb, hands) clauses of (W, 3) codes, in order (may be empty)."""
+        return clauses_from_steps(*self.step_probabilities(codes), self.switch_cost)
+
+    def save(self, directory: str) -> str:
+        """Write ``clause_reader.npz`` into ``directory``; returns its path."""
+        arrays = dict(hand_embed=self.hand_embed, object_embed=self.object_embed,
+                      dilations=np.asarray(self.dilations, np.int64),
+                      verb_w=self.verb_head[0], verb_b=self.verb_head[1],
+                      hand_w=self.hand_head[0], hand_b=self.hand_head[1],
+                      switch_cost=np.float64(self.switch_cost), verbs=np.asarray(VERBS),
+                      meta=np.asarray(repr(sorted(self.meta.items()))))
+        for i, (w, b) in enumerate(self.convs):
+            arrays[f"conv{i}_w"], arrays[f"conv{i}_b"] = w, b
+        path = os.path.join(directory, READER_FILE)
+        np.savez(path, **arrays)
+        return path
+
+    @classmethod
+    def load(cls, directory: str, hand_codes: int, object_codes: int
+             ) -> Optional["ClauseReader"]:
+        """Return the reader stored in ``directory`` (None when it has none)."""
+        path = os.path.join(directory, READER_FILE)
+        if not os.path.isfile(path):
+            return None
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                dilations = [int(d) for d in z["dilations"]]
+                convs = [(z[f"conv{i}_w"].astype(np.float32), z[f"conv{i}_b"].astype(np.float32))
+                         for i in range(len(dilations))]
+                reader = cls(z["hand_embed"].astype(np.float32),
+                             z["object_embed"].astype(np.float32), convs, dilations,
+                             (z["verb_w"].astype(np.float32), z["verb_b"].astype(np.float32)),
+                             (z["hand_w"].astype(np.float32), z["hand_b"].astype(np.float32)),
+                             float(z["switch_cost"]))
+                verbs = tuple(str(v) for v in z["verbs"])
+        except (OSError, KeyError, ValueError) as exc:
+            raise HOIError(f"{path} is not a clause-reader file: {exc}", READER_FILE,
+                           MODEL_ERROR) from exc
+        if verbs != VERBS:
+            raise HOIError(f"{path} reads the verbs {verbs}, not this package's {VERBS}",
+                           READER_FILE, MODEL_ERROR)
+        if reader.hand_embed.shape[0] != int(hand_codes) \
+                or reader.object_embed.shape[0] != int(object_codes):
+            raise HOIError(f"{path} does not fit this model ({hand_codes} hand and "
+                           f"{object_codes} object codes)", READER_FILE, MODEL_ERROR)
+        return reader
+
+
+def _softmax(z: np.ndarray) -> np.ndarray:
+    z = np.exp(z - z.max(-1, keepdims=True))
+    return z / z.sum(-1, keepdims=True)
+
+
+def clauses_from_steps(verb_p: np.ndarray, hand_p: np.ndarray,
+                       switch_cost: float = SWITCH_COST) -> List[Clause]:
+    """Collapse per-step probabilities into (verb, hands) clauses (module docstring).
+
+    The labelling of the steps is the most probable one (Viterbi) over the states "no
+    action" and (verb, hands), each step scored by ``log p(verb) + log p(hands)``, with
+    ``switch_cost`` nats for every change of state: short flickers cost more than they
+    explain. Runs of a state become clauses, in order; "no action" names nothing.
+    """
+    verb_p = np.log(np.clip(np.asarray(verb_p, np.float64), 1e-12, None))
+    hand_p = np.log(np.clip(np.asarray(hand_p, np.float64), 1e-12, None))
+    n = len(verb_p)
+    if n == 0:
+        return []
+    # state k < 3 * NO_VERB: verb k // 3 with hands k % 3; the last state: no action
+    score = np.concatenate([(verb_p[:, :NO_VERB, None] + hand_p[:, None, :]).reshape(n, -1),
+                            verb_p[:, NO_VERB:]], 1)
+    back = np.zeros(score.shape, np.int64)
+    best = score[0].copy()
+    for t in range(1, n):
+        jump = int(best.argmax())
+        stay = best >= best[jump] - switch_cost
+        back[t] = np.where(stay, np.arange(score.shape[1]), jump)
+        best = np.where(stay, best, best[jump] - switch_cost) + score[t]
+    path = [int(best.argmax())]
+    for t in range(n - 1, 0, -1):
+        path.append(int(back[t, path[-1]]))
+    clauses: List[Clause] = []
+    for state in reversed(path):
+        if state == 3 * NO_VERB:
+            continue
+        clause = (VERBS[state // 3], HANDS[state % 3])
+        if not clauses or clauses[-1] != clause:
+            clauses.append(clause)
+    return clauses
+
+
+def template_of(caption: str) -> Template:
+    """Return the training caption template whose sentence form ``caption`` follows.
+
+    Third person when none is recognisable.
+    """
+    from ...data.captions import verb_forms
+    text = str(caption).strip().lower()
+    by_name = {t.__name__: t for t in TRAIN_TEMPLATES}
+    if text.startswith("a person uses "):
+        return by_name["_uses_hand"]
+    if text.startswith("the person ") or not text:
+        return by_name["_third_person"]
+    if text.startswith("the ") and " is " in text:
+        return by_name["_passive"]
+    first = text.split()[0]
+    if any(first == verb_forms(v)[2].split()[0] for v in VERBS):
+        return by_name["_participle"]
+    if any(first == verb_forms(v)[0].split()[0] for v in VERBS):
+        return by_name["_imperative"]
+    return by_name["_third_person"]
+
+
+# ------------------------------------------------------------------ training
+def step_labels(num_steps: int, segments: Sequence[Dict[str, Any]]
+                ) -> Tuple[np.ndarray, np.ndarray]:
+    """(W,) verb class and (W,) hands class (-100 outside actions) of a token sequence."""
+    verbs = np.full(num_steps, NO_VERB, np.int64)
+    hands = np.full(num_steps, -100, np.int64)
+    for seg in segments:
+        a, b = max(0, int(seg["start"])), min(num_steps, int(seg["end"]))
+        if seg["verb"] in VERBS and seg["hands"] in HANDS and b > a:
+            verbs[a:b] = VERBS.index(seg["verb"])
+            hands[a:b] = HANDS.index(seg["hands"])
+    return verbs, hands
+
+
+def seq_clauses(segments: Sequence[Dict[str, Any]]) -> List[Clause]:
+    """Return the (verb, hands) clauses of a sequence's segments (as its captions name them)."""
+    out: List[Clause] = []
+    for seg in segments:
+        clause = (str(seg["verb"]), str(seg["hands"]))
+        if not out or out[-1] != clause:
+            out.append(clause)
+    return out
+
+
+@dataclass
+class ReaderTrainConfig:
+    """Hyper-parameters of :func:`train_clause_reader` (defaults: the shipped reader)."""
+
+    embed: int = 32
+    width: int = 128
+    dilations: Tuple[int, ...] = (1, 2, 4, 8, 1)
+    epochs: int = 24
+    batch: int = 32
+    lr: float = 2e-3
+    weight_decay: float = 1e-4
+    dropout: float = 0.1
+    crop: float = 0.5   # share of training windows cut from a sequence (else it whole)
+    seed: int = 0
+
+    def check(self) -> "ReaderTrainConfig":
+        """Return self, or raise InvalidInput naming the first bad field."""
+        for name in ("embed", "width", "epochs", "batch"):
+            if int(getattr(self, name)) < 1:
+                raise InvalidInput(f"must be at least 1, got {getattr(self, name)}", name)
+        if not self.dilations or min(self.dilations) < 1:
+            raise InvalidInput(f"must be positive, got {self.dilations}", "dilations")
+        if not (self.lr > 0 and 0 <= self.dropout < 1 and 0 <= self.crop <= 1):
+            raise InvalidInput("lr must be > 0, dropout in [0, 1), crop in [0, 1]", "lr")
+        return self
+
+
+def _window(seq: Any, rng: np.random.Generator, crop: float
+            ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Codes and step labels of a whole sequence or of a crop (half at action bounds)."""
+    verbs, hands = step_labels(len(seq.codes), seq.segments)
+    a, b = 0, len(seq.codes)
+    if rng.random() < crop and b > 8:
+        bounds = sorted({0, b} | {min(b, max(0, int(s["start"]))) for s in seq.segments}
+                        | {min(b, int(s["end"])) for s in seq.segments})
+        if rng.random() < 0.5 and len(bounds) > 2:
+            i, j = sorted(rng.choice(len(bounds), 2, replace=False))
+            a, b = bounds[i], bounds[j]
+        else:
+            a = int(rng.integers(0, b - 8))
+            b = int(rng.integers(a + 8, b + 1))
+    return seq.codes[a:b], verbs[a:b], hands[a:b]
+
+
+def _torch_reader(hand_codes: int, object_codes: int, cfg: ReaderTrainConfig):
+    import torch
+    from torch import nn
+
+    class Net(nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.hand = nn.Embedding(hand_codes, cfg.embed)
+            self.obj = nn.Embedding(object_codes, cfg.embed)
+            chans = [3 * cfg.embed] + [cfg.width] * len(cfg.dilations)
+            self.convs = nn.ModuleList(
+                nn.Conv1d(chans[i], chans[i + 1], KERNEL, dilation=d,
+                          padding=d * (KERNEL - 1) // 2) for i, d in enumerate(cfg.dilations))
+            self.drop = nn.Dropout(cfg.dropout)
+            self.verb = nn.Linear(cfg.width, len(VERBS) + 1)
+            self.hands = nn.Linear(cfg.width, len(HANDS))
+
+        def forward(self, codes, mask):
+            m = mask[:, None, :].float()
+            h = torch.cat([self.hand(codes[..., 0]), self.hand(codes[..., 1]),
+                           self.obj(codes[..., 2])], -1).transpose(1, 2) * m
+            for i, conv in enumerate(self.convs):
+                y = torch.relu(conv(self.drop(h))) * m
+                h = y if i == 0 else h + y
+            h = h.transpose(1, 2)
+            return self.verb(h), self.hands(h)
+
+    return Net()
+
+
+def _to_numpy(net: Any, cfg: ReaderTrainConfig, switch_cost: float, meta: Dict[str, Any]
+              ) -> ClauseReader:
+    def arr(t):
+        return t.detach().cpu().numpy().astype(np.float32).copy()
+    return ClauseReader(arr(net.hand.weight), arr(net.obj.weight),
+                        [(arr(c.weight), arr(c.bias)) for c in net.convs],
+                        list(cfg.dilations), (arr(net.verb.weight), arr(net.verb.bias)),
+                        (arr(net.hands.weight), arr(net.hands.bias)), switch_cost, meta)
+
+
+def chain_accuracy(reader: ClauseReader, seqs: Sequence[Any]) -> float:
+    """Share of ``seqs`` whose whole clause chain the reader reads exactly."""
+    if not seqs:
+        return float("nan")
+    return float(np.mean([reader.read(s.codes) == seq_clauses(s.segments) for s in seqs]))
+
+
+def train_clause_reader(tokens_dirs: Union[str, Sequence[str]], lm_dir: str,
+                        cfg: Optional[ReaderTrainConfig] = None, progress: bool = True
+                        ) -> Dict[str, Any]:
+    """Fit the reader on token corpora's training splits; write it into ``lm_dir``.
+
+    ``tokens_dirs``: one token corpus or several (their training splits are joined; the
+    first one's validation split measures). Each epoch measures the exact clause-chain
+    accuracy on the validation split; the weights of the best epoch are kept, and
+    ``switch_cost`` (:data:`SWITCH_COSTS`) is chosen there too. The token corpora must
+    come from the tokenizer the model speaks.
+    """
+    import torch
+    from tqdm import tqdm
+    from .data import load_token_corpus
+    from .vocab import HOIVocab
+    cfg = (cfg or ReaderTrainConfig()).check()
+    lay = HOIVocab.load(lm_dir).layout
+    dirs = [tokens_dirs] if isinstance(tokens_dirs, str) else list(tokens_dirs)
+    if not dirs:
+        raise InvalidInput("needs at least one token corpus", "data")
+    train: List[Any] = []
+    for directory in dirs:
+        seqs, header = load_token_corpus(directory, "train")
+        codebooks = (header.get("hand_codes"), header.get("object_codes"))
+        if codebooks != (lay.hand_codes, lay.object_codes):
+            raise InvalidInput(f"{directory} has {header.get('hand_codes')} / "
+                               f"{header.get('object_codes')} hand / object codes, the "
+                               f"model {lay.hand_codes} / {lay.object_codes}", "data")
+        train += [s for s in seqs if s.segments]
+    val = [s for s in load_token_corpus(dirs[0], "val")[0] if s.segments]
+    if not train:
+        raise InvalidInput(f"{', '.join(dirs)}: no training sequences with segments", "data")
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    net = _torch_reader(lay.hand_codes, lay.object_codes, cfg)
+    opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    batches = -(-len(train) // cfg.batch)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, cfg.lr, total_steps=cfg.epochs * batches,
+                                                pct_start=0.1)
+    best: Tuple[float, int, Optional[ClauseReader]] = (-1.0, -1, None)
+    history = []
+    for epoch in range(cfg.epochs):
+        net.train()
+        order = rng.permutation(len(train))
+        bar = tqdm(range(batches), desc=f"clause reader {epoch + 1}/{cfg.epochs}",
+                   unit="batch", disable=not progress, leave=False)
+        total = 0.0
+        for i in bar:
+            picked = order[i * cfg.batch:(i + 1) * cfg.batch]
+            rows = [_window(train[j], rng, cfg.crop) for j in picked]
+            n = max(len(r[0]) for r in rows)
+            codes = torch.zeros((len(rows), n, 3), dtype=torch.long)
+            verbs = torch.full((len(rows), n), -100, dtype=torch.long)
+            hands = torch.full((len(rows), n), -100, dtype=torch.long)
+            mask = torch.zeros((len(rows), n), dtype=torch.bool)
+            for r, (c, v, h) in enumerate(rows):
+                codes[r, :len(c)] = torch.from_numpy(np.asarray(c, np.int64))
+                verbs[r, :len(c)] = torch.from_numpy(v)
+                hands[r, :len(c)] = torch.from_numpy(h)
+                mask[r, :len(c)] = True
+            vl, hl = net(codes, mask)
+            loss = torch.nn.functional.cross_entropy(vl.reshape(-1, vl.shape[-1]),
+                                                     verbs.reshape(-1), ignore_index=-100) \
+                + torch.nn.functional.cross_entropy(hl.reshape(-1, hl.shape[-1]),
+                                                    hands.reshape(-1), ignore_index=-100)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            total += float(loss.item())
+            bar.set_postfix(loss=f"{total / (i + 1):.3f}")
+        net.eval()
+        reader = _to_numpy(net, cfg, SWITCH_COST, {})
+        acc = chain_accuracy(reader, val) if val else float("nan")
+        history.append(dict(epoch=epoch + 1, loss=total / batches, val_chain=acc))
+        if progress:
+            print(f"clause reader epoch {epoch + 1}: loss {total / batches:.4f}, "
+                  f"val chain accuracy {acc:.3f}", flush=True)
+        if not val or acc > best[0]:
+            best = (acc, epoch + 1, reader)
+    reader = best[2]
+    assert reader is not None
+    if val:
+        runs = {}
+        for cost in SWITCH_COSTS:
+            reader.switch_cost = cost
+            runs[cost] = chain_accuracy(reader, val)
+        reader.switch_cost = max(runs, key=lambda c: (runs[c], -abs(c - SWITCH_COST)))
+    reader.meta = dict(epoch=best[1], val_chain=chain_accuracy(reader, val) if val else None,
+                       train=len(train), val=len(val), **{k: v for k, v in vars(cfg).items()})
+    path = reader.save(lm_dir)
+    return dict(path=path, epoch=best[1], switch_cost=reader.switch_cost,
+                val_chain_accuracy=reader.meta["val_chain"], train=len(train), val=len(val),
+                history=history)
