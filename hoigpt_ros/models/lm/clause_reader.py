@@ -29,6 +29,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from ...core.errors import MODEL_ERROR, HOIError, InvalidInput
+from ...core.progress import progress_bar
 from ...data.captions import HANDS, TRAIN_TEMPLATES, Clause, Template
 from ...data.procedural.motion import VERBS
 
@@ -324,7 +325,6 @@ def train_clause_reader(tokens_dirs: Union[str, Sequence[str]], lm_dir: str,
     come from the tokenizer the model speaks.
     """
     import torch
-    from tqdm import tqdm
     from .data import load_token_corpus
     from .vocab import HOIVocab
     cfg = (cfg or ReaderTrainConfig()).check()
@@ -356,8 +356,8 @@ def train_clause_reader(tokens_dirs: Union[str, Sequence[str]], lm_dir: str,
     for epoch in range(cfg.epochs):
         net.train()
         order = rng.permutation(len(train))
-        bar = tqdm(range(batches), desc=f"clause reader {epoch + 1}/{cfg.epochs}",
-                   unit="batch", disable=not progress, leave=False)
+        bar = progress_bar(range(batches), desc=f"clause reader {epoch + 1}/{cfg.epochs}",
+                           unit="batch", enabled=progress, leave=False)
         total = 0.0
         for i in bar:
             picked = order[i * cfg.batch:(i + 1) * cfg.batch]
