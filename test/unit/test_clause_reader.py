@@ -127,6 +127,10 @@ def test_the_reader_learns_clause_chains_and_round_trips(tmp_path):
     assert reader.read(codes) == [("lift", "left")]
     with pytest.raises(HOIError):
         ClauseReader.load(lm, HAND_CODES + 1, OBJECT_CODES)
+    reader.convs[1] = (reader.convs[1][0][:3], reader.convs[1][1][:3])  # a layer cut short
+    reader.save(lm)
+    with pytest.raises(HOIError, match="do not chain"):
+        ClauseReader.load(lm, HAND_CODES, OBJECT_CODES)
     with open(os.path.join(lm, READER_FILE), "wb") as fh:
         fh.write(b"not an npz")
     with pytest.raises(HOIError):

@@ -85,6 +85,23 @@ class ClauseReader:
         return _softmax(h @ self.verb_head[0].T + self.verb_head[1]), \
             _softmax(h @ self.hand_head[0].T + self.hand_head[1])
 
+    def shapes_fit(self) -> bool:
+        """Tell whether the layers chain: embeddings -> convolutions (residual) -> heads."""
+        if self.hand_embed.ndim != 2 or self.object_embed.ndim != 2 or not self.convs \
+                or self.hand_embed.shape[1] != self.object_embed.shape[1]:
+            return False
+        width = 3 * self.hand_embed.shape[1]
+        for i, (w, b) in enumerate(self.convs):
+            if w.ndim != 3 or w.shape[1] != width or b.shape != (w.shape[0],) \
+                    or (i > 0 and w.shape[0] != width):
+                return False
+            width = w.shape[0]
+        return (len(self.dilations) == len(self.convs) and min(self.dilations) >= 1
+                and self.verb_head[0].shape == (len(VERBS) + 1, width)
+                and self.verb_head[1].shape == (len(VERBS) + 1,)
+                and self.hand_head[0].shape == (len(HANDS), width)
+                and self.hand_head[1].shape == (len(HANDS),))
+
     def read(self, codes: np.ndarray) -> List[Clause]:
         """Return the (verb, hands) clauses of (W, 3) codes, in order (may be empty)."""
         return clauses_from_steps(*self.step_probabilities(codes), self.switch_cost)
@@ -127,6 +144,9 @@ class ClauseReader:
         if verbs != VERBS:
             raise HOIError(f"{path} reads the verbs {verbs}, not this package's {VERBS}",
                            READER_FILE, MODEL_ERROR)
+        if not reader.shapes_fit():
+            raise HOIError(f"{path} has layers whose shapes do not chain", READER_FILE,
+                           MODEL_ERROR)
         if reader.hand_embed.shape[0] != int(hand_codes) \
                 or reader.object_embed.shape[0] != int(object_codes):
             raise HOIError(f"{path} does not fit this model ({hand_codes} hand and "
