@@ -17,7 +17,7 @@ from __future__ import annotations
 import argparse
 import os
 import time
-from typing import Any, List
+from typing import Any, List, Optional
 
 from ..core.errors import InvalidInput
 from ..core.sequence import HOISequence
@@ -152,22 +152,15 @@ def _register_use(subparsers: Any) -> None:
 
 # ------------------------------------------------------------------ training
 def _train(args: argparse.Namespace) -> int:
-    from ..models.lm.data import TOKENS_JSON, build_token_corpus
     from ..models.lm.train import load_lm_config, train_lm
     from ..resources import share_path
     config = args.config or str(share_path("config", "lm", "default.yaml"))
     doc = load_lm_config(config)
     out = args.out or os.path.join("runs", "lm", os.path.splitext(os.path.basename(config))[0])
-    tokens = args.data
-    if not tokens or not os.path.isdir(tokens):
-        raise InvalidInput(f"no such corpus or token corpus: {tokens}", "data")
-    if not os.path.isfile(os.path.join(tokens, TOKENS_JSON)):
-        token_dir = os.path.join(out, "tokens")
-        if not os.path.isfile(os.path.join(token_dir, TOKENS_JSON)):
-            tokenizer = args.tokenizer or str(share_path("models", "default", "tokenizer"))
-            print(f"tokenizing {tokens} with {tokenizer} -> {token_dir}")
-            build_token_corpus(tokens, tokenizer, token_dir, progress=not args.no_progress)
-        tokens = token_dir
+    if not args.data or not os.path.isdir(args.data):
+        raise InvalidInput(f"no such corpus or token corpus: {args.data}", "data")
+    tokens = _token_corpus_of(args.data, args.tokenizer, not args.no_progress,
+                              os.path.join(out, "tokens"))
     if args.init_from and args.resume:
         raise InvalidInput("--init-from starts a new run; it cannot be combined with "
                            "--resume", "init_from")
@@ -224,14 +217,20 @@ def _train_hand_plan(args: argparse.Namespace) -> int:
     return 0
 
 
-def _token_corpus_of(data: str, tokenizer: str, progress: bool) -> str:
-    """Return ``data`` if it is a token corpus; tokenize a corpus once into ``<data>_tokens``."""
+def _token_corpus_of(data: str, tokenizer: Optional[str], progress: bool,
+                     out: Optional[str] = None) -> str:
+    """Return ``data`` if it is a token corpus; tokenize a corpus once into ``out``.
+
+    ``out`` defaults to ``<data>_tokens``; ``tokenizer`` to the default tokenizer.
+    """
     from ..models.lm.data import TOKENS_JSON, build_token_corpus
+    from ..resources import share_path
     if os.path.isfile(os.path.join(data, TOKENS_JSON)):
         return data
     if not os.path.isfile(os.path.join(data, "manifest.json")):
         raise InvalidInput(f"{data} is neither a corpus nor a token corpus", "data")
-    out = os.path.normpath(data) + "_tokens"
+    out = out or os.path.normpath(data) + "_tokens"
+    tokenizer = tokenizer or str(share_path("models", "default", "tokenizer"))
     if not os.path.isfile(os.path.join(out, TOKENS_JSON)):
         print(f"tokenizing {data} with {tokenizer} -> {out}")
         build_token_corpus(data, tokenizer, out, progress=progress)
@@ -239,13 +238,11 @@ def _token_corpus_of(data: str, tokenizer: str, progress: bool) -> str:
 
 
 def _train_clause_reader(args: argparse.Namespace) -> int:
-    from ..resources import share_path
     if not os.path.isdir(args.model):
         raise InvalidInput(f"no such language-model directory: {args.model}", "model")
     if args.epochs < 1:
         raise InvalidInput(f"must be at least 1, got {args.epochs}", "epochs")
-    tokenizer = args.tokenizer or str(share_path("models", "default", "tokenizer"))
-    tokens = [_token_corpus_of(d, tokenizer, not args.no_progress) for d in args.data]
+    tokens = [_token_corpus_of(d, args.tokenizer, not args.no_progress) for d in args.data]
     _print_clause_reader(tokens, args.model, not args.no_progress, args.epochs, args.seed)
     return 0
 

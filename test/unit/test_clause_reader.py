@@ -67,7 +67,7 @@ def test_numpy_inference_matches_the_torch_network():
     cfg = ReaderTrainConfig(embed=4, width=8, dilations=(1, 2, 4))
     torch.manual_seed(0)
     net = _torch_reader(HAND_CODES, OBJECT_CODES, cfg).eval()
-    reader = _to_numpy(net, cfg, 4.0, {})
+    reader = _to_numpy(net, cfg, 4.0)
     codes = np.random.default_rng(0).integers(0, 30, size=(17, 3))
     with torch.no_grad():
         vl, hl = net(torch.from_numpy(codes)[None], torch.ones((1, 17), dtype=torch.bool))

@@ -23,7 +23,7 @@ is needed to fit the reader (:func:`train_clause_reader`).
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -66,7 +66,6 @@ class ClauseReader:
     verb_head: Tuple[np.ndarray, np.ndarray]    # (len(VERBS) + 1, C), bias
     hand_head: Tuple[np.ndarray, np.ndarray]    # (3, C), bias
     switch_cost: float = SWITCH_COST
-    meta: Dict[str, Any] = field(default_factory=dict)
 
     def step_probabilities(self, codes: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Return (W, len(VERBS) + 1) verb and (W, 3) hands probabilities of (W, 3) codes."""
@@ -112,8 +111,7 @@ class ClauseReader:
                       dilations=np.asarray(self.dilations, np.int64),
                       verb_w=self.verb_head[0], verb_b=self.verb_head[1],
                       hand_w=self.hand_head[0], hand_b=self.hand_head[1],
-                      switch_cost=np.float64(self.switch_cost), verbs=np.asarray(VERBS),
-                      meta=np.asarray(repr(sorted(self.meta.items()))))
+                      switch_cost=np.float64(self.switch_cost), verbs=np.asarray(VERBS))
         for i, (w, b) in enumerate(self.convs):
             arrays[f"conv{i}_w"], arrays[f"conv{i}_b"] = w, b
         path = os.path.join(directory, READER_FILE)
@@ -264,8 +262,10 @@ class ReaderTrainConfig:
                 raise InvalidInput(f"must be at least 1, got {getattr(self, name)}", name)
         if not self.dilations or min(self.dilations) < 1:
             raise InvalidInput(f"must be positive, got {self.dilations}", "dilations")
-        if not (self.lr > 0 and 0 <= self.dropout < 1 and 0 <= self.crop <= 1):
-            raise InvalidInput("lr must be > 0, dropout in [0, 1), crop in [0, 1]", "lr")
+        for name, ok in (("lr", self.lr > 0), ("dropout", 0 <= self.dropout < 1),
+                         ("crop", 0 <= self.crop <= 1)):
+            if not ok:
+                raise InvalidInput(f"is out of range: {getattr(self, name)}", name)
         return self
 
 
@@ -316,14 +316,13 @@ def _torch_reader(hand_codes: int, object_codes: int, cfg: ReaderTrainConfig):
     return Net()
 
 
-def _to_numpy(net: Any, cfg: ReaderTrainConfig, switch_cost: float, meta: Dict[str, Any]
-              ) -> ClauseReader:
+def _to_numpy(net: Any, cfg: ReaderTrainConfig, switch_cost: float) -> ClauseReader:
     def arr(t):
         return t.detach().cpu().numpy().astype(np.float32).copy()
     return ClauseReader(arr(net.hand.weight), arr(net.obj.weight),
                         [(arr(c.weight), arr(c.bias)) for c in net.convs],
                         list(cfg.dilations), (arr(net.verb.weight), arr(net.verb.bias)),
-                        (arr(net.hands.weight), arr(net.hands.bias)), switch_cost, meta)
+                        (arr(net.hands.weight), arr(net.hands.bias)), switch_cost)
 
 
 def chain_accuracy(reader: ClauseReader, seqs: Sequence[Any]) -> float:
@@ -353,15 +352,17 @@ def train_clause_reader(tokens_dirs: Union[str, Sequence[str]], lm_dir: str,
     if not dirs:
         raise InvalidInput("needs at least one token corpus", "data")
     train: List[Any] = []
+    val: List[Any] = []
     for directory in dirs:
-        seqs, header = load_token_corpus(directory, "train")
+        seqs, header = load_token_corpus(directory)  # every split, read once
         codebooks = (header.get("hand_codes"), header.get("object_codes"))
         if codebooks != (lay.hand_codes, lay.object_codes):
             raise InvalidInput(f"{directory} has {header.get('hand_codes')} / "
                                f"{header.get('object_codes')} hand / object codes, the "
                                f"model {lay.hand_codes} / {lay.object_codes}", "data")
-        train += [s for s in seqs if s.segments]
-    val = [s for s in load_token_corpus(dirs[0], "val")[0] if s.segments]
+        train += [s for s in seqs if s.segments and s.split == "train"]
+        if directory == dirs[0]:
+            val = [s for s in seqs if s.segments and s.split == "val"]
     if not train:
         raise InvalidInput(f"{', '.join(dirs)}: no training sequences with segments", "data")
     torch.manual_seed(cfg.seed)
@@ -404,7 +405,7 @@ def train_clause_reader(tokens_dirs: Union[str, Sequence[str]], lm_dir: str,
             total += float(loss.item())
             bar.set_postfix(loss=f"{total / (i + 1):.3f}")
         net.eval()
-        reader = _to_numpy(net, cfg, SWITCH_COST, {})
+        reader = _to_numpy(net, cfg, SWITCH_COST)
         acc = chain_accuracy(reader, val) if val else float("nan")
         history.append(dict(epoch=epoch + 1, loss=total / batches, val_chain=acc))
         if progress:
@@ -414,15 +415,14 @@ def train_clause_reader(tokens_dirs: Union[str, Sequence[str]], lm_dir: str,
             best = (acc, epoch + 1, reader)
     reader = best[2]
     assert reader is not None
+    val_chain = None
     if val:
         runs = {}
         for cost in SWITCH_COSTS:
             reader.switch_cost = cost
             runs[cost] = chain_accuracy(reader, val)
         reader.switch_cost = max(runs, key=lambda c: (runs[c], -abs(c - SWITCH_COST)))
-    reader.meta = dict(epoch=best[1], val_chain=chain_accuracy(reader, val) if val else None,
-                       train=len(train), val=len(val), **{k: v for k, v in vars(cfg).items()})
+        val_chain = runs[reader.switch_cost]
     path = reader.save(lm_dir)
     return dict(path=path, epoch=best[1], switch_cost=reader.switch_cost,
-                val_chain_accuracy=reader.meta["val_chain"], train=len(train), val=len(val),
-                history=history)
+                val_chain_accuracy=val_chain, train=len(train), val=len(val), history=history)

@@ -22,11 +22,11 @@ from ...core.sequence import HAND_SIDES, HOISequence
 from ...data.captions import object_display_name
 from ..attach import AttachConfig, attach_hands, unheld_seconds, unreachable_seconds
 from .checkpoint import is_lm_dir, read_lm_config
+from .clause_reader import ClauseReader, template_of
 from .data import INTERP_KEEP, PREDICT_GIVEN
 from .decode import OnnxLM, TorchLM
 from .durations import duration_in_text
 from .export import LM_ONNX_FILES
-from .clause_reader import ClauseReader, template_of
 from .grammar import Grammar, hoi_span
 from .hand_plan import PLANS, HandPlanReader
 from .model import LMConfig
