@@ -192,15 +192,22 @@ def _print_hand_plan(tokens: str, model: str, progress: bool,
 
 
 def _print_clause_reader(tokens: Any, model: str, progress: bool, epochs: int = 0,
-                         seed: int = 0) -> None:
+                         seed: int = 0, motion: bool = True) -> None:
     from ..models.lm.clause_reader import ReaderTrainConfig, train_clause_reader
-    cfg = ReaderTrainConfig(seed=seed)
+    from ..models.lm.step_motion import MOTION_NPZ
+    dirs = [tokens] if isinstance(tokens, str) else list(tokens)
+    lacking = [d for d in dirs if not os.path.isfile(os.path.join(d, MOTION_NPZ))]
+    if motion and lacking:
+        print(f"clause reader: reading the codes alone: {', '.join(lacking)} has no "
+              f"{MOTION_NPZ} (give the corpus it was made from to add it)")
+    cfg = ReaderTrainConfig(seed=seed, motion=motion and not lacking)
     if epochs:
         cfg.epochs = epochs
-    r = train_clause_reader(tokens, model, cfg, progress)
+    r = train_clause_reader(dirs, model, cfg, progress)
     val = "n/a" if r["val_chain_accuracy"] is None else f"{r['val_chain_accuracy']:.3f}"
     print(f"clause reader: val clause chains read exactly {val} ({r['val']} sequences; "
-          f"epoch {r['epoch']}, switch cost {r['switch_cost']:g}) -> {r['path']}")
+          f"epoch {r['epoch']}, switch cost {r['switch_cost']:g}, "
+          f"{'codes and step motion' if cfg.motion else 'codes alone'}) -> {r['path']}")
 
 
 def _check_reader_args(args: argparse.Namespace) -> None:
@@ -221,9 +228,11 @@ def _token_corpus_of(data: str, tokenizer: Optional[str], progress: bool,
                      out: Optional[str] = None) -> str:
     """Return ``data`` if it is a token corpus; tokenize a corpus once into ``out``.
 
-    ``out`` defaults to ``<data>_tokens``; ``tokenizer`` to the default tokenizer.
+    ``out`` defaults to ``<data>_tokens``; ``tokenizer`` to the default tokenizer. The
+    token corpus of a corpus also gets its step motion (for the clause reader), once.
     """
     from ..models.lm.data import TOKENS_JSON, build_token_corpus
+    from ..models.lm.step_motion import MOTION_NPZ, write_corpus_motion
     from ..resources import share_path
     if os.path.isfile(os.path.join(data, TOKENS_JSON)):
         return data
@@ -234,6 +243,8 @@ def _token_corpus_of(data: str, tokenizer: Optional[str], progress: bool,
     if not os.path.isfile(os.path.join(out, TOKENS_JSON)):
         print(f"tokenizing {data} with {tokenizer} -> {out}")
         build_token_corpus(data, tokenizer, out, progress=progress)
+    if not os.path.isfile(os.path.join(out, MOTION_NPZ)):
+        print(f"step motion of {data} -> {write_corpus_motion(data, out, progress)}")
     return out
 
 
@@ -243,7 +254,8 @@ def _train_clause_reader(args: argparse.Namespace) -> int:
     if args.epochs < 1:
         raise InvalidInput(f"must be at least 1, got {args.epochs}", "epochs")
     tokens = [_token_corpus_of(d, args.tokenizer, not args.no_progress) for d in args.data]
-    _print_clause_reader(tokens, args.model, not args.no_progress, args.epochs, args.seed)
+    _print_clause_reader(tokens, args.model, not args.no_progress, args.epochs, args.seed,
+                         not args.codes_only)
     return 0
 
 
@@ -384,6 +396,8 @@ def _register_train(subparsers: Any) -> None:
                    "clause_reader.npz into")
     p.add_argument("--epochs", type=int, default=24, help="training epochs (default 24)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--codes-only", action="store_true", help="read the HOI codes alone, "
+                   "not the step motion beside them (models/lm/step_motion.py)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_train_clause_reader)
     p = group(subparsers, "export", "export models").add_parser(

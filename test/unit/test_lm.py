@@ -26,9 +26,13 @@ TINY = os.path.join(REPO, "config", "lm", "tiny.yaml")
 
 @pytest.fixture(scope="module")
 def token_corpus(tmp_path_factory):
-    """Four procedural sequences, written as a corpus and tokenized with the default."""
+    """Four procedural sequences, written as a corpus and tokenized with the default.
+
+    The token corpus holds the step motion of its sequences too (for clause readers).
+    """
     from hoigpt_ros.data.corpus_io import write_corpus
     from hoigpt_ros.data.procedural import generate_sequence
+    from hoigpt_ros.models.lm.step_motion import write_corpus_motion
     root = tmp_path_factory.mktemp("lm")
     seqs = []
     for i in range(4):
@@ -37,6 +41,7 @@ def token_corpus(tmp_path_factory):
         seqs.append(seq)
     write_corpus(seqs, str(root / "corpus"))
     build_token_corpus(str(root / "corpus"), TOKENIZER, str(root / "tokens"), progress=False)
+    write_corpus_motion(str(root / "corpus"), str(root / "tokens"), progress=False)
     return str(root / "tokens")
 
 
@@ -467,6 +472,7 @@ def test_with_a_clause_reader_the_caption_names_what_it_reads(tiny_lm, token_cor
     from hoigpt_ros.data.procedural.motion import VERBS
     from hoigpt_ros.models.lm.clause_reader import (ReaderTrainConfig, template_of,
                                                     train_clause_reader)
+    from hoigpt_ros.models.lm.step_motion import FRAME_FEATURES, step_motion
     plain = _runtime(tiny_lm, "onnx")
     seq = plain.generate("Lift the mug with right hand.", objects.get_object("mug"),
                          duration=3.0)[0]
@@ -486,10 +492,15 @@ def test_with_a_clause_reader_the_caption_names_what_it_reads(tiny_lm, token_cor
     verb_b[VERBS.index("lift")] = 10.0
     reader.verb_head = (np.zeros_like(verb_w), verb_b)
     reader.hand_head = (np.zeros_like(reader.hand_head[0]), np.array([-5.0, 5.0, -5.0]))
-    assert reader.read(codes) == [("lift", "right")]
+    motion = step_motion(seq.features(), seq.fps, len(codes))
+    assert reader.motion_width == motion.shape[1] == 4 * FRAME_FEATURES  # 4 frames a step
+    with pytest.raises(InvalidInput) as err:
+        reader.read(codes)  # it reads the motion too
+    assert err.value.field == "motion"
+    assert reader.read(codes, motion) == [("lift", "right")]
     written = template_of(rt.codes_to_text(codes))([("lift", "right")], "mug")
     assert rt.caption(seq) == written and ("lifts" in written or "Lift" in written)
     verb_b = np.full_like(verb_b, -10.0)
     verb_b[-1] = 10.0  # the last class: no action
     reader.verb_head = (np.zeros_like(verb_w), verb_b)
-    assert reader.read(codes) == [] and rt.caption(seq) == rt.codes_to_text(codes)
+    assert reader.read(codes, motion) == [] and rt.caption(seq) == rt.codes_to_text(codes)

@@ -9,8 +9,10 @@ small temporal network over the same HOI codes, stored beside the model as
 
 * per token step, a verb (one of the corpus' :data:`VERBS`, or none) and the acting
   hands (left, right, both) from the codes of the step and its neighbours: embeddings of
-  the hand codes (one table for both hands) and of the object code, then a stack of
-  dilated 1-D convolutions with residual connections (:class:`ClauseReader`);
+  the hand codes (one table for both hands) and of the object code, with the step's
+  motion at full frame rate (:mod:`.step_motion`, standardised; a reader fitted without
+  it reads the codes alone), then a stack of dilated 1-D convolutions with residual
+  connections (:class:`ClauseReader`);
 * the steps' most probable labelling with a cost for every change of (verb, hands)
   (Viterbi) gives the runs, each run a clause (:func:`clauses_from_steps`).
 
@@ -23,7 +25,7 @@ is needed to fit the reader (:func:`train_clause_reader`).
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -38,6 +40,7 @@ NO_VERB = len(VERBS)  # the per-step class of a step outside every action
 SWITCH_COST = 4.0
 SWITCH_COSTS = (0.0, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0)  # tried on the val split
 KERNEL = 5
+MOTION_CLIP = 8.0  # standardised motion beyond this many deviations reads as this many
 
 
 def _conv(x: np.ndarray, weight: np.ndarray, bias: np.ndarray, dilation: int) -> np.ndarray:
@@ -66,9 +69,33 @@ class ClauseReader:
     verb_head: Tuple[np.ndarray, np.ndarray]    # (len(VERBS) + 1, C), bias
     hand_head: Tuple[np.ndarray, np.ndarray]    # (3, C), bias
     switch_cost: float = SWITCH_COST
+    motion_mean: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
+    motion_std: np.ndarray = field(default_factory=lambda: np.ones(0, np.float32))
 
-    def step_probabilities(self, codes: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-        """Return (W, len(VERBS) + 1) verb and (W, 3) hands probabilities of (W, 3) codes."""
+    @property
+    def motion_width(self) -> int:
+        """Step-motion values read per step (0: the codes alone)."""
+        return int(self.motion_mean.shape[0])
+
+    def _motion_input(self, motion: Optional[np.ndarray], steps: int) -> np.ndarray:
+        if motion is None:
+            raise InvalidInput("is needed by this clause reader (it reads the step motion "
+                               "of the sequence, not only its codes)", "motion")
+        motion = np.asarray(motion, np.float32)
+        if motion.shape != (steps, self.motion_width):
+            raise InvalidInput(f"must have shape ({steps}, {self.motion_width}), got "
+                               f"{motion.shape}", "motion")
+        if not np.all(np.isfinite(motion)):
+            raise InvalidInput("has non-finite values", "motion")
+        return np.clip((motion - self.motion_mean) / self.motion_std, -MOTION_CLIP, MOTION_CLIP)
+
+    def step_probabilities(self, codes: np.ndarray, motion: Optional[np.ndarray] = None
+                           ) -> Tuple[np.ndarray, np.ndarray]:
+        """Return (W, len(VERBS) + 1) verb and (W, 3) hands probabilities of (W, 3) codes.
+
+        ``motion``: the (W, :attr:`motion_width`) step motion of the same sequence
+        (:func:`.step_motion.step_motion`), needed when :attr:`motion_width` > 0.
+        """
         codes = np.asarray(codes)
         if codes.ndim != 2 or codes.shape[1] != 3 or len(codes) == 0:
             raise InvalidInput(f"must have shape (W, 3) with W > 0, got {codes.shape}",
@@ -76,8 +103,11 @@ class ClauseReader:
         if (codes.min() < 0 or codes[:, :2].max() >= len(self.hand_embed)
                 or codes[:, 2].max() >= len(self.object_embed)):
             raise InvalidInput("has codes outside the reader's codebooks", "codes")
-        h = np.concatenate([self.hand_embed[codes[:, 0]], self.hand_embed[codes[:, 1]],
-                            self.object_embed[codes[:, 2]]], 1).astype(np.float32)
+        parts = [self.hand_embed[codes[:, 0]], self.hand_embed[codes[:, 1]],
+                 self.object_embed[codes[:, 2]]]
+        if self.motion_width:
+            parts.append(self._motion_input(motion, len(codes)))
+        h = np.concatenate(parts, 1).astype(np.float32)
         for i, ((w, b), d) in enumerate(zip(self.convs, self.dilations)):
             y = np.maximum(_conv(h, w, b, d), 0.0)
             h = y if i == 0 else h + y
@@ -89,7 +119,10 @@ class ClauseReader:
         if self.hand_embed.ndim != 2 or self.object_embed.ndim != 2 or not self.convs \
                 or self.hand_embed.shape[1] != self.object_embed.shape[1]:
             return False
-        width = 3 * self.hand_embed.shape[1]
+        if self.motion_mean.ndim != 1 or self.motion_std.shape != self.motion_mean.shape \
+                or not np.all(self.motion_std > 0):
+            return False
+        width = 3 * self.hand_embed.shape[1] + self.motion_width
         for i, (w, b) in enumerate(self.convs):
             if w.ndim != 3 or w.shape[1] != width or b.shape != (w.shape[0],) \
                     or (i > 0 and w.shape[0] != width):
@@ -101,9 +134,12 @@ class ClauseReader:
                 and self.hand_head[0].shape == (len(HANDS), width)
                 and self.hand_head[1].shape == (len(HANDS),))
 
-    def read(self, codes: np.ndarray) -> List[Clause]:
-        """Return the (verb, hands) clauses of (W, 3) codes, in order (may be empty)."""
-        return clauses_from_steps(*self.step_probabilities(codes), self.switch_cost)
+    def read(self, codes: np.ndarray, motion: Optional[np.ndarray] = None) -> List[Clause]:
+        """Return the (verb, hands) clauses of (W, 3) codes, in order (may be empty).
+
+        ``motion`` as in :meth:`step_probabilities`.
+        """
+        return clauses_from_steps(*self.step_probabilities(codes, motion), self.switch_cost)
 
     def save(self, directory: str) -> str:
         """Write ``clause_reader.npz`` into ``directory``; returns its path."""
@@ -111,7 +147,8 @@ class ClauseReader:
                       dilations=np.asarray(self.dilations, np.int64),
                       verb_w=self.verb_head[0], verb_b=self.verb_head[1],
                       hand_w=self.hand_head[0], hand_b=self.hand_head[1],
-                      switch_cost=np.float64(self.switch_cost), verbs=np.asarray(VERBS))
+                      switch_cost=np.float64(self.switch_cost), verbs=np.asarray(VERBS),
+                      motion_mean=self.motion_mean, motion_std=self.motion_std)
         for i, (w, b) in enumerate(self.convs):
             arrays[f"conv{i}_w"], arrays[f"conv{i}_b"] = w, b
         path = os.path.join(directory, READER_FILE)
@@ -135,6 +172,9 @@ class ClauseReader:
                              (z["verb_w"].astype(np.float32), z["verb_b"].astype(np.float32)),
                              (z["hand_w"].astype(np.float32), z["hand_b"].astype(np.float32)),
                              float(z["switch_cost"]))
+                if "motion_mean" in z:  # readers fitted before the step motion have none
+                    reader.motion_mean = z["motion_mean"].astype(np.float32)
+                    reader.motion_std = z["motion_std"].astype(np.float32)
                 verbs = tuple(str(v) for v in z["verbs"])
         except (OSError, KeyError, ValueError) as exc:
             raise HOIError(f"{path} is not a clause-reader file: {exc}", READER_FILE,
@@ -253,6 +293,7 @@ class ReaderTrainConfig:
     weight_decay: float = 1e-4
     dropout: float = 0.1
     crop: float = 0.5   # share of training windows cut from a sequence (else it whole)
+    motion: bool = True  # read the step motion beside the codes (token corpora need it)
     seed: int = 0
 
     def check(self) -> "ReaderTrainConfig":
@@ -269,9 +310,9 @@ class ReaderTrainConfig:
         return self
 
 
-def _window(seq: Any, rng: np.random.Generator, crop: float
-            ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Codes and step labels of a whole sequence or of a crop (half at action bounds)."""
+def _window(seq: Any, motion: Optional[np.ndarray], rng: np.random.Generator, crop: float
+            ) -> Tuple[np.ndarray, Optional[np.ndarray], np.ndarray, np.ndarray]:
+    """Codes, motion and step labels of a sequence or of a crop (half at action bounds)."""
     verbs, hands = step_labels(len(seq.codes), seq.segments)
     a, b = 0, len(seq.codes)
     if rng.random() < crop and b > 8:
@@ -283,10 +324,12 @@ def _window(seq: Any, rng: np.random.Generator, crop: float
         else:
             a = int(rng.integers(0, b - 8))
             b = int(rng.integers(a + 8, b + 1))
-    return seq.codes[a:b], verbs[a:b], hands[a:b]
+    return (seq.codes[a:b], None if motion is None else motion[a:b], verbs[a:b],
+            hands[a:b])
 
 
-def _torch_reader(hand_codes: int, object_codes: int, cfg: ReaderTrainConfig):
+def _torch_reader(hand_codes: int, object_codes: int, cfg: ReaderTrainConfig,
+                  motion_width: int):
     import torch
     from torch import nn
 
@@ -295,7 +338,7 @@ def _torch_reader(hand_codes: int, object_codes: int, cfg: ReaderTrainConfig):
             super().__init__()
             self.hand = nn.Embedding(hand_codes, cfg.embed)
             self.obj = nn.Embedding(object_codes, cfg.embed)
-            chans = [3 * cfg.embed] + [cfg.width] * len(cfg.dilations)
+            chans = [3 * cfg.embed + motion_width] + [cfg.width] * len(cfg.dilations)
             self.convs = nn.ModuleList(
                 nn.Conv1d(chans[i], chans[i + 1], KERNEL, dilation=d,
                           padding=d * (KERNEL - 1) // 2) for i, d in enumerate(cfg.dilations))
@@ -303,10 +346,12 @@ def _torch_reader(hand_codes: int, object_codes: int, cfg: ReaderTrainConfig):
             self.verb = nn.Linear(cfg.width, len(VERBS) + 1)
             self.hands = nn.Linear(cfg.width, len(HANDS))
 
-        def forward(self, codes, mask):
+        def forward(self, codes, motion, mask):
             m = mask[:, None, :].float()
-            h = torch.cat([self.hand(codes[..., 0]), self.hand(codes[..., 1]),
-                           self.obj(codes[..., 2])], -1).transpose(1, 2) * m
+            parts = [self.hand(codes[..., 0]), self.hand(codes[..., 1]), self.obj(codes[..., 2])]
+            if motion is not None:
+                parts.append(motion)
+            h = torch.cat(parts, -1).transpose(1, 2) * m
             for i, conv in enumerate(self.convs):
                 y = torch.relu(conv(self.drop(h))) * m
                 h = y if i == 0 else h + y
@@ -316,20 +361,36 @@ def _torch_reader(hand_codes: int, object_codes: int, cfg: ReaderTrainConfig):
     return Net()
 
 
-def _to_numpy(net: Any, cfg: ReaderTrainConfig, switch_cost: float) -> ClauseReader:
+def _to_numpy(net: Any, cfg: ReaderTrainConfig, switch_cost: float,
+              motion_scale: Tuple[np.ndarray, np.ndarray]) -> ClauseReader:
     def arr(t):
         return t.detach().cpu().numpy().astype(np.float32).copy()
     return ClauseReader(arr(net.hand.weight), arr(net.obj.weight),
                         [(arr(c.weight), arr(c.bias)) for c in net.convs],
                         list(cfg.dilations), (arr(net.verb.weight), arr(net.verb.bias)),
-                        (arr(net.hands.weight), arr(net.hands.bias)), switch_cost)
+                        (arr(net.hands.weight), arr(net.hands.bias)), switch_cost,
+                        *motion_scale)
 
 
-def chain_accuracy(reader: ClauseReader, seqs: Sequence[Any]) -> float:
-    """Share of ``seqs`` whose whole clause chain the reader reads exactly."""
+def chain_accuracy(reader: ClauseReader, seqs: Sequence[Any],
+                   motions: Optional[Sequence[np.ndarray]] = None) -> float:
+    """Share of ``seqs`` whose whole clause chain the reader reads exactly.
+
+    ``motions``: each sequence's step motion, for a reader that reads it.
+    """
     if not seqs:
         return float("nan")
-    return float(np.mean([reader.read(s.codes) == seq_clauses(s.segments) for s in seqs]))
+    motions = motions if motions is not None else [None] * len(seqs)
+    return float(np.mean([reader.read(s.codes, m) == seq_clauses(s.segments)
+                          for s, m in zip(seqs, motions)]))
+
+
+def _motion_scale(motions: Sequence[np.ndarray]) -> Tuple[np.ndarray, np.ndarray]:
+    """Per-value mean and deviation (floored) of the training steps' motion."""
+    total = sum(float(len(m)) for m in motions)
+    mean = sum(m.sum(0, dtype=np.float64) for m in motions) / total
+    var = sum(((m - mean) ** 2).sum(0, dtype=np.float64) for m in motions) / total
+    return mean.astype(np.float32), np.maximum(np.sqrt(var), 1e-4).astype(np.float32)
 
 
 def train_clause_reader(tokens_dirs: Union[str, Sequence[str]], lm_dir: str,
@@ -341,18 +402,20 @@ def train_clause_reader(tokens_dirs: Union[str, Sequence[str]], lm_dir: str,
     first one's validation split measures). Each epoch measures the exact clause-chain
     accuracy on the validation split; the weights of the best epoch are kept, and
     ``switch_cost`` (:data:`SWITCH_COSTS`) is chosen there too. The token corpora must
-    come from the tokenizer the model speaks.
+    come from the tokenizer the model speaks and, with ``cfg.motion``, hold their step
+    motion (:func:`.step_motion.write_corpus_motion`).
     """
     import torch
     from .data import load_token_corpus
+    from .step_motion import load_corpus_motion
     from .vocab import HOIVocab
     cfg = (cfg or ReaderTrainConfig()).check()
     lay = HOIVocab.load(lm_dir).layout
     dirs = [tokens_dirs] if isinstance(tokens_dirs, str) else list(tokens_dirs)
     if not dirs:
         raise InvalidInput("needs at least one token corpus", "data")
-    train: List[Any] = []
-    val: List[Any] = []
+    train: List[Tuple[Any, Optional[np.ndarray]]] = []
+    val: List[Tuple[Any, Optional[np.ndarray]]] = []
     for directory in dirs:
         seqs, header = load_token_corpus(directory)  # every split, read once
         codebooks = (header.get("hand_codes"), header.get("object_codes"))
@@ -360,14 +423,18 @@ def train_clause_reader(tokens_dirs: Union[str, Sequence[str]], lm_dir: str,
             raise InvalidInput(f"{directory} has {header.get('hand_codes')} / "
                                f"{header.get('object_codes')} hand / object codes, the "
                                f"model {lay.hand_codes} / {lay.object_codes}", "data")
-        train += [s for s in seqs if s.segments and s.split == "train"]
+        motions = load_corpus_motion(directory, seqs) if cfg.motion else [None] * len(seqs)
+        train += [(s, m) for s, m in zip(seqs, motions) if s.segments and s.split == "train"]
         if directory == dirs[0]:
-            val = [s for s in seqs if s.segments and s.split == "val"]
+            val = [(s, m) for s, m in zip(seqs, motions) if s.segments and s.split == "val"]
     if not train:
         raise InvalidInput(f"{', '.join(dirs)}: no training sequences with segments", "data")
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
-    net = _torch_reader(lay.hand_codes, lay.object_codes, cfg)
+    scale = (_motion_scale([m for _, m in train]) if cfg.motion
+             else (np.zeros(0, np.float32), np.ones(0, np.float32)))
+    net = _torch_reader(lay.hand_codes, lay.object_codes, cfg, len(scale[0]))
+    val_seqs, val_motion = [s for s, _ in val], [m for _, m in val]
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     batches = -(-len(train) // cfg.batch)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, cfg.lr, total_steps=cfg.epochs * batches,
@@ -382,18 +449,22 @@ def train_clause_reader(tokens_dirs: Union[str, Sequence[str]], lm_dir: str,
         total = 0.0
         for i in bar:
             picked = order[i * cfg.batch:(i + 1) * cfg.batch]
-            rows = [_window(train[j], rng, cfg.crop) for j in picked]
+            rows = [_window(*train[j], rng, cfg.crop) for j in picked]
             n = max(len(r[0]) for r in rows)
             codes = torch.zeros((len(rows), n, 3), dtype=torch.long)
+            motion = torch.zeros((len(rows), n, len(scale[0])))
             verbs = torch.full((len(rows), n), -100, dtype=torch.long)
             hands = torch.full((len(rows), n), -100, dtype=torch.long)
             mask = torch.zeros((len(rows), n), dtype=torch.bool)
-            for r, (c, v, h) in enumerate(rows):
+            for r, (c, mo, v, h) in enumerate(rows):
                 codes[r, :len(c)] = torch.from_numpy(np.asarray(c, np.int64))
+                if mo is not None:
+                    motion[r, :len(c)] = torch.from_numpy(np.clip(
+                        (mo - scale[0]) / scale[1], -MOTION_CLIP, MOTION_CLIP))
                 verbs[r, :len(c)] = torch.from_numpy(v)
                 hands[r, :len(c)] = torch.from_numpy(h)
                 mask[r, :len(c)] = True
-            vl, hl = net(codes, mask)
+            vl, hl = net(codes, motion if cfg.motion else None, mask)
             loss = torch.nn.functional.cross_entropy(vl.reshape(-1, vl.shape[-1]),
                                                      verbs.reshape(-1), ignore_index=-100) \
                 + torch.nn.functional.cross_entropy(hl.reshape(-1, hl.shape[-1]),
@@ -405,12 +476,11 @@ def train_clause_reader(tokens_dirs: Union[str, Sequence[str]], lm_dir: str,
             total += float(loss.item())
             bar.set_postfix(loss=f"{total / (i + 1):.3f}")
         net.eval()
-        reader = _to_numpy(net, cfg, SWITCH_COST)
-        acc = chain_accuracy(reader, val) if val else float("nan")
+        reader = _to_numpy(net, cfg, SWITCH_COST, scale)
+        acc = chain_accuracy(reader, val_seqs, val_motion) if val else float("nan")
         history.append(dict(epoch=epoch + 1, loss=total / batches, val_chain=acc))
-        if progress:
-            print(f"clause reader epoch {epoch + 1}: loss {total / batches:.4f}, "
-                  f"val chain accuracy {acc:.3f}", flush=True)
+        print(f"clause reader epoch {epoch + 1}: loss {total / batches:.4f}, "
+              f"val chain accuracy {acc:.3f}", flush=True)  # a line per epoch, bar or not
         if not val or acc > best[0]:
             best = (acc, epoch + 1, reader)
     reader = best[2]
@@ -420,7 +490,7 @@ def train_clause_reader(tokens_dirs: Union[str, Sequence[str]], lm_dir: str,
         runs = {}
         for cost in SWITCH_COSTS:
             reader.switch_cost = cost
-            runs[cost] = chain_accuracy(reader, val)
+            runs[cost] = chain_accuracy(reader, val_seqs, val_motion)
         reader.switch_cost = max(runs, key=lambda c: (runs[c], -abs(c - SWITCH_COST)))
         val_chain = runs[reader.switch_cost]
     path = reader.save(lm_dir)

@@ -23,6 +23,7 @@ from ...data.captions import object_display_name
 from ..attach import AttachConfig, attach_hands, unheld_seconds, unreachable_seconds
 from .checkpoint import is_lm_dir, read_lm_config
 from .clause_reader import ClauseReader, template_of
+from .step_motion import step_motion
 from .data import INTERP_KEEP, PREDICT_GIVEN
 from .decode import OnnxLM, TorchLM
 from .durations import duration_in_text
@@ -436,13 +437,18 @@ class LanguageRuntime:
         """Caption ``seq``: the clause reader's content in the words of the greedy caption.
 
         With a clause reader (:mod:`.clause_reader`, ``clause_reader.npz``) the caption names
-        the (verb, hands) clauses it reads from the HOI codes and the sequence's object
+        the (verb, hands) clauses it reads from the HOI codes (and the sequence's motion at
+        full frame rate, :mod:`.step_motion`, for a reader fitted with it) and the object
         noun, in the training template the language model's greedy caption follows; without
         one, or when it reads no action, the greedy caption itself.
         """
         codes = self.sequence_codes(seq)
         written = self.codes_to_text(codes)
-        clauses = self.clause_reader.read(codes) if self.clause_reader is not None else []
+        clauses = []
+        if self.clause_reader is not None:
+            motion = (step_motion(seq.features(), seq.fps, len(codes), self.frames_per_step)
+                      if self.clause_reader.motion_width else None)
+            clauses = self.clause_reader.read(codes, motion)
         if not clauses:
             return written
         return template_of(written)(clauses, object_display_name(seq.object_id))
