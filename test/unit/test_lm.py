@@ -308,9 +308,15 @@ def test_runtime_generates_captions_and_completes(tiny_lm):
                        duration=2.0, num_samples=2)
     assert [s.num_frames for s in seqs] == [60, 60]
     assert isinstance(rt.caption(seqs[0]), str)
+    given = seqs[0].features()
     for mode in ("predict", "interpolate", "hands"):
-        done = rt.complete(seqs[0], mode)
+        done = rt.complete(seqs[0], mode, obj=objects.get_object("mug"))
         assert done.num_frames == 60 and done.meta["completion"] == mode
+        known = rt.known_frames(60, mode)  # what it was given, it keeps exactly
+        np.testing.assert_allclose(done.features()[known], given[known], atol=1e-6)
+        assert np.array_equal(done.contact[known], seqs[0].contact[known])
+        if mode == "hands":  # the object's motion is the given one, every frame
+            np.testing.assert_allclose(done.object, seqs[0].object, atol=1e-6)
     from hoigpt_ros.models.lm.runtime import Sampling
     codes = rt.sequence_codes(seqs[0])  # 15 steps: the given tokens are kept as they are
     pred = rt.complete_codes(codes, "predict", Sampling(seed=1))

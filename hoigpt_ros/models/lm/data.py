@@ -37,6 +37,21 @@ INTERP_KEEP = 0.25
 SPAN_DENSITY, SPAN_MEAN = 0.15, 3.0
 
 
+def kept_steps(num_steps: int, mode: str) -> Tuple[int, int]:
+    """Token steps a ``mode`` completion is given at the start and at the end.
+
+    ``predict``: the first ``PREDICT_GIVEN`` of them (at least one); ``interpolate``:
+    ``INTERP_KEEP`` at each end (at least one); otherwise none.
+    """
+    w = int(num_steps)
+    if mode == "predict":
+        return max(1, int(round(PREDICT_GIVEN * w))), 0
+    if mode == "interpolate":
+        keep = max(1, int(round(INTERP_KEEP * w)))
+        return keep, keep
+    return 0, 0
+
+
 @dataclass
 class TokenizedSequence:
     """One sequence as code indices: ``codes`` (W, 3) [left hand, right hand, object]."""
@@ -200,13 +215,13 @@ class ExampleMaker:
         if task == "predict":
             if len(codes) < 2:
                 return self.make("t2hoi", seq, max_steps, rng)
-            given = max(1, int(round(PREDICT_GIVEN * len(codes))))
+            given = kept_steps(len(codes), task)[0]
             return Example(task, instruction("predict", described, rng=rng),
                            self.hoi_ids(codes[:given]), self.hoi_ids(codes[given:]) + [eos])
         if task == "interpolate":
             if len(codes) < 3:
                 return self.make("t2hoi", seq, max_steps, rng)
-            keep = max(1, int(round(INTERP_KEEP * len(codes))))
+            keep = kept_steps(len(codes), task)[0]
             middle = codes[keep:len(codes) - keep]
             lay = self.vocab.layout
             source = ([lay.hoi_start] + self.hoi_ids(codes[:keep], False)

@@ -18,13 +18,13 @@ from typing import Any, Callable, List, Optional, Sequence
 import numpy as np
 
 from ...core.errors import MODEL_ERROR, HOIError, InvalidInput
-from ...core.sequence import HAND_SIDES, HOISequence
+from ...core.sequence import HAND_SIDES, OBJECT, HOISequence
 from ...data.captions import object_display_name
 from ..attach import AttachConfig, attach_hands, unheld_seconds, unreachable_seconds
 from .checkpoint import is_lm_dir, read_lm_config
 from .clause_reader import ClauseReader, template_of
-from .step_motion import step_motion
-from .data import INTERP_KEEP, PREDICT_GIVEN
+from .completion_join import join_to_given
+from .data import kept_steps
 from .decode import OnnxLM, TorchLM
 from .durations import duration_in_text
 from .export import LM_ONNX_FILES
@@ -32,6 +32,7 @@ from .grammar import Grammar, hoi_span
 from .hand_plan import PLANS, HandPlanReader
 from .model import LMConfig
 from .prompts import instruction
+from .step_motion import step_motion
 from .vocab import HOIVocab
 
 MAX_TEXT_CHARS = 1000
@@ -230,13 +231,11 @@ class LanguageRuntime:
             raise InvalidInput(f"must be one of {COMPLETION_MODES}, got {mode!r}", "mode")
         step = self.frames_per_step
         w = -(-int(num_frames) // step)
+        head, tail = kept_steps(w, mode)
         known = np.zeros(int(num_frames), dtype=bool)
-        if mode == "predict":
-            known[:max(1, int(round(PREDICT_GIVEN * w))) * step] = True
-        elif mode == "interpolate":
-            keep = max(1, int(round(INTERP_KEEP * w)))
-            known[:keep * step] = True
-            known[(w - keep) * step:] = True
+        known[:head * step] = True
+        if tail:
+            known[(w - tail) * step:] = True
         return known
 
     def complete_codes(self, codes: np.ndarray, mode: str, sampling: Sampling,
@@ -244,13 +243,13 @@ class LanguageRuntime:
         """Completed (W, 3) codes of the same length (see :meth:`complete`)."""
         w = len(codes)
         if mode == "predict":
-            given = max(1, int(round(PREDICT_GIVEN * w)))
+            given = kept_steps(w, mode)[0]
             grammar = Grammar(self.vocab, "hoi", w - given, w - given)
             row = self._run(instruction("predict", text), self._hoi_ids(codes[:given]),
                             [grammar], sampling)[0]
             return np.concatenate([codes[:given], self._codes(row)])
         if mode == "interpolate":
-            keep = max(1, int(round(INTERP_KEEP * w)))
+            keep = kept_steps(w, mode)[0]
             middle = w - 2 * keep
             lay = self.vocab.layout
             ids = ([lay.hoi_start] + self._hoi_ids(codes[:keep], False)
@@ -453,6 +452,29 @@ class LanguageRuntime:
             return written
         return template_of(written)(clauses, object_display_name(seq.object_id))
 
+    def _joined(self, seq: HOISequence, out: HOISequence, mode: str) -> HOISequence:
+        """``out`` with ``seq``'s given frames (their contact too) and its spans joined.
+
+        (:mod:`.completion_join`; in ``hands`` the object's motion is the given one.)
+        """
+        given = seq.features()
+        frames = out.features().astype(np.float64)
+        if mode == "hands":
+            frames[:, OBJECT] = given[:, OBJECT]
+            known = np.zeros(seq.num_frames, bool)
+        else:
+            known = self.known_frames(seq.num_frames, mode)
+            frames = join_to_given(given, frames, known, seq.fps)
+        contact = out.contact.copy()
+        contact[known] = seq.contact[known]
+        joined = HOISequence.from_features(frames.astype(np.float32), fps=out.fps,
+                                           object_id=out.object_id, captions=out.captions,
+                                           contact=contact, hand_scale=out.hand_scale,
+                                           hand_shape=out.hand_shape,
+                                           object_points=out.object_points,
+                                           object_normals=out.object_normals, meta=out.meta)
+        return joined
+
     def complete(self, seq: HOISequence, mode: str, sampling: Optional[Sampling] = None,
                  text: str = "", obj: Any = None) -> HOISequence:
         """Complete ``seq`` (the result has its length).
@@ -479,8 +501,9 @@ class LanguageRuntime:
         out = self.tokenizer.decode(tokens, seq.object_points, seq.object_normals,
                                     seq.num_frames, seq.fps, seq.object_id,
                                     hand_scale=seq.hand_scale)
+        out = self._joined(seq, out, mode)
         if obj is not None:
-            out = self.attached(out, obj)
+            out = self._joined(seq, self.attached(out, obj), mode)  # attaching moves hands
         out.meta = dict(seq.meta, completion=mode)
         out.captions = list(seq.captions)
         return out
