@@ -44,7 +44,7 @@ def gate_pass_rate(runtime: Any, items: List[Dict[str, Any]], samples: int, hand
     Samples are screened as the planner screens them (``screen_unsupported_s``'s default);
     ``screened`` counts those refused before retargeting.
     """
-    from tqdm import tqdm
+    from ..core.progress import progress_bar
     from ..nodes.plan_params import PARAMETERS
 
     screen_s = float(PARAMETERS["screen_unsupported_s"].default)
@@ -52,7 +52,7 @@ def gate_pass_rate(runtime: Any, items: List[Dict[str, Any]], samples: int, hand
     firsts: List[Any] = []
     seconds: List[float] = []
     screened = 0
-    for item in tqdm(items, desc="prompts", unit="prompt", disable=not progress):
+    for item in progress_bar(items, desc="prompts", unit="prompt", enabled=progress):
         first = None
         for k in range(samples):
             start = time.perf_counter()

@@ -46,10 +46,10 @@ def _out_paths(out: str, count: int) -> List[str]:
 
 
 def _generate(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
+    from ..core.progress import progress_bar
     rt = _runtime(args)
     steps = {"n": 0}
-    bar = tqdm(desc="tokens", unit="tok", disable=args.quiet, dynamic_ncols=True)
+    bar = progress_bar(desc="tokens", unit="tok", enabled=not args.quiet)
 
     def on_token(sample: int, token: int) -> None:
         steps["n"] += 1

@@ -64,15 +64,14 @@ class TrainPool:
 
     def __init__(self, reader, ids: Sequence[str], progress: bool = False,
                  sentences: Optional[Callable[[List[str]], np.ndarray]] = None) -> None:
-        from tqdm import tqdm
-
+        from ..core.progress import progress_bar
         from ..data.captions import object_display_name
         self.reader, self.ids = reader, list(ids)
         self._sentences = sentences
         self.captions = [list(reader.entry(i).get("captions") or []) for i in self.ids]
         motion, traj, names, first = [], [], [], []
-        for seq in tqdm((reader.get(i) for i in self.ids), total=len(self.ids),
-                        desc="train pool", disable=not progress, leave=False):
+        for seq in progress_bar((reader.get(i) for i in self.ids), total=len(self.ids),
+                                desc="train pool", enabled=progress, leave=False):
             f = seq.features()
             motion.append(resample(f, RESAMPLED).ravel())
             traj.append(object_trajectory(f).ravel())

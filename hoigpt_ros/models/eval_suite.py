@@ -232,10 +232,10 @@ class EvalContext:
         return np.random.default_rng([self.settings.seed, *[int(k) for k in key]])
 
     def bar(self, iterable: Iterable[Any], desc: str, total: Optional[int] = None) -> Any:
-        """Wrap the iterable in tqdm progress output, silent when progress is off."""
-        from tqdm import tqdm
-        return tqdm(iterable, desc=desc, total=total, disable=not self.progress,
-                    dynamic_ncols=True, leave=False)
+        """Wrap the iterable in a progress bar, silent when progress is off."""
+        from ..core.progress import progress_bar
+        return progress_bar(iterable, desc=desc, total=total, enabled=self.progress,
+                            leave=False)
 
     # ----------------------------------------------------------------- caches
     def embed(self, seqs: Sequence[HOISequence], keys: Optional[Sequence[str]] = None,

@@ -240,10 +240,10 @@ class EvaluatorTrainer:
     def run(self, max_minutes: Optional[float] = None, progress: bool = True
             ) -> Dict[str, Any]:
         """Train to ``train.steps`` (or the time budget); returns a summary."""
-        from tqdm import tqdm
+        from ..core.progress import progress_bar
         deadline = time.time() + 60 * max_minutes if max_minutes else None
-        bar = tqdm(total=self.tcfg.steps, initial=self.step, desc="evaluator", unit="step",
-                   disable=not progress or self.rank != 0, dynamic_ncols=True)
+        bar = progress_bar(total=self.tcfg.steps, initial=self.step, desc="evaluator",
+                           unit="step", enabled=progress and self.rank == 0)
         t0, metrics, status = time.time(), {}, "complete"
         while self.step < self.tcfg.steps:
             loss = self.train_step()

@@ -75,14 +75,14 @@ class TokenizedSequence:
 def build_token_corpus(corpus_dir: str, tokenizer_dir: str, out_dir: str,
                        progress: bool = True) -> Dict[str, Any]:
     """Encode every sequence of ``corpus_dir`` with the tokenizer; write the token corpus."""
-    from tqdm import tqdm
+    from ...core.progress import progress_bar
     from ...data.corpus_io import CorpusReader
     from ..runtime import TokenizerRuntime
     reader, rt = CorpusReader(corpus_dir), TokenizerRuntime(tokenizer_dir)
     down = rt.config.downsample
     ids = reader.ids()
     codes, entries = [], []
-    for seq_id in tqdm(ids, desc="tokenize", unit="seq", disable=not progress):
+    for seq_id in progress_bar(ids, desc="tokenize", unit="seq", enabled=progress):
         seq = reader.get(seq_id)
         tok = rt.encode(seq)
         codes.append(np.stack([tok[k] for k in rt.token_keys], axis=1).astype(np.int16))

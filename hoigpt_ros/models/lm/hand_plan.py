@@ -180,7 +180,7 @@ def train_hand_plan(tokens_dir: str, lm_dir: str, progress: bool = True,
     sequence (the model card). The token corpus must
     come from the tokenizer the model speaks (same hand codebook size).
     """
-    from tqdm import tqdm
+    from ...core.progress import progress_bar
     from .data import load_token_corpus
     from .vocab import HOIVocab
     if int(captions_per_sequence) < 0:
@@ -211,7 +211,7 @@ def train_hand_plan(tokens_dir: str, lm_dir: str, progress: bool = True,
         texts, plans = texts_and_plans(seqs, None if name == "val"
                                        else int(captions_per_sequence) or None)
         chunks = [texts[i:i + 512] for i in range(0, len(texts), 512)]
-        bar = tqdm(chunks, desc=f"reading {name}", unit="chunk", disable=not progress)
+        bar = progress_bar(chunks, desc=f"reading {name}", unit="chunk", enabled=progress)
         parts = [HandPlanReader.features(c) for c in bar]
         feats[name] = (np.concatenate(parts) if parts else np.zeros((0, 1)), plans)
     reader = HandPlanReader.fit(*feats["train"], resting)

@@ -185,12 +185,12 @@ def paraphrase_content(runtime: Any, items: Sequence[Mapping[str, Any]], seed: i
     ``candidates`` > 1 judges the sample the runtime keeps of that many
     (``LanguageRuntime.generate``: the one the robot gate is likeliest to pass).
     """
-    from tqdm import tqdm
     from ...core import objects
+    from ...core.progress import progress_bar
     from .runtime import Sampling
     rows = []
-    for k, item in enumerate(tqdm(list(items)[:limit], desc="paraphrases", unit="prompt",
-                                  disable=not progress)):
+    for k, item in enumerate(progress_bar(list(items)[:limit], desc="paraphrases",
+                                          unit="prompt", enabled=progress)):
         obj = objects.get_object(item["object"])
         seq = runtime.generate(item["prompt"], obj, None, 1, Sampling(1.0, 0, 1.0, seed + k),
                                candidates=candidates)[0]

@@ -392,13 +392,13 @@ class LMTrainer:
     def run(self, max_minutes: Optional[float] = None, progress: bool = True,
             stop_at: Optional[int] = None) -> Dict[str, Any]:
         """Train every stage to its end (or the time budget, or global step ``stop_at``)."""
-        from tqdm import tqdm
+        from ...core.progress import progress_bar
         deadline = time.time() + 60 * max_minutes if max_minutes else None
         total = min(self.total_steps, stop_at or self.total_steps)
         LOGGER.info("%s at step %d of %d", "resuming" if self.resuming else "starting",
                     self.step, total)
-        bar = tqdm(total=total, initial=self.step, desc="lm", unit="step",
-                   disable=not progress or self.rank != 0, dynamic_ncols=True)
+        bar = progress_bar(total=total, initial=self.step, desc="lm", unit="step",
+                           enabled=progress and self.rank == 0)
         t0, status, metrics, tokens = time.time(), "complete", {}, 0
         while self.step < total:
             rec = self.train_step()
