@@ -89,7 +89,11 @@ def _curl_grid_points(side: str) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=4)
-def _palm_center(side: str) -> np.ndarray:
+def palm_center(side: str) -> np.ndarray:
+    """Return the palm centre of a ``side`` hand at rest in its wrist frame (m).
+
+    The palm points' mean in x and y, their lowest z.
+    """
     pts = hand_frame_points(side, np.zeros(5))[0][_layout_groups()[0]]
     return np.array([pts[:, 0].mean(), pts[:, 1].mean(), pts[:, 2].min()])
 
@@ -133,7 +137,7 @@ def _standoff(sdf: CulledSDF, rotation: np.ndarray, center: np.ndarray, approach
     return wrists[first]
 
 
-def _finger_min(sd: np.ndarray) -> np.ndarray:
+def finger_min(sd: np.ndarray) -> np.ndarray:
     """Per-group minima (..., 6) [palm, index, middle, pinky, ring, thumb] of (..., P)."""
     return np.stack([sd[..., g].min(axis=-1) for g in _layout_groups()], axis=-1)
 
@@ -142,7 +146,7 @@ def _close_fingers(sdf: CulledSDF, side: str, rotation: np.ndarray, wrist: np.nd
                    art: float, table_z: Optional[float]) -> np.ndarray:
     """Per-finger curl where each finger first touches the surface (5,)."""
     grid = _curl_grid_points(side) @ rotation.T + wrist  # (G, P, 3)
-    mins = _finger_min(sdf.with_table(grid, art, table_z))[:, 1:]  # (G, 5)
+    mins = finger_min(sdf.with_table(grid, art, table_z))[:, 1:]  # (G, 5)
     hits = mins < -_CLEARANCE_M
     lo = np.full(5, _FREE_FINGER_CURL)
     hi = np.full(5, _FREE_FINGER_CURL)
@@ -153,7 +157,7 @@ def _close_fingers(sdf: CulledSDF, side: str, rotation: np.ndarray, wrist: np.nd
     for _ in range(_BISECTIONS):
         mid = np.where(touching, 0.5 * (lo + hi), lo)
         pts = hand_frame_points(side, mid)[0] @ rotation.T + wrist
-        deep = _finger_min(sdf.with_table(pts, art, table_z))[1:] < -_CLEARANCE_M * 0.5
+        deep = finger_min(sdf.with_table(pts, art, table_z))[1:] < -_CLEARANCE_M * 0.5
         hi = np.where(touching & deep, mid, hi)
         lo = np.where(touching & ~deep, mid, lo)
     return np.where(touching & (first == 0), 0.0, lo)
@@ -167,7 +171,7 @@ def _accept(sdf: CulledSDF, side: str, rotation: np.ndarray, wrist: np.ndarray,
         return False
     if table_z is not None and pts[:, 2].min() < table_z - 0.001:
         return False
-    touching = _finger_min(sd) < CONTACT_DISTANCE_M
+    touching = finger_min(sd) < CONTACT_DISTANCE_M
     return bool(touching.sum() >= 2 and (touching[0] or touching[5]))
 
 
@@ -199,7 +203,7 @@ def synthesize_grasp(obj: Any, sdf: CulledSDF, candidate: dict, side: str,
     center = np.asarray(candidate["center"], dtype=np.float64)
     approach = _unit(np.asarray(candidate["approach"], dtype=np.float64))
     flat = hand_frame_points(side, np.zeros(5))[0]
-    wrist = _standoff(sdf, rotation, center, approach, flat, _palm_center(side),
+    wrist = _standoff(sdf, rotation, center, approach, flat, palm_center(side),
                       articulation, table_z)
     if wrist is None:
         return None

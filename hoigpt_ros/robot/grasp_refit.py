@@ -187,7 +187,7 @@ def _fit_grasp(sdf: grasping.CulledSDF, side: str, rotation: np.ndarray, wrist: 
                table_z: Optional[float]) -> Optional[grasping.Grasp]:
     """Return the accepted grasp nearest the held one, the wrist orientation kept."""
     approach = -rotation[:, 2]
-    palm = wrist + rotation @ grasping._palm_center(side)
+    palm = wrist + rotation @ grasping.palm_center(side)
     s = np.arange(RAY_RANGE_M[0], RAY_RANGE_M[1] + 1e-9, RAY_STEP_M)
     origins = _rays(rotation, palm)
     points = origins[:, None] + s[None, :, None] * approach
@@ -215,7 +215,7 @@ def _recorded_fits(sdf: grasping.CulledSDF, seq: Any, side: str, ref: int) -> bo
     local = geometry.to_object_frame(world, np.asarray(seq.object[ref:ref + 1],
                                                        dtype=np.float64))[0]
     sd = sdf(local)
-    touching = grasping._finger_min(sd) < grasping.CONTACT_DISTANCE_M
+    touching = grasping.finger_min(sd) < grasping.CONTACT_DISTANCE_M
     return bool(-sd.min() <= FIT_PENETRATION_M and touching.sum() >= 2
                 and (touching[0] or touching[5]))
 
