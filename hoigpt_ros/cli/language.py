@@ -320,6 +320,9 @@ def _eval_paraphrases(args: argparse.Namespace) -> int:
           f"{res['passed']} / "
           f"{res['count']} ({100 * res['rate']:.1f}%); right hands touching: "
           f"{100 * res['hands_rate']:.1f}%")
+    print(f"captions of the generated motion naming the prompt's clauses: "
+          f"{100 * res['captions_rate']:.1f}% (of the motion judged right: "
+          f"{100 * res['captions_of_passed']:.1f}%)")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(res, fh, indent=1)

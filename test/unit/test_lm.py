@@ -510,3 +510,19 @@ def test_with_a_clause_reader_the_caption_names_what_it_reads(tiny_lm, token_cor
     verb_b[-1] = 10.0  # the last class: no action
     reader.verb_head = (np.zeros_like(verb_w), verb_b)
     assert reader.read(codes, motion) == [] and rt.caption(seq) == rt.codes_to_text(codes)
+
+
+def test_the_paraphrase_judge_captions_what_it_generated(tiny_lm):
+    from hoigpt_ros.models.lm.probe import paraphrase_content
+    rt = _runtime(tiny_lm, "onnx")
+    item = dict(prompt="Give the mug a lift using your right hand.", object="mug",
+                verbs=["lift"], hands=["right"])
+    res = paraphrase_content(rt, [item, dict(item, hands=["left"])], progress=False)
+    assert res["count"] == 2 and 0.0 <= res["captions_rate"] <= 1.0
+    from hoigpt_ros.models.eval_baselines import clauses_named
+    for row, hands in zip(res["rows"], ("right", "left")):
+        assert isinstance(row["caption"], str) and row["caption"]
+        named = "mug" in row["caption"] and "lift" in row["caption"].lower() \
+            and f"{hands} hand" in row["caption"]
+        assert row["caption_named"] is named \
+            is clauses_named(row["caption"], [("lift", hands)], "mug")

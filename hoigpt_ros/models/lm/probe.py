@@ -183,10 +183,14 @@ def paraphrase_content(runtime: Any, items: Sequence[Mapping[str, Any]], seed: i
     """Generate each paraphrase prompt once and judge the motion (:func:`motion_content`).
 
     ``candidates`` > 1 judges the sample the runtime keeps of that many
-    (``LanguageRuntime.generate``: the one the robot gate is likeliest to pass).
+    (``LanguageRuntime.generate``: the one the robot gate is likeliest to pass). Each
+    sample is captioned too (``LanguageRuntime.caption``), and ``caption_named`` says
+    whether its caption names the prompt's object and every (verb, hands) clause
+    (``captions_rate``; ``captions_of_passed``: among the samples the judge passes).
     """
     from ...core import objects
     from ...core.progress import progress_bar
+    from ..eval_baselines import clauses_named, without_text
     from .runtime import Sampling
     rows = []
     for k, item in enumerate(progress_bar(list(items)[:limit], desc="paraphrases",
@@ -194,8 +198,17 @@ def paraphrase_content(runtime: Any, items: Sequence[Mapping[str, Any]], seed: i
         obj = objects.get_object(item["object"])
         seq = runtime.generate(item["prompt"], obj, None, 1, Sampling(1.0, 0, 1.0, seed + k),
                                candidates=candidates)[0]
+        caption = runtime.caption(without_text(seq.copy()))
         rows.append(dict(prompt=item["prompt"], hand_plan=seq.meta.get("hand_plan"),
+                         caption=caption,
+                         caption_named=clauses_named(caption, list(zip(item["verbs"],
+                                                                       item["hands"])),
+                                                     item["object"]),
                          **motion_content(seq, obj, item["verbs"], item["hands"])))
     passed = sum(r["passed"] for r in rows)
+    judged = [r for r in rows if r["passed"]]
     return dict(count=len(rows), passed=passed, rate=passed / max(1, len(rows)),
-                hands_rate=sum(r["hands_ok"] for r in rows) / max(1, len(rows)), rows=rows)
+                hands_rate=sum(r["hands_ok"] for r in rows) / max(1, len(rows)),
+                captions_rate=sum(r["caption_named"] for r in rows) / max(1, len(rows)),
+                captions_of_passed=sum(r["caption_named"] for r in judged) / max(1, len(judged)),
+                rows=rows)
