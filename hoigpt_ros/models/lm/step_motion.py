@@ -115,6 +115,8 @@ def write_corpus_motion(corpus_dir: str, tokens_dir: str, progress: bool = True)
     from ...data.corpus_io import CorpusReader
     from .data import load_token_corpus
     seqs, header = load_token_corpus(tokens_dir)
+    if not seqs:
+        raise InvalidInput(f"{tokens_dir} holds no sequences", "data")
     down = int(header.get("downsample", 4))
     reader = CorpusReader(corpus_dir)
     known = set(reader.ids())
