@@ -87,7 +87,7 @@ class ClauseReader:
                                f"{motion.shape}", "motion")
         if not np.all(np.isfinite(motion)):
             raise InvalidInput("has non-finite values", "motion")
-        return np.clip((motion - self.motion_mean) / self.motion_std, -MOTION_CLIP, MOTION_CLIP)
+        return standardised(motion, (self.motion_mean, self.motion_std))
 
     def step_probabilities(self, codes: np.ndarray, motion: Optional[np.ndarray] = None
                            ) -> Tuple[np.ndarray, np.ndarray]:
@@ -190,6 +190,14 @@ class ClauseReader:
             raise HOIError(f"{path} does not fit this model ({hand_codes} hand and "
                            f"{object_codes} object codes)", READER_FILE, MODEL_ERROR)
         return reader
+
+
+def standardised(motion: np.ndarray, scale: Tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """Return step motion as the reader reads it: standardised, clipped at MOTION_CLIP.
+
+    ``scale``: the training steps' (mean, std).
+    """
+    return np.clip((motion - scale[0]) / scale[1], -MOTION_CLIP, MOTION_CLIP)
 
 
 def _softmax(z: np.ndarray) -> np.ndarray:
@@ -433,6 +441,8 @@ def train_clause_reader(tokens_dirs: Union[str, Sequence[str]], lm_dir: str,
     rng = np.random.default_rng(cfg.seed)
     scale = (_motion_scale([m for _, m in train]) if cfg.motion
              else (np.zeros(0, np.float32), np.ones(0, np.float32)))
+    if cfg.motion:  # once, not per batch (the numpy reader standardises val itself)
+        train = [(s, standardised(m, scale).astype(np.float32)) for s, m in train]
     net = _torch_reader(lay.hand_codes, lay.object_codes, cfg, len(scale[0]))
     val_seqs, val_motion = [s for s, _ in val], [m for _, m in val]
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
@@ -459,8 +469,7 @@ def train_clause_reader(tokens_dirs: Union[str, Sequence[str]], lm_dir: str,
             for r, (c, mo, v, h) in enumerate(rows):
                 codes[r, :len(c)] = torch.from_numpy(np.asarray(c, np.int64))
                 if mo is not None:
-                    motion[r, :len(c)] = torch.from_numpy(np.clip(
-                        (mo - scale[0]) / scale[1], -MOTION_CLIP, MOTION_CLIP))
+                    motion[r, :len(c)] = torch.from_numpy(mo)
                 verbs[r, :len(c)] = torch.from_numpy(v)
                 hands[r, :len(c)] = torch.from_numpy(h)
                 mask[r, :len(c)] = True

@@ -11,6 +11,7 @@ previous one through the prediction task, with the same description.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from dataclasses import dataclass
 from typing import Any, Callable, List, Optional, Sequence
@@ -18,7 +19,7 @@ from typing import Any, Callable, List, Optional, Sequence
 import numpy as np
 
 from ...core.errors import MODEL_ERROR, HOIError, InvalidInput
-from ...core.sequence import HAND_SIDES, OBJECT, HOISequence
+from ...core.sequence import HAND_SIDES, LEFT, OBJECT, RIGHT, HOISequence
 from ...data.captions import object_display_name
 from ..attach import AttachConfig, attach_hands, unheld_seconds, unreachable_seconds
 from .checkpoint import is_lm_dir, read_lm_config
@@ -467,13 +468,8 @@ class LanguageRuntime:
             frames = join_to_given(given, frames, known, seq.fps)
         contact = out.contact.copy()
         contact[known] = seq.contact[known]
-        joined = HOISequence.from_features(frames.astype(np.float32), fps=out.fps,
-                                           object_id=out.object_id, captions=out.captions,
-                                           contact=contact, hand_scale=out.hand_scale,
-                                           hand_shape=out.hand_shape,
-                                           object_points=out.object_points,
-                                           object_normals=out.object_normals, meta=out.meta)
-        return joined
+        return dataclasses.replace(out, left=frames[:, LEFT], right=frames[:, RIGHT],
+                                   object=frames[:, OBJECT], contact=contact)
 
     def complete(self, seq: HOISequence, mode: str, sampling: Optional[Sampling] = None,
                  text: str = "", obj: Any = None) -> HOISequence:
