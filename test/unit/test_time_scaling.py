@@ -14,7 +14,7 @@ from hoigpt_ros.resources import share_path
 from hoigpt_ros.robot import verification as ver
 from hoigpt_ros.robot.hands import load_hand
 from hoigpt_ros.robot.retarget import (VELOCITY_MARGIN, RetargetResult, TimeScaling,
-                                       bound_velocity, ramp_corrections, retarget_sequence,
+                                       bound_velocity, reach_fixes, retarget_sequence,
                                        stretch_factors)
 
 pytestmark = pytest.mark.unit
@@ -63,24 +63,29 @@ def test_stretch_factors_cover_the_need_and_change_smoothly():
     np.testing.assert_allclose(bounded, q)  # on the stretched clock nothing lags
 
 
-def test_ramped_corrections_are_reached_by_the_velocity_bound():
-    """A one-frame collision fix is ramped in and out, so the bound reaches it in time."""
+def test_fixes_are_reached_within_the_velocity_bound():
+    """One-frame collision fixes are reached in time, even where the motion uses the bound."""
     dt, limit = 0.1, np.array([1.0, 1.0])
+    t = np.arange(21)
     motion = np.zeros((21, 2))
     delta = np.zeros_like(motion)
     delta[10] = [0.5, -0.3]  # one frame needs the fingers opened by 0.5 / 0.3 rad
     delta[12, 0] = 0.2  # a smaller fix nearby, inside the first one's ramp
-    ramp = ramp_corrections(delta, 0.5 * limit, dt)
-    t = np.arange(21)
-    np.testing.assert_allclose(ramp[:, 0], np.maximum(0.5 - 0.05 * np.abs(t - 10), 0.0),
+    reached = reach_fixes(motion, delta, limit, dt)
+    np.testing.assert_allclose(reached[:, 0], np.maximum(0.5 - 0.1 * np.abs(t - 10), 0.0),
                                atol=1e-12)
-    np.testing.assert_allclose(ramp[:, 1], -np.maximum(0.3 - 0.05 * np.abs(t - 10), 0.0),
+    np.testing.assert_allclose(reached[:, 1], -np.maximum(0.3 - 0.1 * np.abs(t - 10), 0.0),
                                atol=1e-12)
-    assert (np.abs(ramp) >= np.abs(delta) - 1e-12).all()  # every frame keeps its own fix
-    np.testing.assert_allclose(bound_velocity(motion + ramp, limit, dt), motion + ramp)
+    np.testing.assert_allclose(bound_velocity(reached, limit, dt), reached)
     lagged = bound_velocity(motion + delta, limit, dt)  # without the ramp: one step of 0.1
-    assert lagged[10, 0] == pytest.approx(0.1) and ramp[10, 0] == pytest.approx(0.5)
-    np.testing.assert_allclose(ramp_corrections(delta[:1], limit, dt), delta[:1])
+    assert lagged[10, 0] == pytest.approx(0.1) and reached[10, 0] == pytest.approx(0.5)
+    np.testing.assert_allclose(reach_fixes(motion[:1], delta[:1], limit, dt), delta[:1])
+    # the motion itself rises at 0.9 of the bound: a relative ramp would be cut short
+    rising = np.tile(0.09 * t[:, None], (1, 2)).astype(float)
+    reached = reach_fixes(rising, delta, limit, dt)
+    np.testing.assert_allclose(reached[10], rising[10] + delta[10], atol=1e-12)
+    np.testing.assert_allclose(bound_velocity(reached, limit, dt), reached, atol=1e-12)
+    assert (reached[:, 0] >= rising[:, 0]).all() and (reached[:, 1] <= rising[:, 1]).all()
 
 
 def test_a_slow_hand_is_time_scaled_not_lagged(plans, grasp, slow_hand):

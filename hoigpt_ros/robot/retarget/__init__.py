@@ -51,7 +51,7 @@ from .targets import (robot_targets, sequence_keypoints, wrist_frame_keypoints,
                       wrist_poses_from_transforms)
 from .targets import _sequence_fk  # noqa: F401
 from .dls import solve_dls
-from .filters import (bound_velocity, fingertip_errors, ramp_corrections, resample,
+from .filters import (bound_velocity, fingertip_errors, reach_fixes, resample,
                       resample_poses, stretch_factors, zero_phase_lowpass)
 from .collisions import (CollisionProxy, ProxyLayout, collision_proxy, finger_radius,
                          point_jacobian, proxy_points, proxy_signed_distance, resolve_collisions)
@@ -62,7 +62,7 @@ from .pipeline import resolve_method, retarget_keypoints, retarget_sequence, sol
 __all__ = [
     "RetargetConfig", "KeypointSolver", "DLSSolver", "DexSolver", "WorldFit",
     "DLSOptions", "WorldFitOptions", "TimeScaling", "TIME_SCALING_MODES", "stretch_factors",
-    "ramp_corrections",
+    "reach_fixes",
     "DEFAULT_METHOD", "METHODS", "RESULT_FORMAT", "RetargetResult", "SIDE_CHOICES",
     "VELOCITY_MARGIN", "robot_targets", "sequence_keypoints", "wrist_frame_keypoints",
     "wrist_poses_from_transforms", "solve_dls", "bound_velocity", "fingertip_errors", "resample",

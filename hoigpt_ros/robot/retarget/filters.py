@@ -39,29 +39,29 @@ def bound_velocity(q: np.ndarray, max_velocity: np.ndarray,
     return out
 
 
-def ramp_corrections(delta: np.ndarray, rate: np.ndarray,
-                     dt: Union[float, np.ndarray]) -> np.ndarray:
-    """Spread per-frame corrections (T, J) to their neighbours at ``rate`` (J,) per second.
+def reach_fixes(motion: np.ndarray, fixes: np.ndarray, max_velocity: np.ndarray,
+                dt: Union[float, np.ndarray]) -> np.ndarray:
+    """``motion`` (T, J) with per-frame corrections ``fixes`` (T, J) reached in time.
 
-    Each frame keeps at least its own correction, and a correction of ``c`` at one frame
-    is ramped in before it and out after it, falling by ``rate`` per second: a velocity
-    bound applied afterwards then reaches the corrected pose in time instead of lagging
-    behind it (a collision fix one frame long would otherwise be cut to one step of the
-    bound). Where positive and negative corrections overlap the larger one wins.
+    Each corrected frame gets ``motion + fix``; around it the joint leaves the motion and
+    comes back along lines of slope ``max_velocity`` (J,) in absolute terms (the upper
+    envelope of the raised targets, the lower one of the lowered ones), so where the motion
+    stays within that bound the result does too, and every fix is reached however fast the
+    motion itself goes (a ramp relative to the motion is cut short where the motion already
+    uses the bound). Where a raised and a lowered fix overlap, the lowered one wins.
     """
-    if delta.shape[0] < 2:
-        return delta.copy()
-    steps = np.broadcast_to(np.asarray(dt, dtype=np.float64), (delta.shape[0] - 1,))
-    falls = steps[:, None] * np.asarray(rate, dtype=np.float64)[None]
-    joints = delta.shape[1]
-    both = _cone_envelope(np.concatenate([delta.clip(0.0), (-delta).clip(0.0)], axis=1),
-                          np.concatenate([falls, falls], axis=1))
-    up, down = both[:, :joints], both[:, joints:]
-    return np.where(up >= down, up, -down)
+    if motion.shape[0] < 2:
+        return motion + fixes
+    steps = np.broadcast_to(np.asarray(dt, dtype=np.float64), (motion.shape[0] - 1,))
+    falls = steps[:, None] * np.asarray(max_velocity, dtype=np.float64)[None]
+    target = motion + fixes
+    raised = _cone_envelope(np.where(fixes > 0, target, -np.inf), falls)
+    lowered = -_cone_envelope(np.where(fixes < 0, -target, -np.inf), falls)
+    return np.minimum(np.maximum(motion, raised), lowered)
 
 
 def _cone_envelope(values: np.ndarray, falls: np.ndarray) -> np.ndarray:
-    """``max_s (values_s - fall between t and s)`` for non-negative (T, J) values."""
+    """``max_s (values_s - fall between t and s)`` for (T, J) values (``-inf``: none)."""
     out = values.copy()
     for t in range(1, out.shape[0]):
         out[t] = np.maximum(out[t], out[t - 1] - falls[t - 1])

@@ -24,7 +24,7 @@ from .solvers import (KeypointSolver, RetargetConfig, check_method, check_rate,
                       check_time_scaling)
 from .targets import (wrist_frame_keypoints, wrist_poses_from_transforms, _check_keypoints,
                       _sequence_fk)
-from .filters import (bound_velocity, fingertip_errors, ramp_corrections, resample,
+from .filters import (bound_velocity, fingertip_errors, reach_fixes, resample,
                       resample_poses, stretch_factors, zero_phase_lowpass)
 from .collisions import resolve_collisions
 from .world_fit import fit_in_world, sequence_object, world_fingertip_errors
@@ -33,10 +33,6 @@ from .world_fit import fit_in_world, sequence_object, world_fingertip_errors
 # threads cost more to start than they give (the world path ran 20-30% faster with one
 # thread than with two on a 2-core machine). Limited only while a sequence is retargeted.
 SOLVER_BLAS_THREADS = 1
-
-# The collision fixes (resolved joints minus the human-driven motion) are ramped in and out
-# at this share of the velocity bound, so the bounded plan reaches them in time.
-RAMP_SHARE = 0.5
 
 
 def resolve_method(method: Optional[str], hand: Optional[RobotHand] = None) -> str:
@@ -124,8 +120,9 @@ def _finish_all(stages: Dict[str, _Stage], fps: float, rate_hz: Optional[float],
     out = {}
     for side, stage in stages.items():
         limit = VELOCITY_MARGIN * stage.hand.velocity_limit
-        fixes = ramp_corrections(stage.q - stage.motion, RAMP_SHARE * limit, factors * dt)
-        q = bound_velocity(stage.hand.clip(stage.motion + fixes), limit, factors * dt)
+        # the collision fixes (resolved joints minus the human-driven motion), reached in time
+        fixed = reach_fixes(stage.motion, stage.q - stage.motion, limit, factors * dt)
+        q = bound_velocity(stage.hand.clip(fixed), limit, factors * dt)
         out[side] = _finish(stage.hand, stage.solver.method, q, fps, stage.poses, stage.errors(q),
                             rate_hz, dict(stage.meta, time_scaling=info),
                             times if scaled else None)
