@@ -13,7 +13,7 @@ import copy
 import json
 import os
 from dataclasses import dataclass, field
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -30,6 +30,18 @@ OBJECT = slice(2 * HAND_DIM, FRAME_DIM)
 ARTICULATION = OBJECT_DIM - 1  # column of the angle in an object block (t 3, 6D 6, angle 1)
 HAND_SIDES = ("left", "right")
 FORMAT_VERSION = 1
+
+
+def acting_sides(hands: Optional[str]) -> Tuple[str, ...]:
+    """Return the hand sides a plan acts with: "left" or "right" alone; None, "both": both."""
+    return (hands,) if hands in HAND_SIDES else HAND_SIDES
+
+
+def labelled_contact(seq: "HOISequence", sides: Sequence[str] = HAND_SIDES) -> np.ndarray:
+    """(T,) bool: some hand of ``sides`` ("left"/"right") is labelled in contact."""
+    columns = [HAND_SIDES.index(side) for side in sides]
+    contact = np.asarray(seq.contact, bool).reshape(seq.num_frames, len(HAND_SIDES))
+    return contact[:, columns].any(axis=1)
 
 
 def longest_run(mask: np.ndarray) -> int:

@@ -31,8 +31,8 @@ from ..core import geometry, hand
 from ..core import rotations as rot
 from ..core.config import section_from_mapping
 from ..core.errors import InvalidInput
-from ..core.sequence import (ARTICULATION, HAND_SIDES, HOISequence, longest_run,
-                             split_object_feature)
+from ..core.sequence import (ARTICULATION, HAND_SIDES, HOISequence, labelled_contact,
+                             longest_run, split_object_feature)
 from .refine import REACH_MARGIN, hand_reach
 
 
@@ -358,14 +358,15 @@ def unreachable_seconds(seq: HOISequence, obj: Any, config: AttachConfig = Attac
     return longest_run(support_frames(seq, config) & ~reach) / max(float(seq.fps), 1e-6)
 
 
-def unheld_seconds(seq: HOISequence, config: AttachConfig = AttachConfig()) -> float:
+def unheld_seconds(seq: HOISequence, config: AttachConfig = AttachConfig(),
+                   sides: Sequence[str] = HAND_SIDES) -> float:
     """Longest stretch (s) in which the object needs a hand and none is labelled in contact.
 
     Read on an attached sequence (its labels are :func:`label_contacts`'): what the
-    robot gate's ``unsupported_object`` check will find if the robot hand follows the
-    labels.
+    robot gate's ``unsupported_object`` check will find if the robot hands of ``sides``
+    follow the labels (a hand the robot will not have holds nothing).
     """
-    touched = np.asarray(seq.contact, bool).reshape(seq.num_frames, -1).any(axis=1)
+    touched = labelled_contact(seq, sides)
     return longest_run(support_frames(seq, config) & ~touched) / max(float(seq.fps), 1e-6)
 
 

@@ -19,7 +19,7 @@ from typing import Any, Callable, Dict, List, Optional
 
 from ..core.errors import (MODEL_ERROR, SUCCESS, UNKNOWN_HAND, UNKNOWN_OBJECT,
                            VERIFICATION_FAILED, HOIError)
-from ..core.sequence import HOISequence
+from ..core.sequence import HOISequence, acting_sides
 from ..resources import default_model_dir  # the one lookup (re-exported for callers)
 
 
@@ -151,7 +151,7 @@ class Runtime:
         ``cancel`` is passed to both stages; ``check_candidate(results)`` runs between
         them and may raise (a node's limit on the retargeted plan, e.g. its replay length).
         ``screen_s`` > 0 (for generated samples) refuses a sequence whose object moves
-        longer than that with no hand labelled in contact before any retargeting
+        longer than that with no hand of ``side`` labelled in contact before any retargeting
         (``robot.verification.screen``); its report has that one check.
         ``report_only=False`` skips replays that only report (``verification.verify_plan``).
         """
@@ -160,7 +160,7 @@ class Runtime:
 
         if screen_s > 0:
             screened = screen_sequence(seq, verification.load_config(
-                self.verification_config).simulation, screen_s, hand)
+                self.verification_config).simulation, screen_s, hand, acting_sides(side))
             if not screened.passed:
                 return PlanOutcome(VERIFICATION_FAILED, "verification failed (screened before "
                                    "retargeting: the human hand holds nothing): "

@@ -127,3 +127,9 @@ def test_unheld_seconds_read_the_stretch_the_gate_calls_unsupported(corpus_case)
     runs = np.diff(np.concatenate([[0], carried.astype(int), [0]]))
     longest = (np.flatnonzero(runs < 0) - np.flatnonzero(runs > 0)).max()
     assert unheld_seconds(dropped) == pytest.approx(longest / seq.fps)
+    # a plan retargets only some hands: the others' contacts hold nothing
+    holding = np.flatnonzero(seq.contact[carried].any(axis=0))
+    other = [side for k, side in enumerate(("left", "right")) if k not in holding]
+    if other:
+        assert unheld_seconds(seq, sides=other) == pytest.approx(longest / seq.fps)
+    assert unheld_seconds(seq, sides=[("left", "right")[k] for k in holding]) <= 0.2

@@ -478,6 +478,10 @@ def test_screen_measures_the_unheld_stretch_of_a_generated_sequence():
     assert screen_sequence(seq, sim, 2.5).passed
     seq.contact[:, 0] = True  # the other hand holds it throughout
     assert unsupported_seconds(seq, sim) == 0.0
+    # ... which a plan for the right hand alone does not have
+    assert unsupported_seconds(seq, sim, ("right",)) == pytest.approx(2.0, abs=1.5 / FPS)
+    assert not screen_sequence(seq, sim, 1.0, "allegro", ("right",)).passed
+    assert unsupported_seconds(seq, sim, ("left",)) == 0.0
     spun = rest_sequence(60, FPS, "box")  # turning on the table at 1 rad/s, untouched
     angle = np.arange(60) / FPS
     spun.object[:, 3:9] = np.stack([np.cos(angle), np.sin(angle), 0 * angle,
