@@ -368,6 +368,38 @@ def test_candidates_keep_the_samples_the_gate_is_likeliest_to_pass(tiny_lm):
     assert err.value.field == "candidates"
 
 
+def _deepest(seq, obj, side="right"):
+    """Deepest (m) the hand's surface samples reach into ``obj`` over the sequence."""
+    from hoigpt_ros.core import geometry, hand
+    k = ("left", "right").index(side)
+    fk = hand.hand_fk_from_feature(np.asarray(seq.hand(side), np.float64), side,
+                                   float(seq.hand_scale[k]))
+    points = hand.hand_surface(fk, side)[0]
+    sd = geometry.signed_distance_world(obj, points, np.asarray(seq.object, np.float64))[0]
+    return float(-np.min(sd))
+
+
+def test_settling_pushes_an_attached_hand_out_and_labels_it_again(tiny_lm):
+    from hoigpt_ros.core import objects
+    from hoigpt_ros.data import procedural
+    from hoigpt_ros.models.attach import label_contacts
+    rt = _runtime(tiny_lm, "onnx")
+    seq = procedural.generate_sequence(9)  # a can lifted and put down by the right hand
+    obj = objects.object_from_spec(seq.meta["object_spec"])
+    seq.object_points, seq.object_normals = obj.sample_surface(1024, seed=0)
+    inside = seq.copy()
+    towards = np.asarray(inside.object[:, :2], np.float64) - inside.right[:, :2]
+    towards /= np.linalg.norm(towards, axis=1, keepdims=True)
+    inside.right[:, :2] += 0.025 * towards  # the hand pressed 2.5 cm towards the axis
+    settled = rt.settled(inside, obj)
+    assert _deepest(inside, obj) > 0.012
+    assert _deepest(settled, obj) < 0.5 * _deepest(inside, obj)
+    np.testing.assert_array_equal(settled.contact, label_contacts(settled, obj))
+    assert settled.contact[:, 1].mean() >= 0.9 * seq.contact[:, 1].mean()
+    np.testing.assert_array_equal(settled.object, inside.object)  # only hands move
+    assert rt.settled(inside, obj, refine=False) is inside
+
+
 def test_a_hand_plan_keeps_the_other_hand_on_resting_codes(tiny_lm, token_corpus, tmp_path):
     import shutil
     from hoigpt_ros.core import objects

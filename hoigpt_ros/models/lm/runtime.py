@@ -19,9 +19,10 @@ from typing import Any, Callable, List, Optional, Sequence
 import numpy as np
 
 from ...core.errors import MODEL_ERROR, HOIError, InvalidInput
-from ...core.sequence import HAND_SIDES, LEFT, OBJECT, RIGHT, HOISequence
+from ...core.sequence import LEFT, OBJECT, RIGHT, HOISequence, acting_sides
 from ...data.captions import object_display_name
-from ..attach import AttachConfig, attach_hands, unheld_seconds, unreachable_seconds
+from ..attach import (AttachConfig, attach_hands, label_contacts, unheld_seconds,
+                      unreachable_seconds)
 from .checkpoint import is_lm_dir, read_lm_config
 from .clause_reader import ClauseReader, template_of
 from .completion_join import join_to_given
@@ -85,11 +86,6 @@ def _count(value: Any, field: str, high: int) -> int:
             or not 1 <= value <= high:
         raise InvalidInput(f"must be an integer in 1..{high}, got {value!r}", field)
     return int(value)
-
-
-def acting_sides(hands: Optional[str]) -> tuple:
-    """Return the hand sides a plan acts with ("left", "right"; None and "both": both)."""
-    return (hands,) if hands in HAND_SIDES else HAND_SIDES
 
 
 def _per_sample(callback: Callable[[int, int], None], candidates: int
@@ -291,11 +287,40 @@ class LanguageRuntime:
                                      FPS, obj.id, refine=False)
 
     def finished(self, seq: HOISequence, obj: Any, refine: Optional[bool] = None,
-                 attach: Optional[bool] = None, hands: Optional[str] = None) -> HOISequence:
-        """Refine and attach a plain decode as :meth:`decode` does; ``obj``'s spec in meta."""
+                 attach: Optional[bool] = None, hands: Optional[str] = None,
+                 settle: bool = True) -> HOISequence:
+        """Refine and attach a plain decode as :meth:`decode` does; ``obj``'s spec in meta.
+
+        ``settle`` (default) refines the attached hands once more (:meth:`settled`); the
+        candidate ranking skips it (it reads the labels, which settling barely changes,
+        and only the kept candidates need it).
+        """
         seq = self.attached(self.tokenizer.refined(seq, refine), obj, attach, hands)
+        if settle:
+            seq = self.settled(seq, obj, refine, attach)
         seq.meta["object_spec"] = obj.spec()
         return seq
+
+    def settled(self, seq: HOISequence, obj: Any, refine: Optional[bool] = None,
+                attach: Optional[bool] = None) -> HOISequence:
+        """``seq`` (refined, then attached) with its hands refined out of the object again.
+
+        Attaching moves whole hands onto the surface (a sample 2 mm in, pulls of up to
+        ``max_reach_m``), which drives other parts of a hand that wraps the object into it
+        (on the paraphrase prompts a median 9 mm at the 95th percentile of the frames for
+        samples the robot gate refused for penetration); the refinement pushes them out
+        and the contacts are labelled again. Nothing to do unless both steps are on.
+        """
+        refine_on = self.tokenizer.refine_config.enabled if refine is None else refine
+        attach_on = self.attach_config.enabled if attach is None else attach
+        if not (refine_on and attach_on) or seq.object_normals is None:
+            return seq
+        meta, report = dict(seq.meta), self.tokenizer.last_refine_report
+        out = self.tokenizer.refined(seq, True)
+        self.tokenizer.last_refine_report = report  # the first refinement's, as documented
+        out.meta.update(meta)
+        out.contact = label_contacts(out, obj, self.attach_config.contact_distance_m)
+        return out
 
     def attached(self, seq: HOISequence, obj: Any, attach: Optional[bool] = None,
                  hands: Optional[str] = None) -> HOISequence:
@@ -351,7 +376,8 @@ class LanguageRuntime:
             if candidates > 1 else [(k, None, None) for k in range(num_samples)]
         out = []
         for k, (index, ranking, done) in enumerate(chosen):
-            seq = self.decode(codes[index], obj, frames, hands=plan) if done is None else done
+            seq = self.decode(codes[index], obj, frames, hands=plan) if done is None \
+                else self.settled(done, obj)
             seq.captions = [text]
             seq.meta.update(prompt=text, sample=k, seed=sampling.seed,
                             duration_source=duration_source)
@@ -423,8 +449,8 @@ class LanguageRuntime:
         # later in reach order comes before them), so the rest need no refinement or
         # attachment; with fewer held ones every candidate has been finished.
         for k in by_reach:
-            done[k] = self.finished(plain[k], obj, hands=hands)
-            unheld[k] = unheld_seconds(done[k], self.attach_config)
+            done[k] = self.finished(plain[k], obj, hands=hands, settle=False)
+            unheld[k] = unheld_seconds(done[k], self.attach_config, sides)
             if unheld[k] <= UNHELD_SLACK_S:
                 held.append(k)
                 if len(held) == count:
@@ -499,7 +525,8 @@ class LanguageRuntime:
                                     hand_scale=seq.hand_scale)
         out = self._joined(seq, out, mode)
         if obj is not None:
-            out = self._joined(seq, self.attached(out, obj), mode)  # attaching moves hands
+            out = self._joined(seq, self.settled(self.attached(out, obj), obj),
+                               mode)  # attaching moves hands
         out.meta = dict(seq.meta, completion=mode)
         out.captions = list(seq.captions)
         return out
