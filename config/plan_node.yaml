@@ -33,6 +33,10 @@ hoigpt_plan:
     # the one the gate is likeliest to pass (its object held while it moves, then within
     # a hand's reach) is tried (1 = plain samples). (dynamic, range [1, 16])
     candidates: 4
+    # Ask the generator for a text goal's next sample while the last one is retargeted
+    # and verified (over the action the two then run side by side; a sample no longer
+    # needed is canceled). (dynamic)
+    prefetch_samples: true
     # Which human hands a text goal's motion is generated with: prompt (read from the text
     # by the language model's hand-plan reader), robot_side (only the goal's side, the
     # hand the robot replaces), left, right or both. (dynamic)

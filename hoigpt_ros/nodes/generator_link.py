@@ -1,9 +1,13 @@
 """How the planner gets a sequence from text: in its own process, or over a generator's action.
 
-Both sources have one method, ``generate(text, object_msg, seed, check, candidates, hands)``,
+Both sources have ``generate(text, object_msg, seed, check, candidates, hands)``,
 returning a core :class:`~hoigpt_ros.core.sequence.HOISequence` (the best of
 ``candidates`` drawn, see ``Runtime.generate``); ``check()`` raises
-:class:`~hoigpt_ros.core.errors.Canceled` when the planner's goal is canceled.
+:class:`~hoigpt_ros.core.errors.Canceled` when the planner's goal is canceled. ``start``
+(same arguments) begins a generation and returns a :class:`Pending` whose ``result()``
+waits for it and whose ``cancel()`` drops it: the planner asks for its next sample while
+it retargets and verifies the last one (over the action the generator works in its own
+process meanwhile; in process the work happens in ``result()``).
 
 :class:`ActionGenerator` lets the planner and a ``hoigpt_generator`` node run in separate
 processes (or machines): it waits for the server at most ``timeout_s``, polls every
@@ -16,9 +20,10 @@ from __future__ import annotations
 
 import threading
 import time
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Optional, Tuple
 
-from ..core.errors import MODEL_ERROR, SUCCESS, Canceled, HOIError, InvalidInput
+from ..core.errors import (MODEL_ERROR, SUCCESS, VERIFICATION_FAILED, Canceled, HOIError,
+                           InvalidInput)
 from ..core.sequence import HOISequence
 
 POLL_S = 0.05  # how often a wait looks at the goal's cancel flag and the deadline
@@ -33,6 +38,22 @@ def cancel_requested(check: Callable[[], None]) -> bool:
     except Canceled:
         return True
     return False
+
+
+class Pending:
+    """A generation asked for: :meth:`result` waits for its sequence, :meth:`cancel` drops it."""
+
+    def __init__(self, wait: Callable[[], HOISequence],
+                 drop: Callable[[], None] = lambda: None) -> None:
+        self._wait, self._drop = wait, drop
+
+    def result(self) -> HOISequence:
+        """Return the sequence (raises what the generation raised)."""
+        return self._wait()
+
+    def cancel(self) -> None:
+        """Drop the generation (a result no one will read); never raises."""
+        self._drop()
 
 
 class InProcessGenerator:
@@ -62,6 +83,14 @@ class InProcessGenerator:
                                      should_stop=lambda: cancel_requested(check),
                                      candidates=int(candidates), hands=hands)[0]
 
+    def start(self, *args: Any, **kwargs: Any) -> Pending:
+        """Return a :class:`Pending` that generates when its result is asked for.
+
+        The planner's process has one interpreter: generating on a thread beside the
+        retargeting would only take turns with it.
+        """
+        return Pending(lambda: self.generate(*args, **kwargs))
+
 
 class ActionGenerator:
     """Generation over a ``hoigpt_generator``'s ``GenerateHOI`` action (see the module)."""
@@ -89,16 +118,39 @@ class ActionGenerator:
                  check: Callable[[], None], candidates: int = 1,
                  hands: Optional[str] = None) -> HOISequence:
         """Send one GenerateHOI goal and return its first sequence (see the module)."""
-        from .conversions import msg_to_sequence
+        return self.start(text, object_msg, seed, check, candidates, hands).result()
 
+    def start(self, text: str, object_msg: Any, seed: int, check: Callable[[], None],
+              candidates: int = 1, hands: Optional[str] = None) -> Pending:
+        """Send one GenerateHOI goal now; the :class:`Pending` waits for its sequence.
+
+        The timeout counts from here; ``check`` is polled while ``result()`` waits.
+        """
         deadline = time.monotonic() + self.timeout_s
-        self._wait(self.client.server_is_ready, deadline, check,
-                   f"no generator serves the action '{self.name}'")
         goal = self._action.Goal(text=text, object=object_msg, num_samples=1,
                                  seed=int(seed) % (1 << 32), candidates=int(candidates),
                                  hands=hands or "")
-        handle = self._wait_future(self.client.send_goal_async(goal), deadline, check,
-                                   "the generator did not answer the goal request")
+        requests = [self.client.send_goal_async(goal)] if self.client.server_is_ready() else []
+
+        def drop() -> None:  # cancels the goal once (or as soon as) it is accepted
+            if requests:
+                requests[-1].add_done_callback(_cancel_accepted)
+
+        def wait() -> HOISequence:
+            if not requests:
+                self._wait(self.client.server_is_ready, deadline, check,
+                           f"no generator serves the action '{self.name}'")
+                requests.append(self.client.send_goal_async(goal))
+            handle = self._wait_future(requests[-1], deadline, check,
+                                       "the generator did not answer the goal request")
+            return self._result(handle, deadline, check)
+
+        return Pending(wait, drop)
+
+    def _result(self, handle: Any, deadline: float, check: Callable[[], None]) -> HOISequence:
+        """Wait for an accepted (or refused) goal's result; its first sequence."""
+        from .conversions import msg_to_sequence
+
         if not handle.accepted:
             raise HOIError(f"the generator on '{self.name}' rejected the goal (its "
                            "goal_rejections topic says why)", "text", MODEL_ERROR)
@@ -136,6 +188,51 @@ class ActionGenerator:
         self.client.destroy()
 
 
+def search_samples(start: Callable[[int], Pending],
+                   attempt_sample: Callable[[int, HOISequence], Tuple[HOISequence, Any]],
+                   samples: int, prefetch: bool = True,
+                   generating: Callable[[int], None] = lambda attempt: None,
+                   refused: Callable[[int, Any], None] = lambda attempt, outcome: None
+                   ) -> Tuple[HOISequence, Any]:
+    """Try samples 0, 1, ... (``start(k)`` generates one) until one is not refused.
+
+    ``attempt_sample(k, seq)`` returns ``(seq', outcome)``; an outcome whose
+    ``error_code`` is ``VERIFICATION_FAILED`` draws the next sample (``refused`` is told),
+    any other (success, an input or model error) ends the search. With ``prefetch`` the
+    next sample is started before a sample is tried, so the generator works while the
+    planner verifies; a started sample no longer needed is canceled, whatever ends the
+    search (exceptions included). ``generating(k)`` is called as sample ``k`` is awaited.
+    Returns the last ``(seq', outcome)``.
+    """
+    pending: Optional[Pending] = start(0)
+    try:
+        for attempt in range(samples):
+            generating(attempt)
+            seq, pending = pending.result(), None
+            if prefetch and attempt + 1 < samples:
+                pending = start(attempt + 1)
+            seq, outcome = attempt_sample(attempt, seq)
+            if outcome.error_code != VERIFICATION_FAILED:
+                break
+            refused(attempt, outcome)
+            if pending is None and attempt + 1 < samples:
+                pending = start(attempt + 1)
+    finally:
+        if pending is not None:
+            pending.cancel()
+    return seq, outcome
+
+
+def _cancel_accepted(future: Any) -> None:
+    """Done-callback of a goal request: cancel the goal if the server accepted it."""
+    try:
+        handle = future.result()
+    except Exception:  # noqa: BLE001 - a failed request has no goal to cancel
+        return
+    if handle is not None and handle.accepted:
+        handle.cancel_goal_async()
+
+
 def check_hand_source(value: str) -> str:
     """Validate the planner's ``hands`` parameter (one of :data:`HAND_SOURCES`)."""
     if value not in HAND_SOURCES:
@@ -163,5 +260,6 @@ def make_generator(kind: str, node: Any, runtime: Any, action_name: str,
 
 
 __all__ = ["ActionGenerator", "cancel_requested", "InProcessGenerator", "make_generator",
+           "Pending", "search_samples",
            "check_hand_source", "generation_hands", "HAND_SOURCES",
            "GENERATORS", "POLL_S"]

@@ -60,7 +60,8 @@ from . import limits as lim
 from .action_server import (CANCEL_WAIT_S, RESULT_TIMEOUT_S, GoalIdActionServer, goal_id,
                             rss_mb, share_dirs, trim_memory)
 from .file_roots import FileRoots, check_hand_file, make_mesh_dir, write_mesh_file
-from .generator_link import check_hand_source, generation_hands, make_generator
+from .generator_link import (Pending, check_hand_source, generation_hands,
+                             make_generator, search_samples)
 from .goal_queue import GoalQueue
 from .release import TrajectoryRelease, wait_for_subscribers
 from .spin import SERVICE_QOS, StatusPublisher, exit_process, latched_qos, run_node
@@ -404,34 +405,50 @@ class PlanNode(Node):
         """Draw up to ``max_samples`` sequences (seeds seed, seed + 1, ...) until one passes.
 
         Every attempt's report goes into ``result.attempts``; only a refusal by the gate
-        draws again (an input or model error ends the goal at once).
+        draws again (an input or model error ends the goal at once). With
+        ``prefetch_samples`` the next sample is asked for before this one is retargeted
+        (:func:`~.generator_link.search_samples`).
         """
         samples = int(self.get_parameter("max_samples").value)
-        for attempt in range(samples):
+        candidates = self.get_parameter("candidates").value
+        hands = generation_hands(self.get_parameter("hands").value, summary.side)
+
+        def start(attempt: int) -> Pending:
+            return self.generator.start(goal.text, goal.object, goal.seed + attempt, check,
+                                        candidates, hands)
+
+        def attempt_sample(attempt: int, seq):
             stage = self._feedback(handle, check, attempt)
-            stage("generating", attempt / samples)
-            seq = self.generator.generate(goal.text, goal.object, goal.seed + attempt, check,
-                                          self.get_parameter("candidates").value,
-                                          generation_hands(self.get_parameter("hands").value,
-                                                           summary.side))
-            try:
-                seq = self._prepare(goal, seq, summary)
-            except ObjectMismatch as exc:  # refused like a gate refusal: draw again
-                outcome = PlanOutcome(VERIFICATION_FAILED, exc.message)
-                self.get_logger().info(f"sample {attempt + 1} of {samples} refused: "
-                                       f"{lim.clip(exc.message, 300)}")
-                continue
-            outcome = self._plan(seq, summary, check, stage)
+            seq, outcome = self._try_sample(goal, seq, summary, check, stage)
             if outcome.report is not None:
                 result.attempts.append(conv.report_to_msg(outcome.report, header))
-            if outcome.error_code != VERIFICATION_FAILED:
-                break
+            return seq, outcome
+
+        def refused(attempt: int, outcome: PlanOutcome) -> None:
             self.get_logger().info(f"sample {attempt + 1} of {samples} refused: "
                                    f"{lim.clip(outcome.error_message, 300)}")
+
+        def generating(attempt: int) -> None:
+            self._feedback(handle, check, attempt)("generating", attempt / samples)
+
+        seq, outcome = search_samples(start, attempt_sample, samples,
+                                      self.get_parameter("prefetch_samples").value,
+                                      generating, refused)
         if outcome.error_code == VERIFICATION_FAILED and samples > 1:
             outcome.error_message = (f"none of {samples} samples passed the gate; the last: "
                                      f"{outcome.error_message}")
         return seq, outcome
+
+    def _try_sample(self, goal, seq, summary: lim.GoalSummary, check, stage):
+        """Prepare and plan one sample: ``(sequence, outcome)``.
+
+        Grasps that cannot fit the goal's object are a refusal like the gate's.
+        """
+        try:
+            seq = self._prepare(goal, seq, summary)
+        except ObjectMismatch as exc:  # refused like a gate refusal: draw again
+            return seq, PlanOutcome(VERIFICATION_FAILED, exc.message)
+        return seq, self._plan(seq, summary, check, stage)
 
     def _prepare(self, goal, seq, summary: lim.GoalSummary):
         """Bound the sequence, put the goal's object in, build it; return the sequence.

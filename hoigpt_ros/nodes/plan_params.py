@@ -50,6 +50,10 @@ PARAMETERS: Dict[str, ParamSpec] = {
                             "sample of a text goal; the one the gate is likeliest to pass (its "
                             "object held while it moves, then within a hand's reach) is "
                             "tried (1 = plain samples).", 1, 16, read_only=False),
+    "prefetch_samples": ParamSpec(True, "Ask the generator for a text goal's next sample "
+                                  "while the last one is retargeted and verified (over the "
+                                  "action the two then run side by side; a sample no longer "
+                                  "needed is canceled).", read_only=False),
     "hands": ParamSpec("prompt", "Which human hands a text goal's motion is generated with: "
                        "prompt (read from the text by the language model's hand-plan "
                        "reader), robot_side (only the goal's side, the hand the robot "
