@@ -365,3 +365,42 @@ def test_collision_resolution_never_leaves_a_frame_worse(tmp_path, monkeypatch, 
     if index == 3:
         assert object_before.max() > 0.015
     assert (q_out >= hand.lower - 1e-9).all() and (q_out <= hand.upper + 1e-9).all()
+
+
+def test_contact_gaps_left_by_the_resolution_are_closed_unless_that_goes_in(grasp_sequence):
+    """Frames labelled in contact with the robot hand 1 cm off the object move onto it
+    (smoothed over time); unlabelled frames far from them, and moves that would press a
+    sphere in or take one under the table, stay."""
+    from hoigpt_ros.robot.retarget import WorldFitOptions, close_contact_gaps
+    hand = load_hand("allegro", "right")
+    count = 12
+    obj, feats = sequence_object(grasp_sequence), np.repeat(grasp_sequence.object[:1], count, 0)
+    q = np.tile(hand.neutral(), (count, 1))
+    rot = np.tile(np.eye(3), (count, 1, 1))
+    pos = np.tile([0.0, 0.0, 0.5], (count, 1))  # above the table
+    centers, radii = proxy_points(hand, q)
+    tip = hand.kinematics.link_positions(q, [hand.fingertip_links[0]]) + pos[:, None]
+
+    def gap(base_pos, obj_feats=feats):
+        world = centers + base_pos[:, None]
+        return (proxy_signed_distance(obj, world, obj_feats, 0.05)[0] - radii).min(axis=1)
+
+    # Lower the object onto the index tip (palm faces -z) until it is 1 cm away.
+    for drop in np.linspace(0.2, 0.0, 401):
+        feats[:, :3] = tip[:, 0] - np.array([0.0, 0.0, drop])
+        if gap(pos)[0] < 0.01:
+            break
+    assert 0.008 < gap(pos)[0] < 0.011
+    contact = np.arange(count) < 6
+    pull = close_contact_gaps(hand, q, rot, pos, obj, feats, contact)
+    closed = gap(pos + pull)
+    assert (closed[:4] < 0.004).all() and (closed[:4] > 0.0).all()  # on it, not in it
+    assert np.linalg.norm(pull[-1]) < 0.2 * np.linalg.norm(pull[0])  # the human lets go
+    strict = WorldFitOptions(tolerated_depth_m=-0.1)  # any sphere anywhere counts as deep
+    assert not close_contact_gaps(hand, q, rot, pos, obj, feats, contact, strict).any()
+    far = WorldFitOptions(close_band_m=0.005)  # the gap is beyond the band
+    assert not close_contact_gaps(hand, q, rot, pos, obj, feats, contact, far).any()
+    lowered = feats.copy()
+    lowered[:, 2] -= 0.5  # the same gap with the fingers under the table
+    assert not close_contact_gaps(hand, q, rot, pos - [0.0, 0.0, 0.5], obj, lowered,
+                                  contact).any()

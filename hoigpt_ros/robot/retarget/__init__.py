@@ -53,8 +53,9 @@ from .targets import _sequence_fk  # noqa: F401
 from .dls import solve_dls
 from .filters import (bound_velocity, fingertip_errors, reach_fixes, resample,
                       resample_poses, stretch_factors, zero_phase_lowpass)
-from .collisions import (CollisionProxy, ProxyLayout, collision_proxy, finger_radius,
-                         point_jacobian, proxy_points, proxy_signed_distance, resolve_collisions)
+from .collisions import (CollisionProxy, ProxyLayout, close_contact_gaps, collision_proxy,
+                         finger_radius, point_jacobian, proxy_points, proxy_signed_distance,
+                         resolve_collisions)
 from .world_fit import (contact_aware_tips, finger_chains, fit_in_world, pad_contact_targets,
                         separate_points, sequence_object, solve_world_fit, world_fingertip_errors)
 from .pipeline import resolve_method, retarget_keypoints, retarget_sequence, solve
@@ -67,7 +68,8 @@ __all__ = [
     "VELOCITY_MARGIN", "robot_targets", "sequence_keypoints", "wrist_frame_keypoints",
     "wrist_poses_from_transforms", "solve_dls", "bound_velocity", "fingertip_errors", "resample",
     "resample_poses", "zero_phase_lowpass", "CollisionProxy", "ProxyLayout", "collision_proxy",
-    "finger_radius", "point_jacobian", "proxy_points", "proxy_signed_distance",
+    "finger_radius", "close_contact_gaps", "point_jacobian", "proxy_points",
+    "proxy_signed_distance",
     "resolve_collisions", "contact_aware_tips", "finger_chains", "fit_in_world",
     "pad_contact_targets", "separate_points", "sequence_object", "solve_world_fit",
     "world_fingertip_errors", "resolve_method", "retarget_keypoints", "retarget_sequence",

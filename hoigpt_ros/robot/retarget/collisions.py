@@ -13,6 +13,7 @@ from ...core.errors import HOIError, InvalidInput
 from ...core.geometry import object_transform, signed_distance_world, to_object_frame
 from ..hands import RobotHand, load_hand
 from .options import WorldFitOptions
+from .filters import zero_phase_lowpass
 from .mesh_proxy import box_surface_points, mesh_spheres
 from .jacobians import (frame_normal_equations, jacobian_columns, jacobian_rows, joint_axes,
                         link_ancestry)
@@ -213,28 +214,70 @@ def _penetration_push(hand: RobotHand, q: np.ndarray, rot_w: np.ndarray, pos_w: 
 
 def _contact_pull(hand: RobotHand, q: np.ndarray, rot_w: np.ndarray, pos_w: np.ndarray,
                   obj: Any, obj_feats: Optional[np.ndarray], contact: np.ndarray,
-                  opts: WorldFitOptions) -> np.ndarray:
+                  opts: WorldFitOptions, band: Optional[float] = None,
+                  keep: Optional[float] = None) -> np.ndarray:
     """World translation (T, 3) closing a small gap to the object where the human touches it.
 
     Humans often hold with finger sides or the palm, which the fingertip targets do not
-    place; where the labels say contact and the nearest proxy sphere is within
-    ``pull_band_m`` of the surface, the base moves that gap (less ``contact_squeeze_m``)
-    towards it.
+    place; where the labels say contact and the nearest proxy sphere is within ``band``
+    (default ``pull_band_m``) of the surface, the base moves that gap less ``keep``
+    (default ``-contact_squeeze_m``: that far into it) towards it.
     """
+    band = opts.pull_band_m if band is None else band
+    keep = -opts.contact_squeeze_m if keep is None else keep
     pull = np.zeros((q.shape[0], 3))
     if obj is None or obj_feats is None or not contact.any():
         return pull
     centers, radii = proxy_points(hand, q)
     world = base_to_world(rot_w, pos_w, centers)
-    reach = float(radii.max(initial=0.0)) + opts.pull_band_m + 0.01
+    reach = float(radii.max(initial=0.0)) + band + 0.01
     sd, normal = proxy_signed_distance(obj, world, obj_feats, reach)
     gap = sd - radii
     rows = np.arange(q.shape[0])
     nearest = np.argmin(gap, axis=1)
-    amount = gap[rows, nearest] + opts.contact_squeeze_m
-    on = contact & (amount > 0) & (amount < opts.pull_band_m)
+    amount = gap[rows, nearest] - keep
+    on = contact & (amount > 0) & (amount < band)
     pull[on] = -np.asarray(normal)[rows, nearest][on] * amount[on, None]
     return pull
+
+
+def close_contact_gaps(hand: RobotHand, q: np.ndarray, rot_w: np.ndarray, pos_w: np.ndarray,
+                       obj: Any, obj_feats: Optional[np.ndarray], contact: np.ndarray,
+                       options: Optional[WorldFitOptions] = None) -> np.ndarray:
+    """World translation (T, 3) of the base closing the contact gaps a resolution left.
+
+    Resolving collisions moves the base and fingers out of the object and can leave the
+    hand a few millimetres short of a surface the human hand touches (the gate then finds
+    a moving object unsupported). Where the labels say contact and the nearest proxy
+    sphere is within ``close_band_m`` of the surface, the base moves so that it ends
+    ``close_to_m`` off it, unless some sphere would then be deeper than
+    ``tolerated_depth_m`` in the object or below the table: those frames keep their pose.
+    """
+    opts = options or WorldFitOptions()
+    pull = _contact_pull(hand, q, rot_w, pos_w, obj, obj_feats, contact, opts,
+                         opts.close_band_m, opts.close_to_m)
+    for _ in range(2):  # the smoothed moves are checked again
+        pull = zero_phase_lowpass(_unless_deep(hand, q, rot_w, pos_w, obj, obj_feats, pull,
+                                               opts), hand.low_pass_alpha)
+    return _unless_deep(hand, q, rot_w, pos_w, obj, obj_feats, pull, opts)
+
+
+def _unless_deep(hand: RobotHand, q: np.ndarray, rot_w: np.ndarray, pos_w: np.ndarray,
+                 obj: Any, obj_feats: np.ndarray, pull: np.ndarray, opts: WorldFitOptions
+                 ) -> np.ndarray:
+    """``pull`` (T, 3) with no move where it would put a sphere deeper than the tolerance."""
+    moved = np.flatnonzero(np.any(pull != 0.0, axis=1))
+    if not len(moved):
+        return pull
+    centers, radii = proxy_points(hand, q[moved])
+    world = base_to_world(rot_w[moved], pos_w[moved] + pull[moved], centers)
+    sd, _ = proxy_signed_distance(obj, world, obj_feats[moved],
+                                  float(radii.max(initial=0.0)) + 0.01)
+    deep = (radii - sd).max(axis=1) > opts.tolerated_depth_m
+    low = (radii - world[..., 2]).max(axis=1) > opts.tolerated_depth_m
+    out = pull.copy()
+    out[moved[deep | low]] = 0.0
+    return out
 
 
 # Collision resolution on the robot's own collision proxy. The fingertip targets and the

@@ -54,6 +54,8 @@ class WorldFitOptions:
     resolve_guard_m: float = 0.003  # spheres this close to violating are held in place
     resolve_damping: float = 1e-4  # Levenberg term of the resolution steps
     resolve_offset_damping: float = 1e-3  # ... on the base offset (joints move first)
+    close_band_m: float = 0.02  # after the resolution: contact gaps up to this are closed (m)
+    close_to_m: float = 0.002  # ... to this distance of the nearest proxy sphere (m)
 
 
 TIME_SCALING_MODES = ("segment", "uniform", "off")

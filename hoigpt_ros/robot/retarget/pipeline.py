@@ -26,7 +26,7 @@ from .targets import (wrist_frame_keypoints, wrist_poses_from_transforms, _check
                       _sequence_fk)
 from .filters import (bound_velocity, fingertip_errors, reach_fixes, resample,
                       resample_poses, stretch_factors, zero_phase_lowpass)
-from .collisions import resolve_collisions
+from .collisions import close_contact_gaps, resolve_collisions
 from .world_fit import fit_in_world, sequence_object, world_fingertip_errors
 
 # The solvers' matrices are small (tens of joints, a few hundred spheres per frame): BLAS
@@ -178,18 +178,24 @@ def _wrist_poses(wrist_poses: Optional[np.ndarray], count: int) -> np.ndarray:
 
 def _resolved(hand: RobotHand, q: np.ndarray, fit: WorldFit,
               wrist_transforms: np.ndarray, obj: Any, obj_feats: np.ndarray,
-              options: Optional[WorldFitOptions]) -> Tuple[np.ndarray, np.ndarray]:
+              options: Optional[WorldFitOptions], contact: Optional[np.ndarray] = None
+              ) -> Tuple[np.ndarray, np.ndarray]:
     """Resolve the proxy's collisions of filtered joints; joints and base transforms.
 
     Runs after the filters (which would otherwise blur the per-frame corrections back into
     the object); the velocity bound is applied again afterwards, on the final timeline
-    (:func:`_finish_all`; it can undo part of a correction).
+    (:func:`_finish_all`; it can undo part of a correction). With ``contact`` (T,) labels,
+    the gaps the resolution left where the human touches are closed
+    (:func:`~.collisions.close_contact_gaps`).
     """
     rot_w, pos_w = wrist_transforms[:, :3, :3], wrist_transforms[:, :3, 3]
     q, d = resolve_collisions(hand, q, fit.base_offset, rot_w, pos_w, obj, obj_feats,
                               options)
     base = wrist_transforms.copy()
     base[:, :3, 3] = pos_w + np.einsum("tij,tj->ti", rot_w, d)
+    if contact is not None and obj is not None:
+        base[:, :3, 3] += close_contact_gaps(hand, q, rot_w, base[:, :3, 3], obj, obj_feats,
+                                             contact, options)
     return q, base
 
 
@@ -284,12 +290,12 @@ def _world_stage(robot: RobotHand, solver: KeypointSolver, q_shape: np.ndarray, 
     """Run the object-aware world fit and collision resolution of one side."""
     transforms = np.asarray(fk.transforms)[:, 0]
     feats = np.asarray(seq.object, dtype=np.float64)
+    contact = np.asarray(seq.contact, dtype=bool)[:, 0 if side == "left" else 1]
     fit = fit_in_world(robot, q_shape, np.asarray(fk.keypoints), transforms, obj, feats,
-                       options, np.asarray(seq.contact, dtype=bool)[:, 0 if side == "left"
-                                                                    else 1])
+                       options, contact)
     motion = _filtered(robot, fit.q, fps, bound)
     check()
-    q, base = _resolved(robot, motion, fit, transforms, obj, feats, options)
+    q, base = _resolved(robot, motion, fit, transforms, obj, feats, options, contact)
     meta = {"frame": "world_fit", "object_aware": obj is not None,
             "base_offset_mean_m": float(np.linalg.norm(fit.base_offset, axis=1).mean()),
             "penetration_push_max_m": float(np.linalg.norm(fit.push, axis=1).max())}
