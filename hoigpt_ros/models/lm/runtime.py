@@ -315,10 +315,9 @@ class LanguageRuntime:
         attach_on = self.attach_config.enabled if attach is None else attach
         if not (refine_on and attach_on) or seq.object_normals is None:
             return seq
-        meta, report = dict(seq.meta), self.tokenizer.last_refine_report
-        out = self.tokenizer.refined(seq, True)
+        report = self.tokenizer.last_refine_report
+        out = self.tokenizer.refined(seq, True)  # a copy, meta included
         self.tokenizer.last_refine_report = report  # the first refinement's, as documented
-        out.meta.update(meta)
         out.contact = label_contacts(out, obj, self.attach_config.contact_distance_m)
         return out
 
