@@ -59,7 +59,8 @@ def _generate(args: argparse.Namespace) -> int:
     seqs = rt.generate(args.text, object_id=args.object, object_spec=_object_spec(args),
                        duration=args.duration, num_samples=args.samples, seed=args.seed,
                        temperature=args.temperature, top_k=args.top_k, top_p=args.top_p,
-                       callback=on_token, candidates=args.candidates, hands=args.hands)
+                       callback=on_token, candidates=args.candidates, hands=args.hands,
+                       guidance=args.guidance)
     bar.close()
     seconds = time.time() - t0
     for seq, path in zip(seqs, _out_paths(args.out, len(seqs))):
@@ -128,6 +129,9 @@ def _register_use(subparsers: Any) -> None:
     p.add_argument("--hands", choices=("left", "right", "both"), default=None,
                    help="which hands act (default: read from the text by the model's "
                    "hand-plan reader)")
+    p.add_argument("--guidance", type=float, default=None,
+                   help="classifier-free guidance scale, 0..10 (1: off; default: the "
+                   "model's decoding.guidance_scale)")
     p.add_argument("--top-k", type=int, default=0, help="sample from the k likeliest (0: all)")
     p.add_argument("--top-p", type=float, default=1.0, help="nucleus sampling mass")
     p.add_argument("--out", required=True, help="output .npz (several: _0, _1 … suffixes)")

@@ -207,7 +207,8 @@ class Runtime:
                  num_samples: int = 1, seed: int = 0, temperature: float = 1.0,
                  top_k: int = 0, top_p: float = 1.0, callback: Any = None,
                  should_stop: Any = None, candidates: int = 1,
-                 hands: Optional[str] = None) -> List[HOISequence]:
+                 hands: Optional[str] = None, guidance: Optional[float] = None
+                 ) -> List[HOISequence]:
         """Text to HOI: ``num_samples`` sequences with the object (library id or spec).
 
         ``duration`` (s) fixes the length; None takes one the text states ("for 10
@@ -217,6 +218,8 @@ class Runtime:
         sequence and keeps the ones the robot gate is likeliest to pass
         (``LanguageRuntime.generate``). ``hands`` ("left", "right", "both") states which
         hands act; None reads it from the prompt (the model's hand-plan reader).
+        ``guidance`` is the classifier-free guidance scale (1: off; None: the language
+        model's ``decoding.guidance_scale``).
         """
         from ..models.lm.runtime import Sampling
         if not object_id and not object_spec:
@@ -224,7 +227,7 @@ class Runtime:
                            UNKNOWN_OBJECT)
         obj = self.object_for(object_id or "", object_spec)
         return self.language().generate(text, obj, duration, num_samples,
-                                        Sampling(temperature, top_k, top_p, seed),
+                                        Sampling(temperature, top_k, top_p, seed, guidance),
                                         callback, should_stop, candidates, hands)
 
     def completion_known_frames(self, num_frames: int, mode: str) -> np.ndarray:

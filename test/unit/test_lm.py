@@ -301,6 +301,82 @@ def test_onnx_greedy_output_is_identical_to_torch_generate(tiny_lm):
         assert onnx_rt.codes_to_text(a) == torch_rt.codes_to_text(a)
 
 
+def test_guided_greedy_output_is_identical_to_torch_and_differs_from_unguided(tiny_lm):
+    """Classifier-free guidance: the same ids on both backends; windows continue guided."""
+    from hoigpt_ros.models.lm.runtime import Sampling
+    onnx_rt, torch_rt = _runtime(tiny_lm, "onnx"), _runtime(tiny_lm, "torch")
+    changed = 0
+    for text, steps in (("Lift the mug with right hand.", 12), ("grab it gently", None),
+                        ("Open the laptop with both hands, then close it.", 40)):
+        guided = [rt.text_to_codes(text, steps, 1, Sampling(0.0, guidance=4.0))[0]
+                  for rt in (onnx_rt, torch_rt)]
+        assert np.array_equal(*guided)
+        plain = onnx_rt.text_to_codes(text, steps, 1, Sampling(0.0, guidance=1.0))[0]
+        changed += not np.array_equal(guided[0], plain)
+        if steps:
+            assert len(guided[0]) == steps  # 40 > the tiny model's window: continued
+    assert changed >= 1  # a scale of 4 changes what greedy decoding picks
+    # sampled, several rows at once: each row's guidance pairs with its own unconditional row
+    rows = onnx_rt.text_to_codes("grab it gently", 10, 3, Sampling(1.0, top_k=20, top_p=0.9,
+                                                                   seed=2, guidance=3.0))
+    assert [len(r) for r in rows] == [10, 10, 10]
+    sampled = torch_rt.text_to_codes("grab it gently", 10, 2,
+                                     Sampling(1.0, top_k=20, top_p=0.9, seed=2, guidance=3.0))
+    assert [len(r) for r in sampled] == [10, 10]
+
+
+def test_guidance_comes_from_the_model_config_unless_the_request_sets_it(tiny_lm, tmp_path):
+    import shutil
+    from hoigpt_ros.models.lm.runtime import DecodingConfig, Sampling
+    assert _runtime(tiny_lm, "onnx").guidance_of(Sampling()) == 1.0  # no decoding section
+    copy = str(tmp_path / "language_model")
+    shutil.copytree(tiny_lm, copy)
+    doc = yaml.safe_load(open(os.path.join(copy, "config.yaml")))
+    doc["decoding"] = {"guidance_scale": 2.5}
+    yaml.safe_dump(doc, open(os.path.join(copy, "config.yaml"), "w"))
+    rt = _runtime(copy, "onnx")
+    assert rt.guidance_of(Sampling()) == 2.5 and rt.guidance_of(Sampling(guidance=1.0)) == 1.0
+    for bad in ({"guidance_scale": float("nan")}, {"guidance_scale": 11},
+                {"guidance_scale": "high"}, {"scale": 2}):
+        with pytest.raises(InvalidInput) as err:
+            DecodingConfig.from_dict(bad)
+        assert err.value.field.startswith("decoding")
+    for bad in (float("inf"), -1.0, 10.5):
+        with pytest.raises(InvalidInput) as err:
+            Sampling(guidance=bad).check()
+        assert err.value.field == "guidance"
+
+
+def test_prompt_dropout_trains_on_the_unconditional_prompt(token_corpus, tmp_path):
+    """Dropped captions become prompts.unconditional; 0 leaves the example stream alone."""
+    from hoigpt_ros.models.lm.prompts import unconditional
+    seqs, header = load_token_corpus(token_corpus, "train")
+    vocab = build_vocab([c for s in seqs for c in s.captions], TokenLayout(
+        header["hand_codes"], header["object_codes"]), 200)
+    plain = [ExampleMaker(vocab).make("t2hoi", seqs[0], 24, np.random.default_rng(5)).text
+             for _ in range(3)]
+    again = [ExampleMaker(vocab, prompt_dropout=0.0).make(
+        "t2hoi", seqs[0], 24, np.random.default_rng(5)).text for _ in range(3)]
+    assert plain == again
+    maker, rng = ExampleMaker(vocab, prompt_dropout=0.5), np.random.default_rng(0)
+    texts = [maker.make("t2hoi", seqs[0], 24, rng).text for _ in range(200)]
+    # the unconditional prompt, alone or with a duration phrase ("It takes 6 seconds.")
+    dropped = [t for t in texts if t[0] == unconditional()[0]
+               and all(re.search(r"\d s(econds)?\b", p) for p in t[1:])]
+    assert 70 <= len(dropped) <= 130
+    doc = load_lm_config(TINY)
+    doc["train"]["prompt_dropout"] = 0.2
+    doc["decoding"] = {"guidance_scale": 2.0}
+    doc["stages"] = [dict(doc["stages"][0], steps=2)]
+    train_lm(doc, str(tmp_path / "cfg"), token_corpus, progress=False)
+    saved = yaml.safe_load(open(tmp_path / "cfg" / "config.yaml"))
+    assert saved["decoding"] == {"guidance_scale": 2.0}
+    with pytest.raises(InvalidInput) as err:
+        train_lm(dict(doc, train=dict(doc["train"], prompt_dropout=1.0)), str(tmp_path / "x"),
+                 token_corpus, progress=False)
+    assert err.value.field == "train.prompt_dropout"
+
+
 def test_runtime_generates_captions_and_completes(tiny_lm):
     from hoigpt_ros.core import objects
     rt = _runtime(tiny_lm, "onnx")

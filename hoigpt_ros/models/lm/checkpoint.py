@@ -40,6 +40,8 @@ def save_lm_dir(directory: str, model: Any, vocab: HOIVocab, cfg: LMConfig,
     doc = dict(format=FORMAT, version=1, model=cfg.to_dict(),
                tokenizer=str(meta.get("token_corpus", {}).get("tokenizer") or "tokenizer"),
                train=dict(train_doc), meta=dict(meta))
+    if train_doc.get("decoding"):
+        doc["decoding"] = dict(train_doc["decoding"])  # the runtime's defaults (DecodingConfig)
     tmp = os.path.join(directory, CONFIG_FILE + ".tmp")
     with open(tmp, "w", encoding="utf-8") as fh:
         yaml.safe_dump(doc, fh, sort_keys=False)

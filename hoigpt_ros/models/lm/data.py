@@ -28,7 +28,7 @@ import numpy as np
 
 from ...core.errors import InvalidInput
 from ...data.captions import TRAIN_TEMPLATES, describe, object_display_name
-from .prompts import instruction
+from .prompts import instruction, unconditional
 from .vocab import HOIVocab
 
 TOKENS_NPZ, TOKENS_JSON = "tokens.npz", "tokens.json"
@@ -146,8 +146,10 @@ class Example:
 class ExampleMaker:
     """Training examples of a vocabulary (see the module docstring)."""
 
-    def __init__(self, vocab: HOIVocab, frames_per_step: int = 4, fps: float = 30.0) -> None:
+    def __init__(self, vocab: HOIVocab, frames_per_step: int = 4, fps: float = 30.0,
+                 prompt_dropout: float = 0.0) -> None:
         self.vocab, self.frames_per_step, self.fps = vocab, frames_per_step, fps
+        self.prompt_dropout = float(prompt_dropout)
 
     # --------------------------------------------------------- spans
     def hoi_ids(self, codes: np.ndarray, wrap: bool = True) -> List[int]:
@@ -206,8 +208,12 @@ class ExampleMaker:
         eos = self.vocab.eos
         if task == "t2hoi":
             secs = self.seconds(len(codes)) if rng.random() < 0.5 else None
-            return Example(task, instruction("t2hoi", caption, secs, rng), [],
-                           self.plan(clauses) + self.hoi_ids(codes) + [eos])
+            # drawn only when enabled, so that runs without it keep their example stream
+            if self.prompt_dropout > 0 and rng.random() < self.prompt_dropout:
+                prompt = unconditional(secs, rng)
+            else:
+                prompt = instruction("t2hoi", caption, secs, rng)
+            return Example(task, prompt, [], self.plan(clauses) + self.hoi_ids(codes) + [eos])
         if task == "hoi2t":
             return Example(task, instruction("hoi2t", rng=rng), self.hoi_ids(codes),
                            self.target_text(caption), clauses, seq.object_id)

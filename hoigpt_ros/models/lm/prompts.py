@@ -149,6 +149,21 @@ def instruction(task: str, caption: str = "", seconds: Optional[float] = None,
     return tuple(p for p in parts if p)
 
 
+UNCONDITIONAL_TEMPLATE = 1  # "Generate a hand-object interaction:" without its caption
+
+
+def unconditional(seconds: Optional[float] = None, rng: Optional[np.random.Generator] = None
+                  ) -> Prompt:
+    """Return the text-to-HOI prompt without its caption (classifier-free guidance).
+
+    Training drops captions to this prompt (``train.prompt_dropout``) so that the model
+    learns the motion prior alone; decoding contrasts it with the full prompt. A template
+    that has words besides the caption keeps the encoder input non-empty; the duration
+    phrase stays, so guidance strengthens the caption only.
+    """
+    return instruction("t2hoi", "", seconds, rng, template=UNCONDITIONAL_TEMPLATE)
+
+
 def prompt_text(prompt: Prompt) -> str:
     """Join a prompt's parts into one string."""
     return " ".join(prompt)

@@ -18,6 +18,7 @@ from typing import Any, Callable, List, Optional, Sequence
 
 import numpy as np
 
+from ...core.config import section_from_mapping
 from ...core.errors import MODEL_ERROR, HOIError, InvalidInput
 from ...core.sequence import LEFT, OBJECT, RIGHT, HOISequence, acting_sides
 from ...data.captions import object_display_name
@@ -33,7 +34,7 @@ from .export import LM_ONNX_FILES
 from .grammar import Grammar, hoi_span
 from .hand_plan import PLANS, HandPlanReader
 from .model import LMConfig
-from .prompts import instruction
+from .prompts import instruction, unconditional
 from .step_motion import step_motion
 from .vocab import HOIVocab
 
@@ -48,6 +49,36 @@ MAX_CANDIDATES = 16  # candidates per kept sample
 MAX_DRAWN = 64  # samples x candidates: the most sequences one batch draws
 
 
+MAX_GUIDANCE = 10.0
+
+
+@dataclass
+class DecodingConfig:
+    """Decoding defaults of a model directory (``decoding`` in its config.yaml).
+
+    ``guidance_scale``: classifier-free guidance of text to HOI (1: off). The logits of
+    the prompt are pushed away from those of the prompt without its caption
+    (:func:`.prompts.unconditional`) by this factor, which strengthens what the caption
+    says over the motion prior; only meaningful for a model trained with
+    ``train.prompt_dropout`` > 0 (it has seen that prompt). It costs a second decoder
+    row per sample.
+    """
+
+    guidance_scale: float = 1.0
+
+    @classmethod
+    def from_dict(cls, data: Optional[Any]) -> "DecodingConfig":
+        """Build from a mapping; unknown keys and bad values raise InvalidInput."""
+        cfg = section_from_mapping(cls, data, "decoding")
+        scale = cfg.guidance_scale
+        if isinstance(scale, bool) or not isinstance(scale, (int, float)) \
+                or not np.isfinite(scale) or not 0 <= scale <= MAX_GUIDANCE:
+            raise InvalidInput(f"must be a number in [0, {MAX_GUIDANCE:g}], got {scale!r}",
+                               "decoding.guidance_scale")
+        cfg.guidance_scale = float(scale)
+        return cfg
+
+
 @dataclass
 class Sampling:
     """How tokens are drawn (temperature 0: greedy)."""
@@ -56,9 +87,14 @@ class Sampling:
     top_k: int = 0
     top_p: float = 1.0
     seed: int = 0
+    guidance: Optional[float] = None  # text-to-HOI guidance scale; None: the model's own
 
     def check(self) -> "Sampling":
         """Validate; InvalidInput names the field."""
+        if self.guidance is not None and (not np.isfinite(self.guidance)
+                                          or not 0 <= self.guidance <= MAX_GUIDANCE):
+            raise InvalidInput(f"must be in [0, {MAX_GUIDANCE:g}], got {self.guidance}",
+                               "guidance")
         if not np.isfinite(self.temperature) or not 0 <= self.temperature <= 10:
             raise InvalidInput(f"must be in [0, 10], got {self.temperature}", "temperature")
         if not isinstance(self.top_k, (int, np.integer)) or self.top_k < 0:
@@ -127,6 +163,7 @@ class LanguageRuntime:
             self.lm = OnnxLM(lm_dir, self.cfg, self.vocab, threads)
         self.frames_per_step = self.tokenizer.config.downsample
         self.attach_config = AttachConfig.from_dict(self.doc.get("attach"))
+        self.decoding = DecodingConfig.from_dict(self.doc.get("decoding"))
         self.last_attach_report: Optional[dict] = None
         self.last_hand_plans: List[Optional[str]] = []  # per sample of text_to_codes
         self.hand_reader = HandPlanReader.load(lm_dir, self.vocab.layout.hand_codes)
@@ -161,14 +198,22 @@ class LanguageRuntime:
         keys = self.vocab.layout.keys
         return self.vocab.layout.flatten({k: codes[:, i] for i, k in enumerate(keys)}, wrap)
 
+    def guidance_of(self, sampling: Sampling) -> float:
+        """Return the guidance scale a request decodes with (its own, else the model's)."""
+        return self.decoding.guidance_scale if sampling.guidance is None \
+            else float(sampling.guidance)
+
     def _run(self, text: str, ids: Sequence[int], grammars: List[Grammar], sampling: Sampling,
              callback: Optional[Callable[[int, int], None]] = None,
-             should_stop: Optional[Callable[[], bool]] = None) -> List[List[int]]:
+             should_stop: Optional[Callable[[], bool]] = None,
+             unconditional: Optional[Sequence[str]] = None) -> List[List[int]]:
+        """Decode ``grammars``' samples; with ``unconditional``, guided by the request's scale."""
         longest = max(3 * g.max_steps + 3 + g.plan if g.mode == "hoi" else g.max_text + 1
                       for g in grammars)
+        guidance = self.guidance_of(sampling) if unconditional is not None else 1.0
         return self.lm.generate(text, ids, grammars, sampling.seed, sampling.temperature,
                                 sampling.top_k, sampling.top_p, longest, callback,
-                                should_stop)
+                                should_stop, guidance, unconditional)
 
     def text_to_codes(self, text: str, steps: Optional[int], num_samples: int,
                       sampling: Sampling, callback=None, should_stop=None,
@@ -188,7 +233,8 @@ class LanguageRuntime:
                             plan=self.vocab.hand_plan, plan_hands=pinned, resting=resting)
                     for _ in range(num_samples)]
         prompt = instruction("t2hoi", text, seconds)
-        runs = self._run(prompt, [], grammars, sampling, callback, should_stop)
+        runs = self._run(prompt, [], grammars, sampling, callback, should_stop,
+                         unconditional(seconds))
         # the hand plan each sample stated (a vocabulary with plan tokens), else None
         self.last_hand_plans = [self.vocab.plan_of(r[0]) if r else None for r in runs]
         out = [self._codes(r) for r in runs]
@@ -204,9 +250,10 @@ class LanguageRuntime:
         context = codes[-max(1, window // 4):]
         more = min(steps - len(codes), window - len(context))
         grammar = Grammar(self.vocab, "hoi", more, more)
+        # the prediction task was trained with and without a description: its guidance
         row = self._run(instruction("predict", text), self._hoi_ids(context), [grammar],
-                        Sampling(sampling.temperature, sampling.top_k, sampling.top_p,
-                                 sampling.seed + len(codes)), callback, should_stop)[0]
+                        dataclasses.replace(sampling, seed=sampling.seed + len(codes)),
+                        callback, should_stop, instruction("predict"))[0]
         return np.concatenate([codes, self._codes(row)])
 
     def codes_to_text(self, codes: np.ndarray) -> str:

@@ -59,6 +59,9 @@ class LMTrainConfig:
     # from the encoder's states of hoi2t examples (0: off)
     decoder_word_dropout: float = 0.0
     content_loss_weight: float = 0.0
+    # share of text-to-HOI examples whose caption is left out (prompts.unconditional), so
+    # that decoding can use classifier-free guidance (runtime guidance_scale); 0: off
+    prompt_dropout: float = 0.0
     # text-to-HOI targets start with a hand-plan token (models/lm/vocab.py); a model
     # fine-tuned from one without them gets the three ids added (embeddings resized)
     hand_plan: bool = False
@@ -74,6 +77,9 @@ class LMTrainConfig:
         if not 0.0 <= float(cfg.decoder_word_dropout) < 1.0:
             raise InvalidInput(f"must be in [0, 1), got {cfg.decoder_word_dropout}",
                                "train.decoder_word_dropout")
+        if not 0.0 <= float(cfg.prompt_dropout) < 1.0:
+            raise InvalidInput(f"must be in [0, 1), got {cfg.prompt_dropout}",
+                               "train.prompt_dropout")
         if not float(cfg.content_loss_weight) >= 0.0:
             raise InvalidInput(f"must be >= 0, got {cfg.content_loss_weight}",
                                "train.content_loss_weight")
@@ -115,9 +121,11 @@ class Stage:
 def parse_config(doc: Mapping[str, Any]) -> Tuple[LMConfig, LMTrainConfig, List[Stage]]:
     """Validate a language-model config."""
     unknown = sorted(set(doc) - {"model", "train", "stages", "name", "description", "data",
-                                 "format", "version", "meta"})
+                                 "format", "version", "meta", "decoding"})
     if unknown:
         raise InvalidInput(f"unknown section(s) {unknown}", unknown[0])
+    from .runtime import DecodingConfig
+    DecodingConfig.from_dict(doc.get("decoding"))  # copied into the model's config.yaml
     stages = doc.get("stages") or []
     if not isinstance(stages, list) or not stages:
         raise InvalidInput("need a non-empty list of stages", "stages")
@@ -241,7 +249,8 @@ class LMTrainer:
         if self.tcfg.hand_plan and not self.vocab.hand_plan:
             self.vocab.hand_plan = True  # fine-tuning a model that has no plan tokens
             add_rows(self.model.t5, self.vocab.size, self.tcfg.seed)
-        self.maker = ExampleMaker(self.vocab, int(header.get("downsample", 4)))
+        self.maker = ExampleMaker(self.vocab, int(header.get("downsample", 4)),
+                                  prompt_dropout=self.tcfg.prompt_dropout)
         reader = None
         if self.cfg.prompt_reader == "minilm":
             from ..pretrained_text import shared_encoder
