@@ -63,3 +63,36 @@ stages:
     batch_size: 8
     lr: 0.0004
     tasks: {t2hoi: 0.35, hoi2t: 0.3, predict: 0.12, interpolate: 0.12, hands: 0.11}
+  # continued instruction tuning (the shipped model: from its step 1675 by --init-from,
+  # config/lm/continue_t2hoi.yaml then continue_cfg.yaml), text to HOI weighted up
+  - name: final_short
+    steps: 250
+    max_steps: 32
+    batch_size: 24
+    lr: 0.0005
+    tasks: {t2hoi: 0.5, hoi2t: 0.1, predict: 0.14, interpolate: 0.14, hands: 0.12}
+  - name: final_long
+    steps: 550
+    max_steps: 96
+    batch_size: 8
+    lr: 0.0003
+    tasks: {t2hoi: 0.5, hoi2t: 0.1, predict: 0.14, interpolate: 0.14, hands: 0.12}
+  # 10% of the text-to-HOI captions left out: the model learns the prompt without its
+  # caption, which classifier-free guidance (decoding below) contrasts with the prompt
+  - name: cfg_short
+    steps: 500
+    max_steps: 32
+    batch_size: 24
+    lr: 0.0004
+    prompt_dropout: 0.1
+    tasks: {t2hoi: 0.5, hoi2t: 0.1, predict: 0.14, interpolate: 0.14, hands: 0.12}
+  - name: cfg_long
+    steps: 50
+    max_steps: 96
+    batch_size: 12
+    lr: 0.0003
+    prompt_dropout: 0.1
+    tasks: {t2hoi: 0.5, hoi2t: 0.1, predict: 0.14, interpolate: 0.14, hands: 0.12}
+# copied into the trained model's config.yaml: the runtime's decoding defaults
+decoding:
+  guidance_scale: 5.0

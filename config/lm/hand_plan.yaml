@@ -25,3 +25,6 @@ stages:
     batch_size: 8
     lr: 0.0003
     tasks: {t2hoi: 0.55, hoi2t: 0.15, predict: 0.1, interpolate: 0.1, hands: 0.1}
+# trained without prompt_dropout: no guidance (default.yaml sets it for its last stages)
+decoding:
+  guidance_scale: 1.0

@@ -375,6 +375,15 @@ def test_prompt_dropout_trains_on_the_unconditional_prompt(token_corpus, tmp_pat
         train_lm(dict(doc, train=dict(doc["train"], prompt_dropout=1.0)), str(tmp_path / "x"),
                  token_corpus, progress=False)
     assert err.value.field == "train.prompt_dropout"
+    for share in ("some", 1.5):
+        with pytest.raises(InvalidInput) as err:
+            train_lm(dict(doc, stages=[dict(doc["stages"][0], prompt_dropout=share)]),
+                     str(tmp_path / "y"), token_corpus, progress=False)
+        assert err.value.field == "stages[0].prompt_dropout"
+    with pytest.raises(InvalidInput) as err:
+        train_lm(dict(doc, decoding={"guidance_scale": -2}), str(tmp_path / "z"),
+                 token_corpus, progress=False)
+    assert err.value.field == "decoding.guidance_scale"
 
 
 def test_runtime_generates_captions_and_completes(tiny_lm):

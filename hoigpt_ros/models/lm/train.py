@@ -99,6 +99,7 @@ class Stage:
     tasks: Dict[str, float] = field(default_factory=lambda: {"t2hoi": 1.0})
     batch_size: Optional[int] = None
     lr: Optional[float] = None
+    prompt_dropout: Optional[float] = None  # None: train.prompt_dropout
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], index: int) -> "Stage":
@@ -108,6 +109,11 @@ class Stage:
         if not isinstance(stage.steps, int) or stage.steps < 1:
             raise InvalidInput(f"must be a positive integer, got {stage.steps!r}",
                                f"{where}.steps")
+        share = stage.prompt_dropout
+        if share is not None and (isinstance(share, bool) or not isinstance(share, (int, float))
+                                  or not 0.0 <= share < 1.0):
+            raise InvalidInput(f"must be in [0, 1), got {stage.prompt_dropout}",
+                               f"{where}.prompt_dropout")
         if not isinstance(stage.max_steps, int) or not 1 <= stage.max_steps <= 400:
             raise InvalidInput(f"must be an integer in 1..400, got {stage.max_steps!r}",
                                f"{where}.max_steps")
@@ -312,6 +318,8 @@ class LMTrainer:
         weights = np.asarray([float(stage.tasks[t]) for t in tasks])
         picks = rng.choice(len(tasks), size=count, p=weights / weights.sum())
         rows = rng.integers(0, len(seqs), size=count)
+        self.maker.prompt_dropout = float(self.tcfg.prompt_dropout if stage.prompt_dropout
+                                          is None else stage.prompt_dropout)
         return [self.maker.make(tasks[k], seqs[int(r)], stage.max_steps, rng)
                 for k, r in zip(picks, rows)]
 

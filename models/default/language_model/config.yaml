@@ -18,9 +18,8 @@ model:
   max_steps: 96
 tokenizer: tokenizer
 train:
-  name: default
-  description: T5 (d 192, 3+3 layers) over SentencePiece text + HOI tokens, prompt
-    read by frozen MiniLM
+  name: continue_cfg
+  description: continued instruction tuning, text to HOI share 0.5, 10% unconditional
   model:
     d_model: 192
     d_ff: 512
@@ -43,64 +42,43 @@ train:
     weight_decay: 0.01
     warmup_steps: 50
     grad_clip: 1.0
-    ckpt_every: 25
+    ckpt_every: 50
     log_every: 10
-    val_every: 100
+    val_every: 200
     val_examples: 48
     seed: 0
     threads: 0
+    prompt_dropout: 0.1
   stages:
-  - name: pretrain
-    steps: 120
-    max_steps: 16
-    tasks:
-      span: 0.5
-      t2hoi: 0.3
-      hoi2t: 0.2
-  - name: instruct_short
-    steps: 380
-    max_steps: 32
-    batch_size: 24
-    tasks:
-      t2hoi: 0.45
-      hoi2t: 0.2
-      predict: 0.12
-      interpolate: 0.12
-      hands: 0.11
-  - name: instruct_long
-    steps: 350
-    max_steps: 96
-    batch_size: 8
-    lr: 0.0005
-    tasks:
-      t2hoi: 0.45
-      hoi2t: 0.2
-      predict: 0.12
-      interpolate: 0.12
-      hands: 0.11
-  - name: instruct_more_short
+  - name: cfg_short
     steps: 500
     max_steps: 32
     batch_size: 24
-    lr: 0.0007
-    tasks: &id001
-      t2hoi: 0.35
-      hoi2t: 0.3
-      predict: 0.12
-      interpolate: 0.12
-      hands: 0.11
-  - name: instruct_more_long
-    steps: 500
-    max_steps: 96
-    batch_size: 8
     lr: 0.0004
-    tasks: *id001
+    tasks:
+      t2hoi: 0.5
+      hoi2t: 0.1
+      predict: 0.14
+      interpolate: 0.14
+      hands: 0.12
+  - name: cfg_long
+    steps: 2300
+    max_steps: 96
+    batch_size: 12
+    lr: 0.0003
+    tasks:
+      t2hoi: 0.5
+      hoi2t: 0.1
+      predict: 0.14
+      interpolate: 0.14
+      hands: 0.12
 meta:
-  step: 1675
-  total_steps: 1850
+  step: 550
+  total_steps: 2800
   status: running
-  stage: instruct_more_long
-  stage_step: 325
+  init_from: run
+  stage: cfg_long
+  stage_step: 50
   token_corpus:
     corpus:
       name: hoigpt-procedural
@@ -108,13 +86,15 @@ meta:
     seed: 1
     tokenizer: tokenizer
     train_sequences: 5173
-  val_hands_loss: 4.5812201499938965
-  val_hands_acc: 0.387503981590271
-  val_hoi2t_loss: 0.6417046785354614
-  val_hoi2t_acc: 0.8045705556869507
-  val_interpolate_loss: 4.466261863708496
-  val_interpolate_acc: 0.42435774207115173
-  val_predict_loss: 4.54420804977417
-  val_predict_acc: 0.4009338319301605
-  val_t2hoi_loss: 4.6553497314453125
-  val_t2hoi_acc: 0.3728872537612915
+  val_hands_loss: 3.2226967811584473
+  val_hands_acc: 0.5549196004867554
+  val_hoi2t_loss: 0.5105398893356323
+  val_hoi2t_acc: 0.8404908180236816
+  val_interpolate_loss: 3.188157796859741
+  val_interpolate_acc: 0.5957918167114258
+  val_predict_loss: 3.195908784866333
+  val_predict_acc: 0.5905905961990356
+  val_t2hoi_loss: 3.3462939262390137
+  val_t2hoi_acc: 0.5589958429336548
+decoding:
+  guidance_scale: 5.0
