@@ -4,7 +4,7 @@ What ``make demo`` runs. On a private ROS domain it starts the bring-up with the
 simulated hand (``hoigpt serve --sim``: generator, planner, captioner, sim_hand) and an
 MCAP recorder (``hoigpt record``), asks the planner for a plan in language over
 ``execute_hoi`` (the planner generates, retargets, verifies in MuJoCo and publishes on
-``joint_trajectory`` only what the gate released, drawing up to 2 samples: ``max_samples:=2``),
+``joint_trajectory`` only what the gate released, drawing up to 4 samples: ``max_samples:=4``),
 prints every sample's verification report and the published trajectory's size (when
 the gate refuses every generated sample, a procedural corpus sequence goes through the
 same action to show the release path), waits
@@ -117,9 +117,9 @@ def _ros_demo(args: argparse.Namespace) -> int:
     claim = DomainClaim()
     os.environ["ROS_DOMAIN_ID"] = str(claim.domain)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # a private demo
-    # two samples keep the demo within its 90 s (each costs ~10 s on 2 cores)
+    # the planner's default of 4 samples (each ~1-2 s on 2 cores) keeps the demo within 90 s
     values = parse_arguments([f"hand:={args.hand}", f"side:={args.side}",
-                              "rate_factor:=2.0", "max_samples:=2"] + args.arguments)
+                              "rate_factor:=2.0", "max_samples:=4"] + args.arguments)
     started = time.perf_counter()
     t = _step(f"start the nodes (hoigpt serve --sim, ROS domain {claim.domain})")
     bringup = Bringup(values, sim=True, respawn=False, grace_s=15.0)
