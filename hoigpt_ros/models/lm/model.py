@@ -149,3 +149,36 @@ def pad_rows(rows, pad: int, dtype=np.int64) -> Tuple[np.ndarray, np.ndarray]:
         out[i, :len(r)] = r
         mask[i, :len(r)] = True
     return out, mask
+
+
+MAX_GUIDANCE = 10.0
+
+
+def check_guidance(value: Any, field: str) -> float:
+    """Return a guidance scale in [0, MAX_GUIDANCE] as a float; InvalidInput naming ``field``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not np.isfinite(value) or not 0 <= value <= MAX_GUIDANCE:
+        raise InvalidInput(f"must be a number in [0, {MAX_GUIDANCE:g}], got {value!r}", field)
+    return float(value)
+
+
+@dataclass
+class DecodingConfig:
+    """Decoding defaults of a model directory (``decoding`` in its config.yaml).
+
+    ``guidance_scale``: classifier-free guidance of text to HOI (1: off). The logits of
+    the prompt are pushed away from those of the prompt without its caption
+    (:func:`.prompts.unconditional`) by this factor, which strengthens what the caption
+    says over the motion prior; only meaningful for a model trained with
+    ``train.prompt_dropout`` > 0 (it has seen that prompt). It costs a second decoder
+    row per sample.
+    """
+
+    guidance_scale: float = 1.0
+
+    @classmethod
+    def from_dict(cls, data: Optional[Any]) -> "DecodingConfig":
+        """Build from a mapping; unknown keys and bad values raise InvalidInput."""
+        cfg = section_from_mapping(cls, data, "decoding")
+        cfg.guidance_scale = check_guidance(cfg.guidance_scale, "decoding.guidance_scale")
+        return cfg

@@ -18,7 +18,6 @@ from typing import Any, Callable, List, Optional, Sequence
 
 import numpy as np
 
-from ...core.config import section_from_mapping
 from ...core.errors import MODEL_ERROR, HOIError, InvalidInput
 from ...core.sequence import LEFT, OBJECT, RIGHT, HOISequence, acting_sides
 from ...data.captions import object_display_name
@@ -33,7 +32,7 @@ from .durations import duration_in_text
 from .export import LM_ONNX_FILES
 from .grammar import Grammar, hoi_span
 from .hand_plan import PLANS, HandPlanReader
-from .model import LMConfig
+from .model import DecodingConfig, LMConfig, check_guidance
 from .prompts import instruction, unconditional
 from .step_motion import step_motion
 from .vocab import HOIVocab
@@ -49,36 +48,6 @@ MAX_CANDIDATES = 16  # candidates per kept sample
 MAX_DRAWN = 64  # samples x candidates: the most sequences one batch draws
 
 
-MAX_GUIDANCE = 10.0
-
-
-@dataclass
-class DecodingConfig:
-    """Decoding defaults of a model directory (``decoding`` in its config.yaml).
-
-    ``guidance_scale``: classifier-free guidance of text to HOI (1: off). The logits of
-    the prompt are pushed away from those of the prompt without its caption
-    (:func:`.prompts.unconditional`) by this factor, which strengthens what the caption
-    says over the motion prior; only meaningful for a model trained with
-    ``train.prompt_dropout`` > 0 (it has seen that prompt). It costs a second decoder
-    row per sample.
-    """
-
-    guidance_scale: float = 1.0
-
-    @classmethod
-    def from_dict(cls, data: Optional[Any]) -> "DecodingConfig":
-        """Build from a mapping; unknown keys and bad values raise InvalidInput."""
-        cfg = section_from_mapping(cls, data, "decoding")
-        scale = cfg.guidance_scale
-        if isinstance(scale, bool) or not isinstance(scale, (int, float)) \
-                or not np.isfinite(scale) or not 0 <= scale <= MAX_GUIDANCE:
-            raise InvalidInput(f"must be a number in [0, {MAX_GUIDANCE:g}], got {scale!r}",
-                               "decoding.guidance_scale")
-        cfg.guidance_scale = float(scale)
-        return cfg
-
-
 @dataclass
 class Sampling:
     """How tokens are drawn (temperature 0: greedy)."""
@@ -91,10 +60,8 @@ class Sampling:
 
     def check(self) -> "Sampling":
         """Validate; InvalidInput names the field."""
-        if self.guidance is not None and (not np.isfinite(self.guidance)
-                                          or not 0 <= self.guidance <= MAX_GUIDANCE):
-            raise InvalidInput(f"must be in [0, {MAX_GUIDANCE:g}], got {self.guidance}",
-                               "guidance")
+        if self.guidance is not None:
+            check_guidance(self.guidance, "guidance")
         if not np.isfinite(self.temperature) or not 0 <= self.temperature <= 10:
             raise InvalidInput(f"must be in [0, 10], got {self.temperature}", "temperature")
         if not isinstance(self.top_k, (int, np.integer)) or self.top_k < 0:

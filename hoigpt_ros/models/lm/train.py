@@ -30,7 +30,7 @@ import numpy as np
 from ...core.config import require_positive_ints, section_from_mapping
 from ...core.errors import InvalidInput
 from .data import Example, ExampleMaker, TokenizedSequence, load_token_corpus, vocabulary_texts
-from .model import LMConfig, pad_rows
+from .model import DecodingConfig, LMConfig, pad_rows
 from ..runlog import log_to_run
 from .prompts import TASKS
 
@@ -77,9 +77,7 @@ class LMTrainConfig:
         if not 0.0 <= float(cfg.decoder_word_dropout) < 1.0:
             raise InvalidInput(f"must be in [0, 1), got {cfg.decoder_word_dropout}",
                                "train.decoder_word_dropout")
-        if not 0.0 <= float(cfg.prompt_dropout) < 1.0:
-            raise InvalidInput(f"must be in [0, 1), got {cfg.prompt_dropout}",
-                               "train.prompt_dropout")
+        check_share(cfg.prompt_dropout, "train.prompt_dropout")
         if not float(cfg.content_loss_weight) >= 0.0:
             raise InvalidInput(f"must be >= 0, got {cfg.content_loss_weight}",
                                "train.content_loss_weight")
@@ -87,6 +85,14 @@ class LMTrainConfig:
             raise InvalidInput(f"must be true or false, got {cfg.hand_plan!r}",
                                "train.hand_plan")
         return cfg
+
+
+def check_share(value: Any, field: str) -> float:
+    """Return a share in [0, 1) as a float; InvalidInput naming ``field`` otherwise."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not 0.0 <= value < 1.0:
+        raise InvalidInput(f"must be in [0, 1), got {value!r}", field)
+    return float(value)
 
 
 @dataclass
@@ -109,11 +115,8 @@ class Stage:
         if not isinstance(stage.steps, int) or stage.steps < 1:
             raise InvalidInput(f"must be a positive integer, got {stage.steps!r}",
                                f"{where}.steps")
-        share = stage.prompt_dropout
-        if share is not None and (isinstance(share, bool) or not isinstance(share, (int, float))
-                                  or not 0.0 <= share < 1.0):
-            raise InvalidInput(f"must be in [0, 1), got {stage.prompt_dropout}",
-                               f"{where}.prompt_dropout")
+        if stage.prompt_dropout is not None:
+            check_share(stage.prompt_dropout, f"{where}.prompt_dropout")
         if not isinstance(stage.max_steps, int) or not 1 <= stage.max_steps <= 400:
             raise InvalidInput(f"must be an integer in 1..400, got {stage.max_steps!r}",
                                f"{where}.max_steps")
@@ -130,7 +133,6 @@ def parse_config(doc: Mapping[str, Any]) -> Tuple[LMConfig, LMTrainConfig, List[
                                  "format", "version", "meta", "decoding"})
     if unknown:
         raise InvalidInput(f"unknown section(s) {unknown}", unknown[0])
-    from .runtime import DecodingConfig
     DecodingConfig.from_dict(doc.get("decoding"))  # copied into the model's config.yaml
     stages = doc.get("stages") or []
     if not isinstance(stages, list) or not stages:
