@@ -7,7 +7,7 @@ from hoigpt_ros.core.errors import HOIError, InvalidInput
 from hoigpt_ros.models.lm.decode import sample_next
 from hoigpt_ros.models.lm.grammar import Grammar, hoi_span
 from hoigpt_ros.models.lm.hand_plan import (PLAN_FILE, HandPlanReader, plan_label,
-                                            resting_codes)
+                                            resting_codes, stated_plan)
 from hoigpt_ros.models.lm.vocab import build_vocab
 from hoigpt_ros.models.tokens import TokenLayout
 
@@ -29,6 +29,29 @@ def test_plan_label_joins_the_clauses_hands():
     with pytest.raises(InvalidInput) as err:
         plan_label(["third"])
     assert err.value.field == "hands"
+
+
+@pytest.mark.parametrize("text, plan", [
+    ("Lift the mug with left hand.", "left"),
+    ("Using just the left, reach for the ball, next slide it over with your left one.", "left"),
+    ("Could you right-handed, lower the can, then raise it using just the right?", "right"),
+    ("Turn the bottle around using your right and afterwards grip it with the left palm.",
+     "both"),
+    ("Grab the mug left-handed, then pass it to your right hand.", "both"),
+    ("Grip the plate using a pair of hands.", "both"),
+    ("Raise it using both.", "both"),
+    ("Hold the box two-handed", "both"),
+    ("Slide the mug to the left with your right hand.", "right"),
+    ("Turn it right using both hands.", "both"),
+    ("Don't use your left hand; lift the cup with the right.", "right"),
+    ("Lift the cup without the right hand, with the left one.", "left"),
+    ("Pick up the mug right away.", None),
+    ("Put the bottle down right next to the plate.", None),
+    ("grab the cup and shake it", None),
+    ("", None),
+])
+def test_stated_plan_reads_the_side_words_that_name_a_hand(text, plan):
+    assert stated_plan(text) == plan
 
 
 def test_resting_codes_are_those_of_the_hand_that_never_acts():

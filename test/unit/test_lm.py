@@ -489,7 +489,9 @@ def test_a_hand_plan_keeps_the_other_hand_on_resting_codes(tiny_lm, token_corpus
     import shutil
     from hoigpt_ros.core import objects
     from hoigpt_ros.models.lm.hand_plan import HandPlanReader, train_hand_plan
-    from hoigpt_ros.models.lm.runtime import Sampling
+    from hoigpt_ros.models.attach import unheld_seconds
+    from hoigpt_ros.models.lm.runtime import (ACTING_MIN_S, UNHELD_SLACK_S, Sampling,
+                                              idle_hands)
     model = str(tmp_path / "language_model")
     shutil.copytree(tiny_lm, model)
     summary = train_hand_plan(token_corpus, model, progress=False)
@@ -502,8 +504,24 @@ def test_a_hand_plan_keeps_the_other_hand_on_resting_codes(tiny_lm, token_corpus
     assert seq.meta["hand_plan"] == "right" and seq.meta["hand_plan_source"] == "request"
     left = rt.text_to_codes(text, rt.steps_for(2.0), 3, Sampling(seed=2), hand_plan="right")
     assert all(reader.resting[c[:, 0]].all() for c in left)
-    plan, source, p = rt.read_hand_plan(text)
-    assert source in ("reader", "model") and 0 < p <= 1
+    assert rt.read_hand_plan(text) == ("right", "words", 1.0)
+    # with a stated plan, held candidates in which a planned hand does not act rank later
+    drawn = rt.text_to_codes(text, rt.steps_for(2.0), 6, Sampling(seed=4), hand_plan="both")
+    keys = []
+    for k, c in enumerate(drawn):
+        done = rt.finished(rt._plain_decode(c, mug, 60), mug, hands="both", settle=False)
+        held = unheld_seconds(done, rt.attach_config) <= UNHELD_SLACK_S
+        idle = idle_hands(done, ("left", "right"), ACTING_MIN_S)
+        keys.append((not held, held and idle > 0, idle))
+    (index, ranking, _), = rt._ranked_candidates(drawn, mug, 60, 1, "both")
+    assert len({k[:2] for k in keys}) > 1 and keys[index][:2] == min(k[:2] for k in keys)
+    assert ranking["idle_hands"] == keys[index][2]
+    both = rt.generate("Raise the mug with both hands.", mug, 2.0, 1, Sampling(seed=2),
+                       candidates=4)[0]
+    assert both.meta["hand_plan"] == "both" and both.meta["hand_plan_source"] == "words"
+    assert both.meta["idle_hands"] in (0, 1, 2)
+    plan, source, p = rt.read_hand_plan("Raise the mug a little.")  # no side: the reader
+    assert source in ("reader", "model") and 0 < p <= 1 and (plan is None) == (source == "model")
     with pytest.raises(InvalidInput) as err:
         rt.generate(text, mug, 2.0, 1, hand_plan="third")
     assert err.value.field == "hand_plan"

@@ -17,11 +17,19 @@ parts stored beside it as ``hand_plan.npz``:
 
 A prompt whose plan the reader is unsure of (top probability below ``min_confidence``)
 gets no plan: the model decides, as without a reader.
+
+Before the reader, :func:`stated_plan` looks for the side words themselves ("left",
+"right", "both", "two-handed" …) where they name a hand: the pooled reader mixes the
+clauses of a chain ("…using your right, then grip it with the left palm" read as right)
+and misreads phrasings far from the captions' ("right-handed" read as left), while the
+words are a small closed class whose meaning does not depend on the verb. Only prompts
+that name no side are left to the reader.
 """
 
 from __future__ import annotations
 
 import os
+import re
 from dataclasses import dataclass
 from typing import Any, Iterable, List, Optional, Sequence, Tuple
 
@@ -33,6 +41,69 @@ from ...core.sequence import HAND_SIDES  # hand slot 0 / 1 of a triplet
 PLAN_FILE = "hand_plan.npz"
 PLANS = ("left", "right", "both")
 MIN_CONFIDENCE = 0.5
+
+
+_HAND_NOUNS = frozenset(("hand", "hands", "palm", "palms", "one", "ones", "fingers",
+                         "finger", "thumb", "arm", "arms", "fist", "grip", "side"))
+_USING = frozenset(("with", "using", "use", "by", "in", "via"))
+_FILLERS = frozenset(("the", "your", "my", "its", "their", "his", "her", "just", "only",
+                      "own", "a"))
+_NEGATIONS = frozenset(("not", "without", "never", "instead", "rather", "except", "no"))
+# "right" that is not a side: "right away", "right now", "right there" …
+_NOT_A_SIDE_AFTER = frozenset(("away", "now", "there", "here", "above", "below", "behind",
+                               "under", "up", "on", "side"))
+_WORD = re.compile(r"[a-z]+(?:-[a-z]+)*|[,.;:!?]")  # punctuation ends a phrase
+
+
+def _side_of_word(words: List[str], i: int) -> Optional[str]:
+    """Return the side ("left", "right", "both") word ``i`` names as a hand, else None."""
+    w = words[i]
+    if w in ("left-handed", "right-handed"):
+        return w.split("-")[0]
+    if w in ("two-handed", "bimanual", "bimanually", "both-handed"):
+        return "both"
+    nxt = words[i + 1] if i + 1 < len(words) else ""
+    if w in ("left", "right"):
+        if nxt in _NOT_A_SIDE_AFTER or words[i + 1:i + 3] == ["next", "to"]:
+            return None
+        if nxt in _HAND_NOUNS or nxt == "handed":
+            return w
+        j = i - 1
+        while j >= 0 and words[j] in _FILLERS:
+            j -= 1
+        # "with your left", "using just the right"; not "to the left" or "turn it right"
+        return w if j >= 0 and words[j] in _USING else None
+    if w == "pair" and words[i + 1:i + 2] == ["of"] and \
+            words[i + 2:i + 3] in (["hands"], ["palms"]):
+        return "both"
+    if w in ("both", "two", "each"):
+        after = words[i + 1:i + 3]
+        if nxt in _HAND_NOUNS - {"one", "side"} or after[:2] == ["of", "your"]:
+            return "both"
+        if w == "both" and i > 0 and words[i - 1] in _USING and \
+                (nxt in ("", "of") or not nxt.isalpha()):
+            return "both"
+    return None
+
+
+def stated_plan(text: str) -> Optional[str]:
+    """Return the plan the side words of ``text`` state ("left" for "…using just the left").
+
+    Every mention counts (a chain naming the left hand in one clause and the right in
+    another states "both"); a mention after a negation ("not", "without", "instead of")
+    within three words does not. None when the prompt names no side.
+    """
+    text = str(text).lower().replace("\u2019", "'").replace("n't", " not")
+    words = _WORD.findall(text)
+    sides = set()
+    for i in range(len(words)):
+        side = _side_of_word(words, i)
+        if side is None or _NEGATIONS & set(words[max(0, i - 3):i]):
+            continue
+        sides |= set(HAND_SIDES) if side == "both" else {side}
+    if not sides:
+        return None
+    return "both" if len(sides) == 2 else sides.pop()
 
 
 def plan_label(hands: Iterable[str]) -> str:

@@ -19,7 +19,7 @@ from typing import Any, Callable, List, Optional, Sequence
 import numpy as np
 
 from ...core.errors import MODEL_ERROR, HOIError, InvalidInput
-from ...core.sequence import LEFT, OBJECT, RIGHT, HOISequence, acting_sides
+from ...core.sequence import HAND_SIDES, LEFT, OBJECT, RIGHT, HOISequence, acting_sides
 from ...data.captions import object_display_name
 from ..attach import (AttachConfig, attach_hands, label_contacts, unheld_seconds,
                       unreachable_seconds)
@@ -31,7 +31,7 @@ from .decode import OnnxLM, TorchLM
 from .durations import duration_in_text
 from .export import LM_ONNX_FILES
 from .grammar import Grammar, hoi_span
-from .hand_plan import PLANS, HandPlanReader
+from .hand_plan import PLANS, HandPlanReader, stated_plan
 from .model import DecodingConfig, LMConfig, check_guidance
 from .prompts import instruction, unconditional
 from .step_motion import step_motion
@@ -41,6 +41,8 @@ MAX_TEXT_CHARS = 1000
 # Candidates whose object goes unheld longer than this (s; the robot gate's
 # unsupported_object limit) rank after those that do not (``_ranked_candidates``).
 UNHELD_SLACK_S = 0.2
+# A planned hand that touches the object for less than this (s) has not acted.
+ACTING_MIN_S = 0.25
 MAX_SECONDS = 60.0  # longest request (sliding windows past model.max_steps)
 COMPLETION_MODES = ("predict", "interpolate", "hands")
 FPS = 30.0
@@ -89,6 +91,13 @@ def _count(value: Any, field: str, high: int) -> int:
             or not 1 <= value <= high:
         raise InvalidInput(f"must be an integer in 1..{high}, got {value!r}", field)
     return int(value)
+
+
+def idle_hands(seq: HOISequence, sides: Sequence[str], min_s: float) -> int:
+    """How many hands of ``sides`` are labelled in contact for less than ``min_s`` seconds."""
+    contact = np.asarray(seq.contact, bool).reshape(seq.num_frames, len(HAND_SIDES))
+    need = float(min_s) * float(seq.fps)
+    return sum(int(contact[:, HAND_SIDES.index(side)].sum() < need) for side in sides)
 
 
 def _per_sample(callback: Callable[[int, int], None], candidates: int
@@ -425,9 +434,11 @@ class LanguageRuntime:
         """``(plan, source, probability)`` of the hands that act for ``text``.
 
         ``given`` ("left", "right", "both") is used as it is (source "request"); else the
-        model's hand-plan reader reads the prompt (source "reader", with its probability;
-        ``(None, "model", p)`` when it is unsure); without a reader the model decides
-        (``(None, "model", None)``).
+        side words of the prompt (:func:`~.hand_plan.stated_plan`, source "words",
+        probability 1), else the model's hand-plan reader reads it (source "reader", with
+        its probability; ``(None, "model", p)`` when it is unsure); without a reader the
+        model decides (``(None, "model", None)``): the plan needs the reader's resting
+        codes.
         """
         if given is not None:
             if given not in PLANS:
@@ -435,6 +446,9 @@ class LanguageRuntime:
             return given, "request", None
         if self.hand_reader is None:
             return None, "model", None
+        stated = stated_plan(text)
+        if stated is not None:
+            return stated, "words", 1.0
         plan, p = self.hand_reader.read(text)  # the process-wide MiniLM
         return plan, ("reader" if plan else "model"), p
 
@@ -448,29 +462,36 @@ class LanguageRuntime:
         robot gate's ``unsupported_object`` limit (:func:`~..attach.unheld_seconds`);
         among them, the shortest stretch with the object moving out of every acting
         hand's reach on the plain decode (:func:`~..attach.unreachable_seconds`: a
-        floating object), then the drawing order. ``ranking`` holds ``unheld_s`` and
-        ``unreachable_s``.
+        floating object), then the drawing order. With a stated plan (``hands`` not None)
+        a held candidate in which a planned hand touches the object for less than
+        :data:`ACTING_MIN_S` (``idle_hands``: how many) comes after the held ones in which
+        every planned hand acts. ``ranking`` holds ``unheld_s``, ``unreachable_s`` and
+        ``idle_hands``.
         """
         sides = acting_sides(hands)
+        planned = sides if hands is not None else ()
         plain = [self._plain_decode(c, obj, frames) for c in codes]
         unreachable = [unreachable_seconds(seq, obj, self.attach_config, sides) for seq in plain]
         by_reach = sorted(range(len(codes)), key=lambda k: (unreachable[k], k))
         done: dict = {}
         unheld: dict = {}
-        held: List[int] = []
-        # Finished in reach order: the first ``count`` held ones head the ranking (nothing
-        # later in reach order comes before them), so the rest need no refinement or
-        # attachment; with fewer held ones every candidate has been finished.
+        idle: dict = {}
+        complete = 0
+        # Finished in reach order: once ``count`` held ones with every planned hand acting
+        # are found, nothing later in reach order can come before them, so the rest need
+        # no refinement or attachment; else every candidate has been finished.
         for k in by_reach:
             done[k] = self.finished(plain[k], obj, hands=hands, settle=False)
             unheld[k] = unheld_seconds(done[k], self.attach_config, sides)
-            if unheld[k] <= UNHELD_SLACK_S:
-                held.append(k)
-                if len(held) == count:
-                    break
-        order = (held + [k for k in by_reach if k not in held])[:count]
-        return [(k, dict(unheld_s=float(unheld[k]), unreachable_s=float(unreachable[k])),
-                 done[k]) for k in order]
+            idle[k] = idle_hands(done[k], planned, ACTING_MIN_S)
+            complete += unheld[k] <= UNHELD_SLACK_S and idle[k] == 0
+            if complete == count:
+                break
+        rank = {k: (unheld[k] > UNHELD_SLACK_S, unheld[k] <= UNHELD_SLACK_S and idle[k] > 0, i)
+                for i, k in enumerate(by_reach) if k in done}
+        order = (sorted(rank, key=rank.get) + [k for k in by_reach if k not in done])[:count]
+        return [(k, dict(unheld_s=float(unheld[k]), unreachable_s=float(unreachable[k]),
+                         idle_hands=int(idle[k])), done[k]) for k in order]
 
     def caption(self, seq: HOISequence) -> str:
         """Caption ``seq``: the clause reader's content in the words of the greedy caption.
