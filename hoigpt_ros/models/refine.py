@@ -7,9 +7,13 @@ tokens and the decoder alone and corrects the decoded motion instead, in the spi
 Text2HOI's refiner but without a network: per frame, each hand whose surface samples lie
 inside the object's point cloud (posed by the *decoded* object) is translated along the
 depth-weighted mean outward normal of the cloud at those samples, by the deepest
-sample's depth. A move that does not make the frame shallower is undone, and a frame
-whose inside samples face opposite ways (fingers on both sides of a thin part) is left
-as it is. Only wrist translations change; rotations, the object and the tokens do not.
+sample's depth. A move that does not make the frame shallower is undone. Where the
+inside samples face opposite ways (fingers on both sides of a thin part, or a hand sunk
+into the object, samples behind several faces) or the push did not help, ``escape``
+tries the object's six axis directions, the way from the cloud's centre through the
+inside samples and world up, each by the same amount, and keeps the one that leaves the
+frame shallowest, if any is shallower. Only wrist translations change; rotations, the
+object and the tokens do not.
 
 The inside test is :func:`hoigpt_ros.core.geometry.inside_by_vote`'s unanimous vote of
 the ``k`` nearest cloud samples, on the same canonical cloud the decoder was given (the
@@ -47,6 +51,7 @@ class RefineConfig:
     iterations: int = 3
     max_push_m: float = 0.03  # largest move of one hand in one iteration
     vote_k: int = geometry.INSIDE_VOTE_K
+    escape: bool = True  # search directions where the mean normal fails (module doc)
 
     @classmethod
     def from_dict(cls, data: Optional[Mapping[str, Any]]) -> "RefineConfig":
@@ -65,6 +70,8 @@ class RefineConfig:
                 or self.iterations < 0):
             raise InvalidInput(f"must be an integer >= 0, got {self.iterations!r}",
                                "refine.iterations")
+        if not isinstance(self.escape, bool):
+            raise InvalidInput(f"must be true or false, got {self.escape!r}", "refine.escape")
         if not isinstance(self.vote_k, int) or isinstance(self.vote_k, bool) or self.vote_k < 1:
             raise InvalidInput(f"must be a positive integer, got {self.vote_k!r}",
                                "refine.vote_k")
@@ -174,6 +181,36 @@ def _push(depth: np.ndarray, normals: np.ndarray, obj: np.ndarray, cap: float) -
     return np.einsum("tij,tj->ti", rotation, direction * amount)
 
 
+_AXES = np.concatenate([np.eye(3), -np.eye(3)])
+
+
+def _escape(cloud: "_Cloud", surface: np.ndarray, depth: np.ndarray, obj: np.ndarray,
+            cap: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Best of the escape directions (module doc) for frames ``surface`` (R, P, 3, world).
+
+    Returns the world steps (R, 3; zero where no direction makes the frame shallower)
+    and the depths and normals after them (the input's where the step is zero).
+    """
+    rotation, _, _ = geometry.object_transform(obj)
+    local = geometry.to_object_frame(surface, obj)
+    inside = depth > 0
+    centroid = (local * inside[..., None]).sum(1) / np.maximum(inside.sum(1), 1)[:, None]
+    radial = centroid - cloud.centre
+    radial /= np.maximum(np.linalg.norm(radial, axis=-1, keepdims=True), 1e-12)
+    up = np.einsum("tji,j->ti", rotation, np.array([0.0, 0.0, 1.0]))  # world up, local
+    amount = np.minimum(depth.max(1), cap)[:, None]
+    best_depth, best_normals = depth.copy(), np.zeros(depth.shape + (3,))
+    best_step, best_max = np.zeros((len(surface), 3)), depth.max(1)
+    candidates = [np.broadcast_to(a, radial.shape) for a in _AXES] + [radial, up]
+    for direction in candidates:
+        step = np.einsum("tij,tj->ti", rotation, direction * amount)
+        new_depth, new_normals = cloud.depth(surface + step[:, None], obj)
+        better = new_depth.max(1) < best_max - 1e-6
+        best_step[better], best_max[better] = step[better], new_depth[better].max(1)
+        best_depth[better], best_normals[better] = new_depth[better], new_normals[better]
+    return best_step, best_depth, best_normals
+
+
 def refine_penetration(sequence: HOISequence, config: RefineConfig = RefineConfig()
                        ) -> Tuple[HOISequence, Dict[str, float]]:
     """Return a copy of ``sequence`` with its hands moved out of the object, and a report.
@@ -201,19 +238,22 @@ def refine_penetration(sequence: HOISequence, config: RefineConfig = RefineConfi
         total = np.zeros((len(feats), 3))
         for _ in range(config.iterations):
             rows = np.flatnonzero(depth.max(1) > 0)  # frames still inside
-            step = _push(depth[rows], normals[rows], obj[rows], config.max_push_m)
-            keep = np.any(step != 0, axis=1)
-            rows, step = rows[keep], step[keep]
             if not len(rows):
                 break
-            trial = feats[rows].copy()
-            trial[:, :3] += step
-            new_depth, new_normals = cloud.depth(_surface(trial, side, scale), obj[rows])
-            better = new_depth.max(1) < depth[rows].max(1)
+            step = _push(depth[rows], normals[rows], obj[rows], config.max_push_m)
+            surface = _surface(feats[rows], side, scale)
+            new_depth, new_normals = cloud.depth(surface + step[:, None], obj[rows])
+            better = np.any(step != 0, axis=1) & (new_depth.max(1) < depth[rows].max(1))
+            if config.escape and not better.all():
+                stuck = np.flatnonzero(~better)
+                step[stuck], new_depth[stuck], new_normals[stuck] = _escape(
+                    cloud, surface[stuck], depth[rows[stuck]], obj[rows[stuck]],
+                    config.max_push_m)
+                better[stuck] = np.any(step[stuck] != 0, axis=1)
             if not better.any():
                 break
             done = rows[better]
-            feats[done, :3] = trial[better, :3]
+            feats[done, :3] += step[better]
             total[done] += step[better]
             depth[done], normals[done] = new_depth[better], new_normals[better]
         after.append(depth.max(1))

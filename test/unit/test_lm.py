@@ -337,7 +337,8 @@ def test_guidance_comes_from_the_model_config_unless_the_request_sets_it(tiny_lm
     rt = _runtime(copy, "onnx")
     assert rt.guidance_of(Sampling()) == 2.5 and rt.guidance_of(Sampling(guidance=1.0)) == 1.0
     for bad in ({"guidance_scale": float("nan")}, {"guidance_scale": 11},
-                {"guidance_scale": "high"}, {"scale": 2}):
+                {"guidance_scale": "high"}, {"scale": 2}, {"min_seconds": -1},
+                {"min_seconds": float("inf")}, {"min_seconds": 60}, {"min_seconds": True}):
         with pytest.raises(InvalidInput) as err:
             DecodingConfig.from_dict(bad)
         assert err.value.field.startswith("decoding")
@@ -345,6 +346,35 @@ def test_guidance_comes_from_the_model_config_unless_the_request_sets_it(tiny_lm
         with pytest.raises(InvalidInput) as err:
             Sampling(guidance=bad).check()
         assert err.value.field == "guidance"
+
+
+def test_without_a_duration_no_sample_ends_before_the_models_min_seconds(tiny_lm, tmp_path,
+                                                                         monkeypatch):
+    import shutil
+    from hoigpt_ros.core import objects
+    from hoigpt_ros.models.lm import runtime
+    bounds = []  # (min_steps, max_steps) of every grammar built
+    grammar = runtime.Grammar
+    monkeypatch.setattr(runtime, "Grammar",
+                        lambda *a, **k: bounds.append(a[2:4]) or grammar(*a, **k))
+    mug, text = objects.get_object("mug"), "Raise the mug."
+    rt = _runtime(tiny_lm, "onnx")
+    window = rt.cfg.max_steps
+    rt.generate(text, mug, None, 2, runtime.Sampling(seed=1))
+    assert bounds == [(1, window)] * 2  # no decoding section: the model may end anywhere
+    copy = str(tmp_path / "language_model")
+    shutil.copytree(tiny_lm, copy)
+    doc = yaml.safe_load(open(os.path.join(copy, "config.yaml")))
+    doc["decoding"] = {"min_seconds": 2.0}
+    yaml.safe_dump(doc, open(os.path.join(copy, "config.yaml"), "w"))
+    rt, bounds[:] = _runtime(copy, "onnx"), []
+    floored = rt.generate(text, mug, None, 2, runtime.Sampling(seed=1))
+    assert bounds == [(min(15, window), window)] * 2  # 2 s = 15 steps of 4 frames
+    assert min(s.num_frames for s in floored) >= 4 * min(15, window)
+    assert all(s.meta["duration_source"] == "model" for s in floored)
+    bounds[:] = []
+    assert rt.generate(text, mug, 1.0, 1, runtime.Sampling(seed=1))[0].num_frames == 30
+    assert bounds == [(8, 8)]  # a stated duration is not floored (1 s: 8 steps, cut to 30)
 
 
 def test_prompt_dropout_trains_on_the_unconditional_prompt(token_corpus, tmp_path):

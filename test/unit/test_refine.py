@@ -11,16 +11,17 @@ from hoigpt_ros.models.synthetic import synthetic_sequence
 pytestmark = pytest.mark.unit
 
 
-def pushed_in(seed: int, frames: int = 24, inside: int = 12):
-    """A synthetic sequence whose hands are moved 60% of the way to the object's centre
-    in the first ``inside`` frames (deep in the object), and the object's exact model."""
+def pushed_in(seed: int, frames: int = 24, inside: int = 12, share: float = 0.6):
+    """A synthetic sequence whose hands are moved ``share`` of the way to the object's
+    centre in the first ``inside`` frames (deep in the object), and the object's exact
+    model."""
     seq = synthetic_sequence(seed, frames, num_points=1024)
     obj = object_model(seq)
     lo, hi = obj.bounding_box()
     centre = seq.object[:, :3] + np.array([0.0, 0.0, 0.5 * (hi - lo)[2]])
     for side in ("left", "right"):
         hand = getattr(seq, side)
-        hand[:inside, :3] += 0.6 * (centre[:inside] - hand[:inside, :3])
+        hand[:inside, :3] += share * (centre[:inside] - hand[:inside, :3])
     return seq, obj
 
 
@@ -40,6 +41,22 @@ def test_refinement_moves_hands_out_of_the_object_and_only_their_translations(se
         np.testing.assert_array_equal(new[12:], old[12:])      # frames outside untouched
     np.testing.assert_array_equal(out.object, seq.object)
     assert not np.shares_memory(out.right, seq.right)  # a copy; the input is unchanged
+
+
+@pytest.mark.parametrize("seed", [2, 4])  # a box and a bottle
+def test_the_escape_search_frees_hands_sunk_past_the_mean_normal(seed):
+    # 90% of the way in, the inside samples lie behind faces on several sides: the mean
+    # normal is weak or leads nowhere shallower, so the push alone leaves the hand deep
+    seq, obj = pushed_in(seed, frames=12, inside=12, share=0.9)
+    plain = plausibility(refine_penetration(seq, RefineConfig(escape=False))[0], obj, 2)
+    out, report = refine_penetration(seq)
+    searched = plausibility(out, obj, 2)
+    assert plain["iv_cm3"] > 15.0 and searched["iv_cm3"] < 0.1 * plain["iv_cm3"]
+    assert searched["pen_mm"] < 0.5 * plain["pen_mm"]
+    for side in ("left", "right"):
+        np.testing.assert_array_equal(getattr(out, side)[:, 3:], getattr(seq, side)[:, 3:])
+    with pytest.raises(InvalidInput, match="refine.escape"):
+        RefineConfig.from_dict(dict(escape="on"))
 
 
 def test_a_sequence_without_penetration_is_returned_unchanged():

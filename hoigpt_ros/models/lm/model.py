@@ -162,6 +162,9 @@ def check_guidance(value: Any, field: str) -> float:
     return float(value)
 
 
+MAX_MIN_SECONDS = 12.0  # a floor no longer than one window of the default model
+
+
 @dataclass
 class DecodingConfig:
     """Decoding defaults of a model directory (``decoding`` in its config.yaml).
@@ -172,13 +175,25 @@ class DecodingConfig:
     says over the motion prior; only meaningful for a model trained with
     ``train.prompt_dropout`` > 0 (it has seen that prompt). It costs a second decoder
     row per sample.
+
+    ``min_seconds``: the shortest text-to-HOI sequence drawn when the request states no
+    duration (0: the model may end after one step). The shipped model's is its training
+    corpus' shortest sequence (2 s): left to itself it also drew 0.3-1 s sequences, which
+    it never saw, and those mostly show an approach and nothing of the asked action.
     """
 
     guidance_scale: float = 1.0
+    min_seconds: float = 0.0
 
     @classmethod
     def from_dict(cls, data: Optional[Any]) -> "DecodingConfig":
         """Build from a mapping; unknown keys and bad values raise InvalidInput."""
         cfg = section_from_mapping(cls, data, "decoding")
         cfg.guidance_scale = check_guidance(cfg.guidance_scale, "decoding.guidance_scale")
+        value = cfg.min_seconds
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                not np.isfinite(value) or not 0.0 <= value <= MAX_MIN_SECONDS:
+            raise InvalidInput(f"must be a number in [0, {MAX_MIN_SECONDS:g}] s, got "
+                               f"{value!r}", "decoding.min_seconds")
+        cfg.min_seconds = float(value)
         return cfg

@@ -198,14 +198,18 @@ class LanguageRuntime:
 
         ``hand_plan`` ("left", "right", "both", see :meth:`read_hand_plan`) pins the plan
         token of a vocabulary with plan tokens, and with the model's hand-plan reader
-        keeps the hand a one-hand plan leaves out on its resting codes.
+        keeps the hand a one-hand plan leaves out on its resting codes. With ``steps``
+        None the model ends each sample where it likes, but not before
+        ``decoding.min_seconds``.
         """
         window = self.cfg.max_steps
         first = min(steps, window) if steps else None
         seconds = first * self.frames_per_step / FPS if first else None
         resting = self.hand_reader.resting_slots(hand_plan) if self.hand_reader else None
         pinned = hand_plan if self.vocab.hand_plan else None
-        grammars = [Grammar(self.vocab, "hoi", first or 1, first or window,
+        floor = min(window, max(1, int(np.ceil(
+            self.decoding.min_seconds * FPS / self.frames_per_step - 1e-9))))
+        grammars = [Grammar(self.vocab, "hoi", first or floor, first or window,
                             plan=self.vocab.hand_plan, plan_hands=pinned, resting=resting)
                     for _ in range(num_samples)]
         prompt = instruction("t2hoi", text, seconds)
