@@ -96,4 +96,3 @@ stages:
 # copied into the trained model's config.yaml: the runtime's decoding defaults
 decoding:
   guidance_scale: 5.0
-  min_seconds: 2.0  # the training corpus' shortest sequence: no shorter one without a duration

@@ -8,7 +8,10 @@ Two figures, each printed beside its baseline in one run:
   to ``--hand``, the MuJoCo gate — recording the first sample that passes. The baseline
   is a single sample (k = 0); the goal is >= 98% within 4. Each sample is the best of
   ``--candidates`` drawn (the planner's ``candidates``); with more than 1 the same
-  search with plain samples (1 candidate) runs first and both rows are printed.
+  search with plain samples (1 candidate) runs first and both rows are printed. Each
+  released plan's sequence is also judged as ``hoigpt eval paraphrases`` judges one
+  (``probe.motion_content``: the prompt's hands touch, its verbs show in the object's
+  motion), so the rows say how many prompts got a plan that also does what they ask.
 * **latency through ROS** (``--stage latency``): ``hoigpt serve --sim`` on a private
   domain, then ``--goals`` text goals for a ~10 s plan ("... for 10 seconds") through
   ``execute_hoi`` (published, not dry), timed from sending to the result, with each
@@ -42,16 +45,19 @@ def gate_pass_rate(runtime: Any, items: List[Dict[str, Any]], samples: int, hand
     """Run the planner's sample search on each prompt: index of the first pass (or None).
 
     Samples are screened as the planner screens them (``screen_unsupported_s``'s default);
-    ``screened`` counts those refused before retargeting.
+    ``screened`` counts those refused before retargeting; ``right`` the prompts whose
+    first released plan the paraphrase judge passes.
     """
+    from ..core import objects
     from ..core.progress import progress_bar
+    from ..models.lm.probe import motion_content
     from ..nodes.plan_params import PARAMETERS
 
     screen_s = float(PARAMETERS["screen_unsupported_s"].default)
     report_only = bool(PARAMETERS["report_only_replays"].default)
     firsts: List[Any] = []
     seconds: List[float] = []
-    screened = 0
+    screened = right = 0
     for item in progress_bar(items, desc="prompts", unit="prompt", enabled=progress):
         first = None
         for k in range(samples):
@@ -64,12 +70,14 @@ def gate_pass_rate(runtime: Any, items: List[Dict[str, Any]], samples: int, hand
             screened += bool(outcome.report is not None and "screen" in outcome.report.metrics)
             if outcome.released:
                 first = k
+                right += bool(motion_content(seq, objects.get_object(item["object"]),
+                                             item["verbs"], item["hands"])["passed"])
                 break
         firsts.append(first)
     n = max(1, len(items))
     return dict(prompts=len(items), samples=samples, hand=hand, candidates=candidates,
                 single=sum(f == 0 for f in firsts) / n,
-                within=sum(f is not None for f in firsts) / n,
+                within=sum(f is not None for f in firsts) / n, right=right / n,
                 screened=screened, drawn=len(seconds), firsts=firsts,
                 seconds_per_sample=statistics.mean(seconds) if seconds else 0)
 
@@ -168,7 +176,8 @@ def _bench_serve(args: argparse.Namespace) -> int:
                   f"{100 * r['single']:.1f}% | up to {r['samples']} samples "
                   f"{100 * r['within']:.1f}% (goal >= 98%); {r['seconds_per_sample']:.2f} s "
                   f"per sample (generate + retarget + gate); {r['screened']} of {r['drawn']} "
-                  "samples screened before retargeting", flush=True)
+                  "samples screened before retargeting; released and judged to do what "
+                  f"the prompt says: {100 * r['right']:.1f}%", flush=True)
     if "latency" in stages:
         text = args.text
         base = _in_process_latency(runtime, text, args.hand, args.goals)

@@ -177,9 +177,10 @@ class DecodingConfig:
     row per sample.
 
     ``min_seconds``: the shortest text-to-HOI sequence drawn when the request states no
-    duration (0: the model may end after one step). The shipped model's is its training
-    corpus' shortest sequence (2 s): left to itself it also drew 0.3-1 s sequences, which
-    it never saw, and those mostly show an approach and nothing of the asked action.
+    duration (0: the model may end after one step). Left to itself the shipped model also
+    draws 0.3-1 s sequences, shorter than any it was trained on (2 s), which mostly show
+    an approach; a 2 s floor made more of its samples do what the prompt says but fewer
+    pass the robot gate (README), so the shipped model sets none.
     """
 
     guidance_scale: float = 1.0

@@ -98,4 +98,3 @@ meta:
   val_t2hoi_acc: 0.5589958429336548
 decoding:
   guidance_scale: 5.0
-  min_seconds: 2.0
