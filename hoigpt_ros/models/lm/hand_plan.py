@@ -45,6 +45,7 @@ MIN_CONFIDENCE = 0.5
 
 _HAND_NOUNS = frozenset(("hand", "hands", "palm", "palms", "one", "ones", "fingers",
                          "finger", "thumb", "arm", "arms", "fist", "grip", "side"))
+_PLURAL_HAND_NOUNS = _HAND_NOUNS - {"one", "side"}  # "both hands", not "both one"
 _USING = frozenset(("with", "using", "use", "by", "in", "via"))
 _FILLERS = frozenset(("the", "your", "my", "its", "their", "his", "her", "just", "only",
                       "own", "a"))
@@ -78,7 +79,7 @@ def _side_of_word(words: List[str], i: int) -> Optional[str]:
         return "both"
     if w in ("both", "two", "each"):
         after = words[i + 1:i + 3]
-        if nxt in _HAND_NOUNS - {"one", "side"} or after[:2] == ["of", "your"]:
+        if nxt in _PLURAL_HAND_NOUNS or after[:2] == ["of", "your"]:
             return "both"
         if w == "both" and i > 0 and words[i - 1] in _USING and \
                 (nxt in ("", "of") or not nxt.isalpha()):

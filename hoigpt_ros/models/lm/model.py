@@ -154,12 +154,17 @@ def pad_rows(rows, pad: int, dtype=np.int64) -> Tuple[np.ndarray, np.ndarray]:
 MAX_GUIDANCE = 10.0
 
 
+def check_in_range(value: Any, field: str, high: float, unit: str = "") -> float:
+    """Return a number in [0, ``high``] as a float; InvalidInput naming ``field`` otherwise."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not np.isfinite(value) or not 0 <= value <= high:
+        raise InvalidInput(f"must be a number in [0, {high:g}]{unit}, got {value!r}", field)
+    return float(value)
+
+
 def check_guidance(value: Any, field: str) -> float:
     """Return a guidance scale in [0, MAX_GUIDANCE] as a float; InvalidInput naming ``field``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-            or not np.isfinite(value) or not 0 <= value <= MAX_GUIDANCE:
-        raise InvalidInput(f"must be a number in [0, {MAX_GUIDANCE:g}], got {value!r}", field)
-    return float(value)
+    return check_in_range(value, field, MAX_GUIDANCE)
 
 
 MAX_MIN_SECONDS = 12.0  # a floor no longer than one window of the default model
@@ -191,10 +196,6 @@ class DecodingConfig:
         """Build from a mapping; unknown keys and bad values raise InvalidInput."""
         cfg = section_from_mapping(cls, data, "decoding")
         cfg.guidance_scale = check_guidance(cfg.guidance_scale, "decoding.guidance_scale")
-        value = cfg.min_seconds
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-                not np.isfinite(value) or not 0.0 <= value <= MAX_MIN_SECONDS:
-            raise InvalidInput(f"must be a number in [0, {MAX_MIN_SECONDS:g}] s, got "
-                               f"{value!r}", "decoding.min_seconds")
-        cfg.min_seconds = float(value)
+        cfg.min_seconds = check_in_range(cfg.min_seconds, "decoding.min_seconds",
+                                         MAX_MIN_SECONDS, " s")
         return cfg

@@ -19,7 +19,8 @@ from typing import Any, Callable, List, Optional, Sequence
 import numpy as np
 
 from ...core.errors import MODEL_ERROR, HOIError, InvalidInput
-from ...core.sequence import HAND_SIDES, LEFT, OBJECT, RIGHT, HOISequence, acting_sides
+from ...core.sequence import (LEFT, OBJECT, RIGHT, HOISequence, acting_sides,
+                              labelled_contact)
 from ...data.captions import object_display_name
 from ..attach import (AttachConfig, attach_hands, label_contacts, unheld_seconds,
                       unreachable_seconds)
@@ -95,9 +96,8 @@ def _count(value: Any, field: str, high: int) -> int:
 
 def idle_hands(seq: HOISequence, sides: Sequence[str], min_s: float) -> int:
     """How many hands of ``sides`` are labelled in contact for less than ``min_s`` seconds."""
-    contact = np.asarray(seq.contact, bool).reshape(seq.num_frames, len(HAND_SIDES))
     need = float(min_s) * float(seq.fps)
-    return sum(int(contact[:, HAND_SIDES.index(side)].sum() < need) for side in sides)
+    return sum(int(labelled_contact(seq, (side,)).sum() < need) for side in sides)
 
 
 def _per_sample(callback: Callable[[int, int], None], candidates: int
@@ -207,8 +207,8 @@ class LanguageRuntime:
         seconds = first * self.frames_per_step / FPS if first else None
         resting = self.hand_reader.resting_slots(hand_plan) if self.hand_reader else None
         pinned = hand_plan if self.vocab.hand_plan else None
-        floor = min(window, max(1, int(np.ceil(
-            self.decoding.min_seconds * FPS / self.frames_per_step - 1e-9))))
+        floor = min(window, self.steps_for(self.decoding.min_seconds)) \
+            if self.decoding.min_seconds > 0 else 1
         grammars = [Grammar(self.vocab, "hoi", first or floor, first or window,
                             plan=self.vocab.hand_plan, plan_hands=pinned, resting=resting)
                     for _ in range(num_samples)]
