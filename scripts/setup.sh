@@ -30,8 +30,20 @@ if [ ! -x "$VENV/bin/python" ]; then
   echo "setup: creating $VENV with $py"
   "$py" -m venv "$VENV"
 fi
+# The pinned wheels take ~7 GB installed (torch's CUDA libraries from PyPI are most of it),
+# plus pip's unpacking space: say so before pip fails half-way with "No space left".
+need_free_gb() {
+  local dir="$1" need="$2" have
+  have="$(df -Pk "$dir" 2>/dev/null | awk 'NR==2 {print int($4 / 1048576)}')"
+  if [ -n "$have" ] && [ "$have" -lt "$need" ]; then
+    echo "setup: $dir has ${have} GB free; installing the packages needs about ${need} GB" \
+         "(free some space, or set HOIGPT_VENV to a virtual environment on a larger disk)" >&2
+    return 1
+  fi
+}
 if [ "$(cat "$VENV/.hoigpt-deps" 2>/dev/null)" != "$deps_hash" ]; then
-  echo "setup: installing pinned packages (first time: several minutes, ~6 GB)"
+  need_free_gb "$VENV" "${HOIGPT_SETUP_FREE_GB:-9}"
+  echo "setup: installing pinned packages (first time: several minutes, ~7 GB)"
   "$VENV/bin/python" -m pip install -q --disable-pip-version-check --upgrade "pip<26" >/dev/null
   "$VENV/bin/python" -m pip install -q --disable-pip-version-check \
     -c constraints.txt -r requirements.txt
