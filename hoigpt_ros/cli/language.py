@@ -180,6 +180,7 @@ def _train(args: argparse.Namespace) -> int:
         print("exported:", ", ".join(export_lm(load_lm_dir(out)[0], out)))
     if summary["status"] == "complete" and not args.no_hand_plan:
         _print_hand_plan(tokens, out, not args.no_progress)
+        _print_verb_plan(tokens, out, not args.no_progress)
     if summary["status"] == "complete" and not args.no_clause_reader:
         _print_clause_reader(tokens, out, not args.no_progress)
     return 0
@@ -193,6 +194,14 @@ def _print_hand_plan(tokens: str, model: str, progress: bool,
     print(f"hand plan: reader accuracy train {r['train_accuracy']:.3f} ({r['train_captions']} "
           f"captions), val {val} ({r['val_captions']}); {r['resting_codes']} of "
           f"{r['hand_codes']} hand codes rest -> {r['path']}")
+
+
+def _print_verb_plan(tokens: str, model: str, progress: bool) -> None:
+    from ..models.lm.verb_plan import train_verb_plan
+    r = train_verb_plan(tokens, model, progress)
+    print(f"verb plan: {r['clauses']} training clauses ({r['ambiguous']} with more than one "
+          f"verb); validation captions read as their verbs {r['val_accuracy']:.3f} "
+          f"({r['val_captions']}) -> {r['path']}")
 
 
 def _print_clause_reader(tokens: Any, model: str, progress: bool, epochs: int = 0,
@@ -225,6 +234,12 @@ def _check_reader_args(args: argparse.Namespace) -> None:
 def _train_hand_plan(args: argparse.Namespace) -> int:
     _check_reader_args(args)
     _print_hand_plan(args.data, args.model, not args.no_progress, args.captions_per_sequence)
+    return 0
+
+
+def _train_verb_plan(args: argparse.Namespace) -> int:
+    _check_reader_args(args)
+    _print_verb_plan(args.data, args.model, not args.no_progress)
     return 0
 
 
@@ -374,7 +389,8 @@ def _register_train(subparsers: Any) -> None:
     p.add_argument("--stop-at", type=int, help="stop (resumably) at this global step")
     p.add_argument("--no-export", action="store_true", help="skip the ONNX export at the end")
     p.add_argument("--no-hand-plan", action="store_true",
-                   help="skip fitting the hand-plan reader at the end (train hand-plan)")
+                   help="skip fitting the hand-plan and verb readers at the end (train "
+                   "hand-plan, train verb-plan)")
     p.add_argument("--no-clause-reader", action="store_true",
                    help="skip fitting the clause reader at the end (train clause-reader)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -390,6 +406,15 @@ def _register_train(subparsers: Any) -> None:
                    help="training captions read per sequence (default 0: all)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_train_hand_plan)
+    p = group(subparsers, "train", "train a model").add_parser(
+        "verb-plan", help="fit a language model's verb reader (the verbs a prompt asks for, "
+        "which the candidate ranking checks on the motion) on a token corpus' captions "
+        "(models/lm/verb_plan.py)")
+    p.add_argument("--data", required=True, help="token corpus (tokens.json + tokens.npz)")
+    p.add_argument("--model", required=True, help="language-model directory to write "
+                   "verb_plan.npz into")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_train_verb_plan)
     p = group(subparsers, "train", "train a model").add_parser(
         "clause-reader", help="fit a language model's clause reader (the verbs and hands a "
         "caption names, read from the HOI codes) on a token corpus "

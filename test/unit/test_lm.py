@@ -515,15 +515,31 @@ def test_settling_pushes_an_attached_hand_out_and_labels_it_again(tiny_lm):
     assert rt.settled(inside, obj, refine=False) is inside
 
 
-def test_a_hand_plan_keeps_the_other_hand_on_resting_codes(tiny_lm, token_corpus, tmp_path):
+def _model_copy(tiny_lm, tmp_path):
     import shutil
-    from hoigpt_ros.core import objects
-    from hoigpt_ros.models.lm.hand_plan import HandPlanReader, train_hand_plan
-    from hoigpt_ros.models.attach import unheld_seconds
-    from hoigpt_ros.models.lm.runtime import (ACTING_MIN_S, UNHELD_SLACK_S, Sampling,
-                                              idle_hands)
     model = str(tmp_path / "language_model")
     shutil.copytree(tiny_lm, model)
+    return model
+
+
+def _held_and_idle(rt, codes, obj, hands="both"):
+    """(finished candidate, held, idle hands) per candidate, as the ranking computes them."""
+    from hoigpt_ros.core.sequence import acting_sides
+    from hoigpt_ros.models.attach import unheld_seconds
+    from hoigpt_ros.models.lm.runtime import ACTING_MIN_S, UNHELD_SLACK_S, idle_hands
+    out = []
+    for c in codes:
+        done = rt.finished(rt._plain_decode(c, obj, 60), obj, hands=hands, settle=False)
+        out.append((done, unheld_seconds(done, rt.attach_config) <= UNHELD_SLACK_S,
+                    idle_hands(done, acting_sides(hands), ACTING_MIN_S)))
+    return out
+
+
+def test_a_hand_plan_keeps_the_other_hand_on_resting_codes(tiny_lm, token_corpus, tmp_path):
+    from hoigpt_ros.core import objects
+    from hoigpt_ros.models.lm.hand_plan import HandPlanReader, train_hand_plan
+    from hoigpt_ros.models.lm.runtime import Sampling
+    model = _model_copy(tiny_lm, tmp_path)
     summary = train_hand_plan(token_corpus, model, progress=False)
     assert summary["train_captions"] > 0 and summary["resting_codes"] > 0
     rt = _runtime(model, "onnx")
@@ -537,12 +553,8 @@ def test_a_hand_plan_keeps_the_other_hand_on_resting_codes(tiny_lm, token_corpus
     assert rt.read_hand_plan(text) == ("right", "words", 1.0)
     # with a stated plan, held candidates in which a planned hand does not act rank later
     drawn = rt.text_to_codes(text, rt.steps_for(2.0), 6, Sampling(seed=4), hand_plan="both")
-    keys = []
-    for k, c in enumerate(drawn):
-        done = rt.finished(rt._plain_decode(c, mug, 60), mug, hands="both", settle=False)
-        held = unheld_seconds(done, rt.attach_config) <= UNHELD_SLACK_S
-        idle = idle_hands(done, ("left", "right"), ACTING_MIN_S)
-        keys.append((not held, held and idle > 0, idle))
+    keys = [(not held, held and idle > 0, idle)
+            for _, held, idle in _held_and_idle(rt, drawn, mug)]
     (index, ranking, _), = rt._ranked_candidates(drawn, mug, 60, 1, "both")
     assert len({k[:2] for k in keys}) > 1 and keys[index][:2] == min(k[:2] for k in keys)
     assert ranking["idle_hands"] == keys[index][2]
@@ -555,6 +567,29 @@ def test_a_hand_plan_keeps_the_other_hand_on_resting_codes(tiny_lm, token_corpus
     with pytest.raises(InvalidInput) as err:
         rt.generate(text, mug, 2.0, 1, hand_plan="third")
     assert err.value.field == "hand_plan"
+
+
+def test_candidates_that_show_the_prompts_verbs_come_first(tiny_lm, token_corpus, tmp_path):
+    from hoigpt_ros.core import objects
+    from hoigpt_ros.models.lm.runtime import Sampling
+    from hoigpt_ros.models.lm.verb_plan import VERB_CHECKS, train_verb_plan
+    model = _model_copy(tiny_lm, tmp_path)
+    summary = train_verb_plan(token_corpus, model, progress=False)
+    assert summary["clauses"] > 0 and summary["val_accuracy"] > 0.9
+    rt = _runtime(model, "onnx")
+    mug, text = objects.get_object("mug"), "Lift the mug with both hands, then rotate it."
+    drawn = rt.text_to_codes(text, rt.steps_for(2.0), 6, Sampling(seed=4), hand_plan="both")
+    keys = [(sum(not VERB_CHECKS[v](done) for v in ("lift", "rotate")), not held,
+             held and idle > 0) for done, held, idle in _held_and_idle(rt, drawn, mug)]
+    (index, ranking, _), = rt._ranked_candidates(drawn, mug, 60, 1, "both", ["lift", "rotate"])
+    assert len(set(keys)) > 1 and keys[index] == min(keys)
+    assert ranking["verbs_missed"] == keys[index][0]
+    trained = load_token_corpus(token_corpus, "train")[0][0]  # a caption it was fitted on
+    caption, verbs = trained.captions[0], [g["verb"] for g in trained.segments]
+    seq = rt.generate(caption.replace(trained.object_id, "mug"), mug, 2.0, 1,
+                      Sampling(seed=2), candidates=4)[0]
+    assert seq.meta["verb_plan"] == verbs
+    assert 0 <= seq.meta["verbs_missed"] <= len(verbs)
 
 
 @pytest.mark.parametrize("kwargs, field", [

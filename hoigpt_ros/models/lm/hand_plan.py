@@ -107,6 +107,33 @@ def stated_plan(text: str) -> Optional[str]:
     return "both" if len(sides) == 2 else sides.pop()
 
 
+def without_hand_phrases(text: str) -> str:
+    """``text`` (lower case, words and punctuation spaced) without the phrases naming a hand.
+
+    A phrase is a side word that names a hand (as :func:`stated_plan` finds them) with the
+    "with" / "using" and fillers before it and the hand noun after it: "put it down with
+    your left hand" -> "put it down"; "turn it to the left" keeps its direction.
+    """
+    words = _WORD.findall(str(text).lower().replace("\u2019", "'"))
+    drop = np.zeros(len(words), bool)
+    for i in range(len(words)):
+        if _side_of_word(words, i) is None:
+            continue
+        start, end = i, i + 1
+        while start > 0 and words[start - 1] in _FILLERS:
+            start -= 1
+        if start > 0 and words[start - 1] in _USING:
+            start -= 1
+        if words[i] == "pair":
+            end = i + 3
+        elif words[i + 1:i + 3] == ["of", "your"]:
+            end = i + 3
+        if end < len(words) and (words[end] in _HAND_NOUNS or words[end] == "handed"):
+            end += 1
+        drop[start:end] = True
+    return " ".join(w for w, d in zip(words, drop) if not d)
+
+
 def plan_label(hands: Iterable[str]) -> str:
     """Return the plan ("left", "right", "both") of the hands a caption's clauses name."""
     sides = set()

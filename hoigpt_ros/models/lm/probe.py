@@ -21,9 +21,10 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 
-from ...core.sequence import ARTICULATION, HAND_SIDES, HOISequence
+from ...core.sequence import HAND_SIDES, HOISequence
 from .data import ExampleMaker, TokenizedSequence
 from .prompts import instruction
+from .verb_plan import VERB_CHECKS
 
 # a hand touches when one of its 21 keypoints is this close to the surface on at least
 # this share of the frames (both agree with the corpus' contact labels on 80 of 80 test
@@ -127,43 +128,6 @@ def touching_hands(seq: HOISequence, obj: Any) -> List[str]:
         if np.mean(sd.min(axis=1) < TOUCH_M) >= TOUCH_SHARE:
             out.append(side)
     return out
-
-
-def _tilt_deg(seq: HOISequence) -> float:
-    from ...core import rotations as rot
-    r = rot.rotation_6d_to_matrix(seq.object[:, 3:9].astype(np.float64))
-    up = r[:, :, 2]
-    return float(np.degrees(np.arccos(np.clip(up @ up[0], -1, 1))).max())
-
-
-VERB_CHECKS = {
-    "lift": lambda s: np.ptp(s.object[:, 2]) > 0.03,
-    "place": lambda s: np.ptp(s.object[:, 2]) > 0.02 or _travel(s) > 0.05,
-    "move": lambda s: _travel(s) > 0.05,
-    "hand over": lambda s: _travel(s) > 0.05,
-    "pour": lambda s: _tilt_deg(s) > 30,
-    "rotate": lambda s: _tilt_deg(s) > 20 or _yaw_change(s) > 20,
-    "open": lambda s: np.ptp(s.object[:, ARTICULATION]) > 0.2,
-    "close": lambda s: np.ptp(s.object[:, ARTICULATION]) > 0.2,
-    "shake": lambda s: _path_length(s) > 3 * max(_travel(s), 0.02),
-    "inspect": lambda s: np.ptp(s.object[:, 2]) > 0.03,
-}
-
-
-def _travel(seq: HOISequence) -> float:
-    xyz = seq.object[:, :3]
-    return float(np.linalg.norm(xyz - xyz[0], axis=-1).max())
-
-
-def _path_length(seq: HOISequence) -> float:
-    return float(np.linalg.norm(np.diff(seq.object[:, :3], axis=0), axis=-1).sum())
-
-
-def _yaw_change(seq: HOISequence) -> float:
-    from ...core import rotations as rot
-    r = rot.rotation_6d_to_matrix(seq.object[:, 3:9].astype(np.float64))
-    yaw = np.unwrap(np.arctan2(r[:, 1, 0], r[:, 0, 0]))
-    return float(np.degrees(np.ptp(yaw)))
 
 
 def motion_content(seq: HOISequence, obj: Any, verbs: Sequence[str], hands: Sequence[str]

@@ -36,6 +36,7 @@ from .hand_plan import PLANS, HandPlanReader, stated_plan
 from .model import DecodingConfig, LMConfig, check_guidance
 from .prompts import instruction, unconditional
 from .step_motion import step_motion
+from .verb_plan import VerbReader, read_verbs, verbs_missed
 from .vocab import HOIVocab
 
 MAX_TEXT_CHARS = 1000
@@ -145,6 +146,7 @@ class LanguageRuntime:
         self.hand_reader = HandPlanReader.load(lm_dir, self.vocab.layout.hand_codes)
         self.clause_reader = ClauseReader.load(lm_dir, self.vocab.layout.hand_codes,
                                                self.vocab.layout.object_codes)
+        self.verb_reader = VerbReader.load(lm_dir)
 
     @property
     def backend(self) -> str:
@@ -398,7 +400,8 @@ class LanguageRuntime:
             per_sample = _per_sample(callback, candidates)
         codes = self.text_to_codes(text, steps, num_samples * candidates, sampling, per_sample,
                                    should_stop, plan)
-        chosen = self._ranked_candidates(codes, obj, frames, num_samples, plan) \
+        verbs = read_verbs(self.verb_reader, text, obj.id) if candidates > 1 else []
+        chosen = self._ranked_candidates(codes, obj, frames, num_samples, plan, verbs) \
             if candidates > 1 else [(k, None, None) for k in range(num_samples)]
         out = []
         for k, (index, ranking, done) in enumerate(chosen):
@@ -408,7 +411,8 @@ class LanguageRuntime:
             seq.meta.update(prompt=text, sample=k, seed=sampling.seed,
                             duration_source=duration_source)
             if ranking is not None:
-                seq.meta.update(candidate=index, **ranking)
+                seq.meta.update(candidate=index, verb_plan=[v or "" for v in verbs],
+                                **ranking)
             stated = plan or self.last_hand_plans[index]
             if stated is not None:
                 seq.meta.update(hand_plan=stated, hand_plan_source=source)
@@ -457,11 +461,16 @@ class LanguageRuntime:
         return plan, ("reader" if plan else "model"), p
 
     def _ranked_candidates(self, codes: List[np.ndarray], obj: Any, frames: Optional[int],
-                           count: int, hands: Optional[str] = None) -> List[tuple]:
-        """``(index, ranking, sequence)`` of the ``count`` candidates the gate likes best.
+                           count: int, hands: Optional[str] = None,
+                           verbs: Sequence[Optional[str]] = ()) -> List[tuple]:
+        """``(index, ranking, sequence)`` of the ``count`` candidates that best do as asked.
 
         Candidates are decoded as :meth:`decode` does (refined, the acting ``hands``
-        attached) as far as the ranking needs. First come those whose object goes unheld
+        attached) as far as the ranking needs. First come those whose motion shows every
+        one of ``verbs`` (the prompt's, :func:`~.verb_plan.read_verbs`; ``verbs_missed``:
+        how many it does not, :func:`~.verb_plan.verbs_missed`): a plan that does not do
+        what was asked is of no use, however well held. Among equals first come those
+        whose object goes unheld
         (moving with no hand labelled in contact) for at most :data:`UNHELD_SLACK_S`, the
         robot gate's ``unsupported_object`` limit (:func:`~..attach.unheld_seconds`);
         among them, the shortest stretch with the object moving out of every acting
@@ -469,8 +478,8 @@ class LanguageRuntime:
         floating object), then the drawing order. With a stated plan (``hands`` not None)
         a held candidate in which a planned hand touches the object for less than
         :data:`ACTING_MIN_S` (``idle_hands``: how many) comes after the held ones in which
-        every planned hand acts. ``ranking`` holds ``unheld_s``, ``unreachable_s`` and
-        ``idle_hands``.
+        every planned hand acts. ``ranking`` holds ``unheld_s``, ``unreachable_s``,
+        ``idle_hands`` and ``verbs_missed``.
         """
         sides = acting_sides(hands)
         planned = sides if hands is not None else ()
@@ -480,6 +489,7 @@ class LanguageRuntime:
         done: dict = {}
         unheld: dict = {}
         idle: dict = {}
+        missed: dict = {}
         complete = 0
         # Finished in reach order: once ``count`` held ones with every planned hand acting
         # are found, nothing later in reach order can come before them, so the rest need
@@ -488,14 +498,17 @@ class LanguageRuntime:
             done[k] = self.finished(plain[k], obj, hands=hands, settle=False)
             unheld[k] = unheld_seconds(done[k], self.attach_config, sides)
             idle[k] = idle_hands(done[k], planned, ACTING_MIN_S)
-            complete += unheld[k] <= UNHELD_SLACK_S and idle[k] == 0
+            missed[k] = verbs_missed(done[k], verbs)
+            complete += unheld[k] <= UNHELD_SLACK_S and idle[k] == 0 and missed[k] == 0
             if complete == count:
                 break
-        rank = {k: (unheld[k] > UNHELD_SLACK_S, unheld[k] <= UNHELD_SLACK_S and idle[k] > 0, i)
+        rank = {k: (missed[k], unheld[k] > UNHELD_SLACK_S,
+                    unheld[k] <= UNHELD_SLACK_S and idle[k] > 0, i)
                 for i, k in enumerate(by_reach) if k in done}
         order = (sorted(rank, key=rank.get) + [k for k in by_reach if k not in done])[:count]
         return [(k, dict(unheld_s=float(unheld[k]), unreachable_s=float(unreachable[k]),
-                         idle_hands=int(idle[k])), done[k]) for k in order]
+                         idle_hands=int(idle[k]), verbs_missed=int(missed[k])), done[k])
+                for k in order]
 
     def caption(self, seq: HOISequence) -> str:
         """Caption ``seq``: the clause reader's content in the words of the greedy caption.
