@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from hoigpt_ros.core.errors import HOIError
+from hoigpt_ros.models.lm.durations import without_durations
 from hoigpt_ros.models.lm.hand_plan import without_hand_phrases
 from hoigpt_ros.models.lm.verb_plan import (VERB_FILE, VerbReader, prompt_clauses,
                                             training_clauses, verbs_missed)
@@ -29,10 +30,20 @@ OBJECTS = ("mug", "box", "ball")
      ["turn it to the left", "open it"]),  # a direction is not a hand
     ("Hold the mug in a pair of hands, followed by lifting it with both of your hands",
      ["hold it", "lifting it"]),
+    ("Pick up the mug with your right hand and put it back down, for 10 seconds.",
+     ["pick up it", "put it back down"]),
+    ("Shake the mug up and down over half a minute", ["shake it up down"]),
     ("with the left hand", []),
 ])
 def test_prompt_clauses_split_at_sequence_words_without_hands_or_the_object(text, clauses):
     assert prompt_clauses(text, ["mug"]) == clauses
+
+
+def test_without_durations_drops_each_duration_phrase_and_its_preposition():
+    assert without_durations("Lift the mug for 10 seconds, then put it down in 2 s.") \
+        == "Lift the mug , then put it down ."
+    assert without_durations("a 6-second lift over a minute and a half") == "a lift"
+    assert without_durations("lift it twice") == "lift it twice"
 
 
 def test_without_hand_phrases_keeps_everything_else():
@@ -56,7 +67,7 @@ def test_training_clauses_line_up_with_their_verbs(reader):
         "lift it": "lift", "rotate it": "rotate", "put it down": "place", "grasp it": "grasp",
         "move it": "move", "the person shakes it": "shake", "open it": "open"}
     # a caption that does not split into its segments' count is left out
-    assert training_clauses([("Lift the mug and rotate it.", ["lift", "rotate"], ["mug"])]) \
+    assert training_clauses([("Lift the mug, rotate it.", ["lift", "rotate"], ["mug"])]) \
         == {}
 
 

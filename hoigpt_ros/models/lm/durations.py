@@ -79,3 +79,23 @@ def duration_in_text(text: str) -> Optional[float]:
 
 
 __all__ = ["duration_in_text"]
+
+
+_LEAD = re.compile(r"(?:,\s*)?\b(?:for|over|in|within|lasting|taking|during)\s+"
+                   r"(?:about\s+|around\s+|roughly\s+|some\s+)?$", re.IGNORECASE)
+
+
+def without_durations(text: str) -> str:
+    """``text`` without its duration phrases ("for 10 seconds", "over a minute" …).
+
+    Every phrase :func:`duration_in_text` would look at goes, with the "for" / "over" /
+    "in" before it: what is left says what to do, not for how long.
+    """
+    text = _A_MINUTE.sub(" ", text or "")
+    out, last = [], 0
+    for m in _PHRASE.finditer(text):
+        lead = _LEAD.search(text, last, m.start())
+        out.append(text[last:lead.start() if lead else m.start()])
+        last = m.end()
+    out.append(text[last:])
+    return re.sub(r"\s+", " ", " ".join(out)).strip()

@@ -33,6 +33,7 @@ import numpy as np
 
 from ...core.errors import MODEL_ERROR, HOIError, InvalidInput
 from ...core.sequence import ARTICULATION, HOISequence
+from .durations import without_durations
 from .hand_plan import without_hand_phrases
 
 VERB_FILE = "verb_plan.npz"
@@ -47,6 +48,7 @@ _SEQUENCE = re.compile(
     r",?\s*\b(?:and\s+then|and\s+after\s+that|after\s+that|afterwards|afterward|then|"
     r"next|later|followed\s+by|after\s+which|subsequently|before|finally|and\s+finally)"
     r"\b[,\s]*|[.;!?]+\s*", re.IGNORECASE)
+_AND = re.compile(r",?\s*\band\b[,\s]*", re.IGNORECASE)
 
 
 def _tilt_deg(seq: HOISequence) -> float:
@@ -99,14 +101,21 @@ def _object_as_it(text: str, names: Sequence[str]) -> str:
 
 
 def prompt_clauses(text: str, object_names: Sequence[str] = ()) -> List[str]:
-    """Split ``text`` into clauses (lower case), without hand phrases, the object as "it"."""
-    text = _object_as_it(str(text), object_names)
-    out = []
+    """Split ``text`` into clauses (lower case), without hand phrases, the object as "it".
+
+    Sequence words and "and" split; a piece of one word after "and" ("up and down",
+    "salt and pepper") stays with the clause before it. Duration phrases go first
+    (:func:`.durations.without_durations`).
+    """
+    text = _object_as_it(without_durations(str(text)), object_names)
+    out: List[str] = []
     for part in _SEQUENCE.split(text):
-        clause = " ".join(w for w in without_hand_phrases(part or "").split()
-                          if w[0].isalpha())
-        if clause:
-            out.append(clause)
+        for k, piece in enumerate(_AND.split(part or "")):
+            words = [w for w in without_hand_phrases(piece).split() if w[0].isalpha()]
+            if k > 0 and len(words) < 2 and out:
+                out[-1] = " ".join([out[-1]] + words)
+            elif words:
+                out.append(" ".join(words))
     return out[:MAX_CLAUSES]
 
 
