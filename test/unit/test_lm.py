@@ -484,10 +484,8 @@ def test_candidates_keep_the_samples_the_gate_is_likeliest_to_pass(tiny_lm):
 
 
 def _deepest(seq, obj, side="right"):
-    """Deepest (m) the hand's (``both``: either hand's) surface samples reach into ``obj``."""
+    """Deepest (m) the hand's surface samples reach into ``obj`` over the sequence."""
     from hoigpt_ros.core import geometry, hand
-    if side == "both":
-        return max(_deepest(seq, obj, "left"), _deepest(seq, obj, "right"), 0.0)
     k = ("left", "right").index(side)
     fk = hand.hand_fk_from_feature(np.asarray(seq.hand(side), np.float64), side,
                                    float(seq.hand_scale[k]))
@@ -497,7 +495,6 @@ def _deepest(seq, obj, side="right"):
 
 
 def test_settling_pushes_an_attached_hand_out_and_labels_it_again(tiny_lm):
-    from hoigpt_ros.models.lm.runtime import hand_depth_m
     from hoigpt_ros.core import objects
     from hoigpt_ros.data import procedural
     from hoigpt_ros.models.attach import label_contacts
@@ -511,8 +508,6 @@ def test_settling_pushes_an_attached_hand_out_and_labels_it_again(tiny_lm):
     inside.right[:, :2] += 0.025 * towards  # the hand pressed 2.5 cm towards the axis
     settled = rt.settled(inside, obj)
     assert _deepest(inside, obj) > 0.012
-    assert hand_depth_m(inside, obj, ("right",)) == pytest.approx(_deepest(inside, obj))
-    assert hand_depth_m(inside, obj, ()) == 0.0
     assert _deepest(settled, obj) < 0.5 * _deepest(inside, obj)
     np.testing.assert_array_equal(settled.contact, label_contacts(settled, obj))
     assert settled.contact[:, 1].mean() >= 0.9 * seq.contact[:, 1].mean()
@@ -576,7 +571,7 @@ def test_a_hand_plan_keeps_the_other_hand_on_resting_codes(tiny_lm, token_corpus
 
 def test_candidates_that_show_the_prompts_verbs_come_first(tiny_lm, token_corpus, tmp_path):
     from hoigpt_ros.core import objects
-    from hoigpt_ros.models.lm.runtime import DEEP_SLACK_M, Sampling
+    from hoigpt_ros.models.lm.runtime import Sampling
     from hoigpt_ros.models.lm.verb_plan import VERB_CHECKS, train_verb_plan
     model = _model_copy(tiny_lm, tmp_path)
     summary = train_verb_plan(token_corpus, model, progress=False)
@@ -585,13 +580,10 @@ def test_candidates_that_show_the_prompts_verbs_come_first(tiny_lm, token_corpus
     mug, text = objects.get_object("mug"), "Lift the mug with both hands, then rotate it."
     drawn = rt.text_to_codes(text, rt.steps_for(2.0), 6, Sampling(seed=4), hand_plan="both")
     keys = [(sum(not VERB_CHECKS[v](done) for v in ("lift", "rotate")), not held,
-             held and idle > 0, _deepest(rt.settled(done, mug), mug, "both") > DEEP_SLACK_M)
-            for done, held, idle in _held_and_idle(rt, drawn, mug)]
-    (index, ranking, kept), = rt._ranked_candidates(drawn, mug, 60, 1, "both",
-                                                    ["lift", "rotate"])
+             held and idle > 0) for done, held, idle in _held_and_idle(rt, drawn, mug)]
+    (index, ranking, _), = rt._ranked_candidates(drawn, mug, 60, 1, "both", ["lift", "rotate"])
     assert len(set(keys)) > 1 and keys[index] == min(keys)
     assert ranking["verbs_missed"] == keys[index][0]
-    assert ranking["hand_depth_m"] == pytest.approx(_deepest(kept, mug, "both"))
     trained = load_token_corpus(token_corpus, "train")[0][0]  # a caption it was fitted on
     caption, verbs = trained.captions[0], [g["verb"] for g in trained.segments]
     seq = rt.generate(caption.replace(trained.object_id, "mug"), mug, 2.0, 1,

@@ -19,7 +19,7 @@ from typing import Any, Callable, List, Optional, Sequence
 import numpy as np
 
 from ...core.errors import MODEL_ERROR, HOIError, InvalidInput
-from ...core.sequence import (HAND_SIDES, LEFT, OBJECT, RIGHT, HOISequence, acting_sides,
+from ...core.sequence import (LEFT, OBJECT, RIGHT, HOISequence, acting_sides,
                               labelled_contact)
 from ...data.captions import object_display_name
 from ..attach import (AttachConfig, attach_hands, label_contacts, unheld_seconds,
@@ -45,10 +45,6 @@ MAX_TEXT_CHARS = 1000
 UNHELD_SLACK_S = 0.2
 # A planned hand that touches the object for less than this (s) has not acted.
 ACTING_MIN_S = 0.25
-# Among otherwise equal candidates, those whose settled hands reach deeper into the object
-# than this (m) rank later: the robot gate refuses most of the samples the verb ranking
-# keeps for their fingers' penetration (a 40-prompt study: 12 -> 14 released).
-DEEP_SLACK_M = 0.005
 MAX_SECONDS = 60.0  # longest request (sliding windows past model.max_steps)
 COMPLETION_MODES = ("predict", "interpolate", "hands")
 FPS = 30.0
@@ -103,20 +99,6 @@ def idle_hands(seq: HOISequence, sides: Sequence[str], min_s: float) -> int:
     """How many hands of ``sides`` are labelled in contact for less than ``min_s`` seconds."""
     need = float(min_s) * float(seq.fps)
     return sum(int(labelled_contact(seq, (side,)).sum() < need) for side in sides)
-
-
-def hand_depth_m(seq: HOISequence, obj: Any, sides: Sequence[str]) -> float:
-    """Deepest (m) a surface point of a hand of ``sides`` reaches into ``obj``."""
-    from ...core import geometry, hand
-    deepest = 0.0
-    for side in sides:
-        k = HAND_SIDES.index(side)
-        fk = hand.hand_fk_from_feature(np.asarray(seq.hand(side), np.float64), side,
-                                       float(seq.hand_scale[k]))
-        stats = geometry.penetration_stats(obj, hand.hand_surface(fk, side)[0],
-                                           np.asarray(seq.object, np.float64))
-        deepest = max(deepest, stats["max_depth_m"])
-    return deepest
 
 
 def _per_sample(callback: Callable[[int, int], None], candidates: int
@@ -339,8 +321,8 @@ class LanguageRuntime:
         """Refine and attach a plain decode as :meth:`decode` does; ``obj``'s spec in meta.
 
         ``settle`` (default) refines the attached hands once more (:meth:`settled`); the
-        candidate ranking reads the contact labels before settling (settling barely
-        changes them) and then settles each candidate it looks at.
+        candidate ranking skips it (it reads the labels, which settling barely changes,
+        and only the kept candidates need it).
         """
         seq = self.attached(self.tokenizer.refined(seq, refine), obj, attach, hands)
         if settle:
@@ -423,7 +405,8 @@ class LanguageRuntime:
             if candidates > 1 else [(k, None, None) for k in range(num_samples)]
         out = []
         for k, (index, ranking, done) in enumerate(chosen):
-            seq = self.decode(codes[index], obj, frames, hands=plan) if done is None else done
+            seq = self.decode(codes[index], obj, frames, hands=plan) if done is None \
+                else self.settled(done, obj)
             seq.captions = [text]
             seq.meta.update(prompt=text, sample=k, seed=sampling.seed,
                             duration_source=duration_source)
@@ -495,11 +478,8 @@ class LanguageRuntime:
         floating object), then the drawing order. With a stated plan (``hands`` not None)
         a held candidate in which a planned hand touches the object for less than
         :data:`ACTING_MIN_S` (``idle_hands``: how many) comes after the held ones in which
-        every planned hand acts, and then those whose hands, settled
-        (:meth:`settled`), reach deeper than :data:`DEEP_SLACK_M` into the object
-        (``hand_depth_m``, :func:`hand_depth_m`). ``ranking`` holds ``unheld_s``,
-        ``unreachable_s``, ``idle_hands``, ``verbs_missed`` and ``hand_depth_m``; the
-        sequences are the settled ones.
+        every planned hand acts. ``ranking`` holds ``unheld_s``, ``unreachable_s``,
+        ``idle_hands`` and ``verbs_missed``.
         """
         sides = acting_sides(hands)
         planned = sides if hands is not None else ()
@@ -510,7 +490,6 @@ class LanguageRuntime:
         unheld: dict = {}
         idle: dict = {}
         missed: dict = {}
-        deep: dict = {}
         complete = 0
         # Finished in reach order: once ``count`` held ones with every planned hand acting
         # are found, nothing later in reach order can come before them, so the rest need
@@ -520,19 +499,15 @@ class LanguageRuntime:
             unheld[k] = unheld_seconds(done[k], self.attach_config, sides)
             idle[k] = idle_hands(done[k], planned, ACTING_MIN_S)
             missed[k] = verbs_missed(done[k], verbs)
-            done[k] = self.settled(done[k], obj)
-            deep[k] = hand_depth_m(done[k], obj, sides)
-            complete += unheld[k] <= UNHELD_SLACK_S and idle[k] == 0 and missed[k] == 0 \
-                and deep[k] <= DEEP_SLACK_M
+            complete += unheld[k] <= UNHELD_SLACK_S and idle[k] == 0 and missed[k] == 0
             if complete == count:
                 break
         rank = {k: (missed[k], unheld[k] > UNHELD_SLACK_S,
-                    unheld[k] <= UNHELD_SLACK_S and idle[k] > 0, deep[k] > DEEP_SLACK_M, i)
+                    unheld[k] <= UNHELD_SLACK_S and idle[k] > 0, i)
                 for i, k in enumerate(by_reach) if k in done}
         order = (sorted(rank, key=rank.get) + [k for k in by_reach if k not in done])[:count]
         return [(k, dict(unheld_s=float(unheld[k]), unreachable_s=float(unreachable[k]),
-                         idle_hands=int(idle[k]), verbs_missed=int(missed[k]),
-                         hand_depth_m=float(deep.get(k, -1.0))), done[k])
+                         idle_hands=int(idle[k]), verbs_missed=int(missed[k])), done[k])
                 for k in order]
 
     def caption(self, seq: HOISequence) -> str:
