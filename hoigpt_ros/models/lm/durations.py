@@ -78,9 +78,6 @@ def duration_in_text(text: str) -> Optional[float]:
     return found[0]
 
 
-__all__ = ["duration_in_text"]
-
-
 _LEAD = re.compile(r"(?:,\s*)?\b(?:for|over|in|within|lasting|taking|during)\s+"
                    r"(?:about\s+|around\s+|roughly\s+|some\s+)?$", re.IGNORECASE)
 
@@ -99,3 +96,6 @@ def without_durations(text: str) -> str:
         last = m.end()
     out.append(text[last:])
     return re.sub(r"\s+", " ", " ".join(out)).strip()
+
+
+__all__ = ["duration_in_text", "without_durations"]

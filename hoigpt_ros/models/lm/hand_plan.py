@@ -56,6 +56,11 @@ _NOT_A_SIDE_AFTER = frozenset(("away", "now", "there", "here", "above", "below",
 _WORD = re.compile(r"[a-z]+(?:-[a-z]+)*|[,.;:!?]")  # punctuation ends a phrase
 
 
+def _lowered(text: str) -> str:
+    """``text`` in lower case with typographic apostrophes made plain."""
+    return str(text).lower().replace("\u2019", "'")
+
+
 def _side_of_word(words: List[str], i: int) -> Optional[str]:
     """Return the side ("left", "right", "both") word ``i`` names as a hand, else None."""
     w = words[i]
@@ -94,8 +99,7 @@ def stated_plan(text: str) -> Optional[str]:
     another states "both"); a mention after a negation ("not", "without", "instead of")
     within three words does not. None when the prompt names no side.
     """
-    text = str(text).lower().replace("\u2019", "'").replace("n't", " not")
-    words = _WORD.findall(text)
+    words = _WORD.findall(_lowered(text).replace("n't", " not"))
     sides = set()
     for i in range(len(words)):
         side = _side_of_word(words, i)
@@ -114,7 +118,7 @@ def without_hand_phrases(text: str) -> str:
     "with" / "using" and fillers before it and the hand noun after it: "put it down with
     your left hand" -> "put it down"; "turn it to the left" keeps its direction.
     """
-    words = _WORD.findall(str(text).lower().replace("\u2019", "'"))
+    words = _WORD.findall(_lowered(text))
     drop = np.zeros(len(words), bool)
     for i in range(len(words)):
         if _side_of_word(words, i) is None:
